@@ -1,0 +1,190 @@
+//! Command-line interface: clap definitions, then resolution into library calls. Only
+//! this module and `main.rs` print.
+
+use crate::error::{Error, FileLoc, Result};
+use crate::render::{self, Aovs, Prepared, Rect, RenderSettings};
+use crate::scene::{self, Scene};
+use clap::{Args, Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+/// The example scene compiled into the binary (Mitsuba 3's Cornell box).
+pub const EMBEDDED_SCENE: &str = include_str!("../examples/cornell-box/scene.yaml");
+pub const EMBEDDED_SCENE_NAME: &str = "<embedded>/examples/cornell-box/scene.yaml";
+
+#[derive(Parser, Debug)]
+#[command(name = "facade", version, about = "Render film sets and replace them with Facades")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the main job. With no sequence (the orchestrator is not built yet) this renders
+    /// the embedded example scene into ./facade-out/.
+    Run(RunArgs),
+    /// Render one camera of a scene file to OpenEXR.
+    Render(RenderArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Output folder.
+    #[arg(long, default_value = "facade-out")]
+    pub output: PathBuf,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 64)]
+    pub spp: u32,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// The scene file (YAML).
+    pub scene: PathBuf,
+    /// Camera to render (default: the first one in the file).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Samples per pixel.
+    #[arg(long)]
+    pub spp: u32,
+    /// Output OpenEXR file. Statistics go beside it as OUT.stats.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Render only the rectangle X,Y,W,H of the image (pixels; row 0 at the top).
+    #[arg(long, value_parser = parse_rect)]
+    pub tile: Option<Rect>,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Path segments (Mitsuba's max_depth): 1 emitters only, 2 direct light, -1 unbounded.
+    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
+    pub max_depth: i32,
+    /// Print statistics.
+    #[arg(long)]
+    pub stats: bool,
+    /// Store R, G, B, A as half floats (Z stays float).
+    #[arg(long)]
+    pub half: bool,
+    /// Extra outputs, comma-separated: albedo, normal.
+    #[arg(long, value_delimiter = ',')]
+    pub aov: Vec<AovName>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AovName {
+    Albedo,
+    Normal,
+}
+
+fn parse_rect(s: &str) -> std::result::Result<Rect, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let nums: std::result::Result<Vec<u32>, _> = parts.iter().map(|p| p.trim().parse::<u32>()).collect();
+    match nums {
+        Ok(v) if v.len() == 4 => Ok(Rect { x: v[0], y: v[1], width: v[2], height: v[3] }),
+        _ => Err(format!("expected X,Y,W,H (four non-negative integers), found `{s}`")),
+    }
+}
+
+/// Runs a parsed command line; returns the process exit code.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Render(args) => render_command(args),
+        Command::Run(args) => run_command(args),
+    }
+}
+
+fn stats_path(out: &Path) -> PathBuf {
+    out.with_extension("stats.json")
+}
+
+fn check_output_dir(out: &Path) -> Result<()> {
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(Error::argument("--out", format!("the folder {} does not exist", dir.display())));
+    }
+    Ok(())
+}
+
+fn render_command(args: RenderArgs) -> Result<()> {
+    if args.spp == 0 {
+        return Err(Error::argument("--spp", "expected at least 1 sample per pixel, found 0"));
+    }
+    if args.max_depth == 0 || args.max_depth < -1 {
+        return Err(Error::argument("--max-depth", format!("expected -1 (unbounded) or at least 1, found {}", args.max_depth)));
+    }
+    check_output_dir(&args.out)?;
+    let scene = scene::load_file(&args.scene)?;
+    let settings = RenderSettings {
+        camera: args.camera.clone(),
+        spp: args.spp,
+        seed: args.seed,
+        max_depth: args.max_depth,
+        tile: args.tile,
+        threads: args.threads,
+        aovs: Aovs { albedo: args.aov.contains(&AovName::Albedo), normal: args.aov.contains(&AovName::Normal) },
+    };
+    render_to_file(&scene, &settings, &args.out, args.half, args.stats)
+}
+
+fn render_to_file(scene: &Scene, settings: &RenderSettings, out: &Path, half: bool, print_stats: bool) -> Result<()> {
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let prepared = Prepared::new(scene, settings.camera.as_deref())?;
+    if let Some(t) = settings.tile {
+        render::check_tile(t, prepared.camera.width, prepared.camera.height)?;
+    }
+    if prepared.geometry.degenerate_in_f32 > 0 {
+        eprintln!(
+            "warning: skipped {} triangle(s) that are degenerate at f32 precision relative to camera `{}`",
+            prepared.geometry.degenerate_in_f32, prepared.camera.name
+        );
+    }
+    let rows = settings.tile.map_or(prepared.camera.height, |t| t.height) as u64;
+    let bar = indicatif::ProgressBar::new(rows);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} rows, {elapsed} elapsed, ETA {eta}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("rendering {}", prepared.camera.name));
+    let (image, stats) = render::render_with_progress(&prepared, settings, &|k| bar.inc(k))?;
+    bar.finish_and_clear();
+    let overflow = render::write_exr(&image, out, half)?;
+    if overflow > 0 {
+        eprintln!("warning: {overflow} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them");
+    }
+    if stats.nonfinite_samples_dropped > 0 {
+        eprintln!("warning: {} non-finite sample(s) were dropped", stats.nonfinite_samples_dropped);
+    }
+    let json = serde_json::to_string_pretty(&stats).map_err(|e| Error::Internal(e.to_string()))?;
+    let sp = stats_path(out);
+    crate::atomic::write_bytes_atomically(&sp, json.as_bytes()).map_err(|e| Error::output(&sp, e))?;
+    if print_stats {
+        eprintln!("{stats}");
+    }
+    eprintln!("wrote {} ({} x {}, {} spp) and {}", out.display(), image.window.width, image.window.height, settings.spp, sp.display());
+    Ok(())
+}
+
+fn run_command(args: RunArgs) -> Result<()> {
+    if args.spp == 0 {
+        return Err(Error::argument("--spp", "expected at least 1 sample per pixel, found 0"));
+    }
+    let scene = scene::load_str(EMBEDDED_SCENE, Path::new(EMBEDDED_SCENE_NAME))?;
+    std::fs::create_dir_all(&args.output).map_err(|e| Error::output(&args.output, e))?;
+    let out = args.output.join("cornell-box.exr");
+    let settings = RenderSettings { spp: args.spp, threads: args.threads, ..Default::default() };
+    render_to_file(&scene, &settings, &out, false, true)
+}
+
+/// For messages about the embedded scene.
+pub fn embedded_loc() -> FileLoc {
+    FileLoc::file_only(Path::new(EMBEDDED_SCENE_NAME))
+}

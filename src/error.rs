@@ -1,0 +1,144 @@
+//! Typed errors. Every error a user can cause by writing a bad file carries a [`FileLoc`]
+//! and maps to exit code 2; failures of the machine (a full disk, a worker crash) map to 1.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A position in a user's input file, 1-based like compilers print it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileLoc {
+    pub file: PathBuf,
+    pub line: u64,
+    pub column: u64,
+}
+
+impl FileLoc {
+    pub fn new(file: &Path, line: u64, column: u64) -> Self {
+        FileLoc { file: file.to_path_buf(), line, column }
+    }
+
+    /// The location of a whole file, when no finer position is known.
+    pub fn file_only(file: &Path) -> Self {
+        FileLoc { file: file.to_path_buf(), line: 0, column: 0 }
+    }
+}
+
+impl fmt::Display for FileLoc {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.line, self.column) {
+            (0, _) => write!(f, "{}", self.file.display()),
+            (l, 0) => write!(f, "{}:{}", self.file.display(), l),
+            (l, c) => write!(f, "{}:{}:{}", self.file.display(), l, c),
+        }
+    }
+}
+
+/// Exit codes, documented in the README.
+pub mod exit_code {
+    /// Success.
+    pub const OK: i32 = 0;
+    /// A failure that is not the input's fault (I/O on output, internal error).
+    pub const FAILURE: i32 = 1;
+    /// Bad input: a malformed or inconsistent scene file, a missing input file, a bad flag.
+    pub const BAD_INPUT: i32 = 2;
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The input is wrong at a known place. `snippet` is an optional excerpt of the source
+    /// with a caret under the offending column.
+    #[error("{loc}: {message}")]
+    Input { loc: FileLoc, message: String, snippet: Option<String> },
+
+    /// A command-line value is wrong (no file to point at).
+    #[error("invalid argument {flag}: {message}")]
+    Argument { flag: String, message: String },
+
+    /// Writing an output failed.
+    #[error("failed to write {}: {source}", path.display())]
+    Output { path: PathBuf, source: std::io::Error },
+
+    /// Anything else that went wrong while doing the work.
+    #[error("{0}")]
+    Internal(String),
+}
+
+impl Error {
+    pub fn input(loc: FileLoc, message: impl Into<String>) -> Self {
+        Error::Input { loc, message: message.into(), snippet: None }
+    }
+
+    pub fn argument(flag: &str, message: impl Into<String>) -> Self {
+        Error::Argument { flag: flag.to_string(), message: message.into() }
+    }
+
+    pub fn output(path: &Path, source: std::io::Error) -> Self {
+        Error::Output { path: path.to_path_buf(), source }
+    }
+
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Input { .. } | Error::Argument { .. } => exit_code::BAD_INPUT,
+            Error::Output { .. } | Error::Internal(_) => exit_code::FAILURE,
+        }
+    }
+
+    /// The full text for a terminal: the one-line message, then the snippet if any.
+    pub fn report(&self) -> String {
+        match self {
+            Error::Input { snippet: Some(s), .. } => format!("error: {self}\n{s}"),
+            _ => format!("error: {self}"),
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Turns a serde-saphyr error into an [`Error::Input`] that names `file`.
+pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> Error {
+    let (line, column) = err.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+    let plain = err.without_snippet().to_string();
+    let message = strip_saphyr_prefix(&plain).to_string();
+    let name = file.display().to_string();
+    let rendered = err.render_with_options(serde_saphyr::render_options! { source_name: Some(&name) });
+    // The first rendered line repeats the message; keep only the excerpt below it.
+    let snippet: String = rendered.lines().skip(1).collect::<Vec<_>>().join("\n");
+    Error::Input {
+        loc: FileLoc::new(file, line, column),
+        message,
+        snippet: (!snippet.trim().is_empty()).then_some(snippet),
+    }
+}
+
+/// serde-saphyr prefixes messages with "error: line L column C: "; the location is
+/// printed by [`FileLoc`] already.
+fn strip_saphyr_prefix(s: &str) -> &str {
+    let s = s.strip_prefix("error: ").unwrap_or(s);
+    if let Some(rest) = s.strip_prefix("line ") {
+        if let Some(idx) = rest.find(": ") {
+            let head = &rest[..idx];
+            if head.split(" column ").all(|p| p.chars().all(|c| c.is_ascii_digit())) {
+                return &rest[idx + 2..];
+            }
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saphyr_prefix_is_removed_but_messages_with_colons_survive() {
+        assert_eq!(strip_saphyr_prefix("error: line 4 column 5: unknown field `x`"), "unknown field `x`");
+        assert_eq!(strip_saphyr_prefix("error: expected: a number"), "expected: a number");
+    }
+
+    #[test]
+    fn file_loc_prints_like_a_compiler() {
+        let l = FileLoc::new(Path::new("a/b.yaml"), 3, 7);
+        assert_eq!(l.to_string(), "a/b.yaml:3:7");
+        assert_eq!(FileLoc::file_only(Path::new("x.obj")).to_string(), "x.obj");
+    }
+}

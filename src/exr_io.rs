@@ -1,0 +1,111 @@
+//! OpenEXR reading and writing (through the `exr` crate), with atomic writes.
+
+use crate::atomic::write_atomically;
+use exr::prelude::*;
+use std::path::Path;
+
+/// Sample storage of one output channel.
+pub enum ChannelSamples {
+    F32(Vec<f32>),
+    /// Stored as half floats; the values are given as f32 and converted on write.
+    F16(Vec<f32>),
+}
+
+/// One channel of an image to write, row-major, top row first.
+pub struct OutChannel {
+    pub name: String,
+    pub samples: ChannelSamples,
+}
+
+/// Where a written image sits: its data window inside the full (display) window, so a
+/// tile of an image is a valid EXR that compositing tools place correctly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    pub x: u32,
+    pub y: u32,
+    pub width: u32,
+    pub height: u32,
+    pub full_width: u32,
+    pub full_height: u32,
+}
+
+/// Writes the channels as one scanline EXR (ZIP, increasing line order, so the bytes are a
+/// function of the pixels only). The file appears complete or not at all.
+pub fn write(path: &Path, window: Window, channels: Vec<OutChannel>) -> std::io::Result<()> {
+    let size = (window.width as usize, window.height as usize);
+    let list: Vec<AnyChannel<FlatSamples>> = channels
+        .into_iter()
+        .map(|c| {
+            let samples = match c.samples {
+                ChannelSamples::F32(v) => FlatSamples::F32(v),
+                ChannelSamples::F16(v) => FlatSamples::F16(v.into_iter().map(f16::from_f32).collect()),
+            };
+            AnyChannel::new(c.name.as_str(), samples)
+        })
+        .collect();
+    let mut attributes = LayerAttributes::default();
+    attributes.layer_position = Vec2(window.x as i32, window.y as i32);
+    let encoding = Encoding {
+        compression: Compression::ZIP16,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let layer = Layer::new(size, attributes, encoding, AnyChannels::sort(SmallVec::from_vec(list)));
+    let mut image = Image::from_layer(layer);
+    image.attributes.display_window = IntegerBounds::new(
+        (0, 0),
+        (window.full_width as usize, window.full_height as usize),
+    );
+    write_atomically(path, |file| {
+        let mut buf = std::io::Cursor::new(Vec::new());
+        image.write().to_buffered(&mut buf).map_err(to_io)?;
+        std::io::Write::write_all(file, buf.get_ref())
+    })
+}
+
+fn to_io(e: exr::error::Error) -> std::io::Error {
+    std::io::Error::other(e.to_string())
+}
+
+/// A read image: every channel as f32, row-major, top row first.
+pub struct ExrImage {
+    pub width: usize,
+    pub height: usize,
+    /// Data window origin inside the display window.
+    pub x: i32,
+    pub y: i32,
+    pub channels: Vec<(String, Vec<f32>)>,
+}
+
+impl ExrImage {
+    pub fn channel(&self, name: &str) -> Option<&[f32]> {
+        self.channels.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
+    }
+
+    /// R, G, B as triples, or an error naming the missing channel.
+    pub fn rgb(&self) -> std::result::Result<Vec<[f32; 3]>, String> {
+        let get = |n: &str| self.channel(n).ok_or_else(|| format!("the image has no `{n}` channel"));
+        let (r, g, b) = (get("R")?, get("G")?, get("B")?);
+        Ok((0..self.width * self.height).map(|i| [r[i], g[i], b[i]]).collect())
+    }
+}
+
+/// Reads the first layer of an EXR file, all channels converted to f32.
+pub fn read(path: &Path) -> std::result::Result<ExrImage, String> {
+    let image = read_first_flat_layer_from_file(path).map_err(|e| e.to_string())?;
+    let layer = image.layer_data;
+    let size = layer.size;
+    let channels = layer
+        .channel_data
+        .list
+        .into_iter()
+        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect::<Vec<f32>>()))
+        .collect();
+    Ok(ExrImage {
+        width: size.0,
+        height: size.1,
+        x: layer.attributes.layer_position.0,
+        y: layer.attributes.layer_position.1,
+        channels,
+    })
+}

@@ -1,0 +1,59 @@
+//! The pinhole camera, in render-local (re-centred) coordinates: the camera sits at the
+//! render origin, so primary rays start at exactly (0, 0, 0).
+
+use crate::scene::{Camera, FovAxis};
+use glam::Vec3A;
+
+pub struct CameraRays {
+    left: Vec3A,
+    up: Vec3A,
+    forward: Vec3A,
+    tan_x: f32,
+    tan_y: f32,
+    width: f32,
+    height: f32,
+    near: f32,
+    far: f32,
+}
+
+impl CameraRays {
+    pub fn new(c: &Camera) -> Self {
+        let (w, h) = (c.width as f64, c.height as f64);
+        let t = (c.fov_degrees.to_radians() / 2.0).tan();
+        let along_x = match c.fov_axis {
+            FovAxis::X => true,
+            FovAxis::Y => false,
+            FovAxis::Smaller => w <= h,
+        };
+        let (tan_x, tan_y) = if along_x { (t, t * h / w) } else { (t * w / h, t) };
+        CameraRays {
+            left: Vec3A::from(c.left.as_vec3()),
+            up: Vec3A::from(c.up.as_vec3()),
+            forward: Vec3A::from(c.forward.as_vec3()),
+            tan_x: tan_x as f32,
+            tan_y: tan_y as f32,
+            width: w as f32,
+            height: h as f32,
+            near: c.near as f32,
+            far: c.far as f32,
+        }
+    }
+
+    /// The ray through the film point (x, y) in pixels (0..width, 0..height, row 0 at
+    /// the top): its unit direction and the [tmin, tmax] that clip it to [near, far]
+    /// along the view axis.
+    #[inline]
+    pub fn ray(&self, x: f32, y: f32) -> (Vec3A, f32, f32) {
+        let sx = (2.0 * x / self.width - 1.0) * self.tan_x;
+        let sy = (1.0 - 2.0 * y / self.height) * self.tan_y;
+        let d = (self.forward - self.left * sx + self.up * sy).normalize();
+        let cos = d.dot(self.forward);
+        (d, self.near / cos, self.far / cos)
+    }
+
+    /// Distance along the view axis of a point at `t` along unit direction `d`.
+    #[inline]
+    pub fn depth(&self, d: Vec3A, t: f32) -> f32 {
+        t * d.dot(self.forward)
+    }
+}

@@ -1,0 +1,287 @@
+//! World geometry for ray queries: the scene's triangles re-centred on a render origin,
+//! converted to f32, in an obvhs CWBVH; plus robust spawning of secondary rays.
+//!
+//! Re-centring is what keeps a set placed 1e5 units from the world origin as precise as
+//! one at the origin: f32 carries ~7 digits, so coordinates are made small (relative to
+//! the camera) in f64 before they are rounded. Ray origins are then offset off surfaces by
+//! a bound on the rounding error of the hit point (pbrt-v4's OffsetRayOrigin), which grows
+//! with the magnitude of the coordinates, so the offset is right at any scale.
+
+use crate::scene::Scene;
+use glam::{DVec3, Vec3, Vec3A};
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+use std::time::{Duration, Instant};
+
+pub const NO_INDEX: u32 = u32::MAX;
+
+/// Per-triangle shading data, in BVH order.
+#[derive(Debug, Clone, Copy)]
+pub struct PrimInfo {
+    /// Unit geometric normal of the front side.
+    pub normal: Vec3A,
+    /// Index into the scene's materials, or [`NO_INDEX`] (reflects nothing).
+    pub material: u32,
+    /// Index into the area-light list, or [`NO_INDEX`].
+    pub light: u32,
+    /// Index of the scene mesh it came from.
+    pub mesh: u32,
+}
+
+pub struct Geometry {
+    /// World position that maps to (0, 0, 0) in the f32 coordinates below.
+    pub origin: DVec3,
+    bvh: CwBvh,
+    /// Triangles in BVH leaf order (`bvh.primitive_indices` applied), so traversal reads
+    /// them sequentially.
+    tris: Vec<RtTriangle>,
+    verts: Vec<[Vec3A; 3]>,
+    pub info: Vec<PrimInfo>,
+    pub build_seconds: f64,
+    /// Triangles dropped because they became degenerate in f32 after re-centring.
+    pub degenerate_in_f32: usize,
+}
+
+/// A closest hit, with what shading and spawning need.
+#[derive(Debug, Clone, Copy)]
+pub struct Hit {
+    pub t: f32,
+    /// Index into [`Geometry::info`].
+    pub prim: u32,
+    /// Hit point from barycentric interpolation of the vertices (more precise than o + t d).
+    pub p: Vec3A,
+    /// Conservative bound on the absolute rounding error of `p`, per axis.
+    pub p_error: Vec3A,
+}
+
+#[inline]
+const fn gamma(n: i32) -> f32 {
+    let e = f32::EPSILON * 0.5;
+    (n as f32 * e) / (1.0 - n as f32 * e)
+}
+
+#[inline]
+fn next_float_up(v: f32) -> f32 {
+    if v.is_infinite() && v > 0.0 {
+        return v;
+    }
+    let v = if v == -0.0 { 0.0 } else { v };
+    let bits = v.to_bits();
+    f32::from_bits(if v >= 0.0 { bits + 1 } else { bits - 1 })
+}
+
+#[inline]
+fn next_float_down(v: f32) -> f32 {
+    if v.is_infinite() && v < 0.0 {
+        return v;
+    }
+    let v = if v == 0.0 { -0.0 } else { v };
+    let bits = v.to_bits();
+    f32::from_bits(if v > 0.0 { bits - 1 } else { bits + 1 })
+}
+
+/// Moves `p` off its surface along the normal, to the side `w` points to, by at least its
+/// error bound, so a ray leaving from there can't hit the surface it starts on.
+#[inline]
+pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A {
+    let d = n.abs().dot(p_error);
+    let mut offset = n * d;
+    if w.dot(n) < 0.0 {
+        offset = -offset;
+    }
+    let mut po = p + offset;
+    for i in 0..3 {
+        if offset[i] > 0.0 {
+            po[i] = next_float_up(po[i]);
+        } else if offset[i] < 0.0 {
+            po[i] = next_float_down(po[i]);
+        }
+    }
+    po
+}
+
+impl Geometry {
+    /// Builds the BVH over every mesh of `scene`, re-centred on `origin`. Emissive
+    /// triangles are numbered in BVH order: the k-th one has `light == k`.
+    pub fn build(scene: &Scene, origin: DVec3) -> Geometry {
+        let start = Instant::now();
+        let mut tris = Vec::with_capacity(scene.triangle_count());
+        let mut info = Vec::with_capacity(scene.triangle_count());
+        let mut degenerate = 0;
+        for (mi, mesh) in scene.meshes.iter().enumerate() {
+            let local: Vec<Vec3A> = mesh.positions.iter().map(|p| Vec3A::from((*p - origin).as_vec3())).collect();
+            for t in &mesh.triangles {
+                let [a, b, c] = t.map(|i| local[i as usize]);
+                let n = (b - a).cross(c - a);
+                if !(n.length_squared() > 0.0) || !n.is_finite() {
+                    degenerate += 1;
+                    continue;
+                }
+                tris.push(Triangle { v0: a, v1: b, v2: c });
+                info.push(PrimInfo {
+                    normal: n.normalize(),
+                    material: mesh.material.unwrap_or(NO_INDEX),
+                    light: NO_INDEX,
+                    mesh: mi as u32,
+                });
+            }
+        }
+        let mut core = Duration::default();
+        let bvh = if tris.is_empty() {
+            CwBvh::default()
+        } else {
+            obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut core)
+        };
+        let order = &bvh.primitive_indices;
+        let rt: Vec<RtTriangle> = order.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
+        let verts = order.iter().map(|&i| { let t = &tris[i as usize]; [t.v0, t.v1, t.v2] }).collect();
+        // medium_build() has no spatial splits, so `order` is a permutation: each triangle
+        // appears once and becomes at most one area light.
+        let mut info: Vec<PrimInfo> = order.iter().map(|&i| info[i as usize]).collect();
+        let mut light_index = 0u32;
+        for p in info.iter_mut() {
+            if scene.meshes[p.mesh as usize].emission.is_some() {
+                p.light = light_index;
+                light_index += 1;
+            }
+        }
+        Geometry {
+            origin,
+            bvh,
+            tris: rt,
+            verts,
+            info,
+            build_seconds: start.elapsed().as_secs_f64(),
+            degenerate_in_f32: degenerate,
+        }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Bytes held by the acceleration structure and per-triangle data.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.bvh.nodes.len() * size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.bvh.primitive_indices.len() * 4
+            + self.tris.len() * size_of::<RtTriangle>()
+            + self.verts.len() * size_of::<[Vec3A; 3]>()
+            + self.info.len() * size_of::<PrimInfo>()
+    }
+
+    /// The vertices of triangle `prim` (BVH order), in re-centred coordinates.
+    #[inline]
+    pub fn vertices(&self, prim: u32) -> [Vec3A; 3] {
+        self.verts[prim as usize]
+    }
+
+    /// Closest hit along the ray within [tmin, tmax].
+    #[inline]
+    pub fn intersect(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32) -> Option<Hit> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let ray = Ray::new(origin, dir, tmin, tmax);
+        let mut hit = RayHit::none();
+        if !self.bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
+            return None;
+        }
+        let prim = hit.primitive_id;
+        let tri = &self.tris[prim as usize];
+        let uv = tri.compute_barycentric(&ray);
+        let (b1, b2) = (uv.x, uv.y);
+        let b0 = 1.0 - b1 - b2;
+        let [v0, v1, v2] = self.verts[prim as usize];
+        let p = v0 * b0 + v1 * b1 + v2 * b2;
+        let p_error = ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs()) * gamma(7);
+        Some(Hit { t: hit.t, prim, p, p_error })
+    }
+
+    /// Whether anything blocks the segment from `origin` along `dir` up to `tmax`.
+    /// Uses obvhs' any-hit early exit (`ray_traverse_miss`), not a closest-hit search.
+    #[inline]
+    pub fn occluded(&self, origin: Vec3A, dir: Vec3A, tmax: f32) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        let ray = Ray::new(origin, dir, 0.0, tmax);
+        !self.bvh.ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
+    }
+}
+
+/// `v` rounded to f32 after re-centring; used for lights and cameras too.
+pub fn to_local(v: DVec3, origin: DVec3) -> Vec3 {
+    (v - origin).as_vec3()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::sampler::Rng;
+
+    fn scene_with_triangles(tris: &[[DVec3; 3]]) -> Scene {
+        let mut positions = Vec::new();
+        let mut triangles = Vec::new();
+        for t in tris {
+            let b = positions.len() as u32;
+            positions.extend_from_slice(t);
+            triangles.push([b, b + 1, b + 2]);
+        }
+        Scene {
+            source: "test".into(),
+            materials: vec![],
+            meshes: vec![crate::scene::Mesh { name: "m".into(), positions, triangles, material: None, emission: None }],
+            cameras: vec![],
+            environment: None,
+            sun: None,
+            warnings: vec![],
+        }
+    }
+
+    /// pbrt's shapes_test idea: rays spawned from random hit points on random triangles,
+    /// at every scale, never hit the triangle they leave from.
+    #[test]
+    fn spawned_rays_never_hit_their_own_surface() {
+        let mut rng = Rng::for_sample(1, 2, 3, 4);
+        let mut r = || rng.next_f32() as f64 * 2.0 - 1.0;
+        for scale in [1e-3, 1.0, 1e3, 1e5] {
+            for _ in 0..300 {
+                let centre = DVec3::new(r(), r(), r()) * scale * 10.0;
+                let tri = [0, 1, 2].map(|_| centre + DVec3::new(r(), r(), r()) * scale);
+                let scene = scene_with_triangles(&[tri]);
+                let g = Geometry::build(&scene, DVec3::ZERO);
+                if g.triangle_count() == 0 {
+                    continue;
+                }
+                let n = g.info[0].normal;
+                // Aim at a random point of the triangle from a point in front of it.
+                let (u, v) = ((r() * 0.5 + 0.5) as f32, (r() * 0.5 + 0.5) as f32);
+                let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+                let [a, b, c] = g.vertices(0);
+                let target = a * (1.0 - u - v) + b * u + c * v;
+                let from = target + n * (scale as f32);
+                let dir = (target - from).normalize();
+                let Some(hit) = g.intersect(from, dir, 0.0, f32::INFINITY) else { continue };
+                for _ in 0..10 {
+                    let w = Vec3A::new(r() as f32, r() as f32, r() as f32).normalize();
+                    let o = offset_ray_origin(hit.p, hit.p_error, n, w);
+                    assert!(g.intersect(o, w, 0.0, f32::INFINITY).is_none(), "self-hit at scale {scale}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn barycentric_hit_point_agrees_with_ray_point() {
+        let scene = scene_with_triangles(&[[DVec3::new(-1.0, -1.0, 0.0), DVec3::new(2.0, -1.0, 0.0), DVec3::new(-1.0, 3.0, 0.0)]]);
+        let g = Geometry::build(&scene, DVec3::ZERO);
+        let o = Vec3A::new(0.25, 0.5, 5.0);
+        let d = Vec3A::new(0.1, -0.05, -1.0).normalize();
+        let hit = g.intersect(o, d, 0.0, f32::INFINITY).unwrap();
+        assert!((hit.p - (o + d * hit.t)).length() < 1e-5, "{:?} vs {:?}", hit.p, o + d * hit.t);
+    }
+}

@@ -1,0 +1,285 @@
+//! The renderer: scene + settings -> image of radiance, alpha and depth, with statistics.
+//!
+//! Determinism: each sample's random stream depends only on (pixel, sample index, seed),
+//! pixels are independent, and each pixel's samples are summed in order, so any region
+//! of the image renders to the same bits whatever the tiling or the thread count.
+
+pub mod camera;
+pub mod distribution;
+pub mod geometry;
+pub mod integrator;
+pub mod lights;
+pub mod sampler;
+pub mod stats;
+
+use crate::error::{Error, Result};
+use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
+use crate::scene::Scene;
+use camera::CameraRays;
+use geometry::Geometry;
+use glam::Vec3A;
+use integrator::{trace, RayCounts, SceneView};
+use lights::Lights;
+use rayon::prelude::*;
+use sampler::Rng;
+pub use stats::RenderStats;
+use std::path::Path;
+use std::time::Instant;
+
+/// A rectangle of the image, in pixels of the full image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Rect {
+    pub x: u32,
+    pub y: u32,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Optional outputs beyond RGBA and Z.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Aovs {
+    pub albedo: bool,
+    pub normal: bool,
+}
+
+#[derive(Debug, Clone)]
+pub struct RenderSettings {
+    /// Camera name; `None` takes the scene's first camera.
+    pub camera: Option<String>,
+    pub spp: u32,
+    pub seed: u64,
+    /// Mitsuba's meaning: -1 unbounded, 1 emitters only, 2 direct light, ...
+    pub max_depth: i32,
+    /// Render only this rectangle; `None` renders the whole image.
+    pub tile: Option<Rect>,
+    /// Worker threads; 0 uses all cores.
+    pub threads: usize,
+    pub aovs: Aovs,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings { camera: None, spp: 16, seed: 0, max_depth: -1, tile: None, threads: 0, aovs: Aovs::default() }
+    }
+}
+
+/// A rendered region: row-major, top row first.
+pub struct Image {
+    /// The region and the full image it belongs to.
+    pub window: Window,
+    /// Linear RGB radiance and alpha (fraction of samples whose camera ray hit a surface).
+    pub rgba: Vec<[f32; 4]>,
+    /// Distance along the camera's forward axis to the surface seen through the pixel
+    /// centre; +inf where that ray escapes.
+    pub z: Vec<f32>,
+    pub albedo: Option<Vec<[f32; 3]>>,
+    pub normal: Option<Vec<[f32; 3]>>,
+}
+
+/// Everything a render needs that does not depend on the pixels: built once, reusable
+/// for many tiles of the same camera.
+pub struct Prepared<'s> {
+    pub scene: &'s Scene,
+    pub camera: &'s crate::scene::Camera,
+    pub geometry: Geometry,
+    pub lights: Lights,
+}
+
+impl<'s> Prepared<'s> {
+    pub fn new(scene: &'s Scene, camera: Option<&str>) -> Result<Self> {
+        let camera = match camera {
+            Some(name) => scene.camera(name).ok_or_else(|| {
+                let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
+                Error::argument("--camera", format!("the scene has no camera `{name}`; it has: {}", names.join(", ")))
+            })?,
+            None => scene.cameras.first().ok_or_else(|| {
+                Error::input(crate::error::FileLoc::file_only(&scene.source), "the scene defines no camera (add one under `cameras:`)")
+            })?,
+        };
+        // Re-centre on the camera: its rays start at the origin, where f32 is densest.
+        let geometry = Geometry::build(scene, camera.position);
+        let lights = Lights::build(scene, &geometry);
+        Ok(Prepared { scene, camera, geometry, lights })
+    }
+}
+
+pub fn check_tile(tile: Rect, width: u32, height: u32) -> Result<()> {
+    if tile.width == 0 || tile.height == 0 || tile.x as u64 + tile.width as u64 > width as u64 || tile.y as u64 + tile.height as u64 > height as u64 {
+        return Err(Error::argument(
+            "--tile",
+            format!("{},{},{},{} is not a non-empty rectangle inside the {width}x{height} image", tile.x, tile.y, tile.width, tile.height),
+        ));
+    }
+    Ok(())
+}
+
+/// Renders with settings already checked. Returns the image and its statistics.
+pub fn render(prepared: &Prepared, settings: &RenderSettings) -> Result<(Image, RenderStats)> {
+    render_with_progress(prepared, settings, &|_| {})
+}
+
+/// As [`render`], calling `on_rows(k)` as each batch of `k` rows finishes (from worker
+/// threads, in no particular order): for progress bars.
+pub fn render_with_progress(
+    prepared: &Prepared,
+    settings: &RenderSettings,
+    on_rows: &(dyn Fn(u64) + Sync),
+) -> Result<(Image, RenderStats)> {
+    let cam = prepared.camera;
+    if settings.spp == 0 {
+        return Err(Error::argument("--spp", "expected at least 1 sample per pixel"));
+    }
+    let tile = settings.tile.unwrap_or(Rect { x: 0, y: 0, width: cam.width, height: cam.height });
+    check_tile(tile, cam.width, cam.height)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads)
+        .build()
+        .map_err(|e| Error::Internal(format!("cannot start render threads: {e}")))?;
+    let threads = pool.current_num_threads();
+
+    let wall = Instant::now();
+    let cpu = crate::cpu_time::process_cpu_seconds();
+    let view = SceneView::new(&prepared.geometry, &prepared.lights, &prepared.scene.materials);
+    let rays_gen = CameraRays::new(cam);
+    let rows: Vec<(RowOut, RayCounts, u64)> = pool.install(|| {
+        (tile.y..tile.y + tile.height)
+            .into_par_iter()
+            .map(|y| {
+                let row = render_row(&view, &rays_gen, settings, tile, y);
+                on_rows(1);
+                row
+            })
+            .collect()
+    });
+    let wall_seconds = wall.elapsed().as_secs_f64();
+    let cpu_seconds = crate::cpu_time::process_cpu_seconds() - cpu;
+
+    let n = (tile.width * tile.height) as usize;
+    let mut image = Image {
+        window: Window { x: tile.x, y: tile.y, width: tile.width, height: tile.height, full_width: cam.width, full_height: cam.height },
+        rgba: Vec::with_capacity(n),
+        z: Vec::with_capacity(n),
+        albedo: settings.aovs.albedo.then(|| Vec::with_capacity(n)),
+        normal: settings.aovs.normal.then(|| Vec::with_capacity(n)),
+    };
+    let mut rays = RayCounts::default();
+    let mut dropped = 0;
+    for (row, r, d) in rows {
+        image.rgba.extend(row.rgba);
+        image.z.extend(row.z);
+        if let Some(a) = image.albedo.as_mut() {
+            a.extend(row.albedo);
+        }
+        if let Some(a) = image.normal.as_mut() {
+            a.extend(row.normal);
+        }
+        rays += r;
+        dropped += d;
+    }
+    let stats = RenderStats {
+        camera: cam.name.clone(),
+        resolution: [cam.width, cam.height],
+        tile,
+        spp: settings.spp,
+        seed: settings.seed,
+        max_depth: settings.max_depth,
+        threads,
+        samples: n as u64 * settings.spp as u64,
+        nonfinite_samples_dropped: dropped,
+        camera_rays: rays.camera,
+        extension_rays: rays.extension,
+        shadow_rays: rays.shadow,
+        depth_rays: n as u64,
+        wall_seconds,
+        cpu_seconds,
+        triangles: prepared.geometry.triangle_count() as u64,
+        bvh_build_seconds: prepared.geometry.build_seconds,
+        bvh_memory_bytes: prepared.geometry.memory_bytes() as u64,
+        warnings: prepared.scene.warnings.clone(),
+    };
+    Ok((image, stats))
+}
+
+#[derive(Default)]
+struct RowOut {
+    rgba: Vec<[f32; 4]>,
+    z: Vec<f32>,
+    albedo: Vec<[f32; 3]>,
+    normal: Vec<[f32; 3]>,
+}
+
+fn render_row(view: &SceneView, cam: &CameraRays, s: &RenderSettings, tile: Rect, y: u32) -> (RowOut, RayCounts, u64) {
+    let mut out = RowOut::default();
+    let mut rays = RayCounts::default();
+    let mut dropped = 0u64;
+    for x in tile.x..tile.x + tile.width {
+        let mut sum = [0f64; 3];
+        let mut hits = 0u32;
+        let mut kept = 0u32;
+        let mut albedo = Vec3A::ZERO;
+        let mut normal = Vec3A::ZERO;
+        for i in 0..s.spp {
+            let mut rng = Rng::for_sample(x, y, i, s.seed);
+            let (fx, fy) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
+            let (d, tmin, tmax) = cam.ray(fx, fy);
+            let p = trace(view, &mut rng, d, tmin, tmax, s.max_depth, &mut rays);
+            hits += p.hit as u32;
+            albedo += p.albedo;
+            normal += p.normal;
+            if p.radiance.is_finite() {
+                kept += 1;
+                sum[0] += p.radiance.x as f64;
+                sum[1] += p.radiance.y as f64;
+                sum[2] += p.radiance.z as f64;
+            } else {
+                dropped += 1;
+            }
+        }
+        let inv = if kept > 0 { 1.0 / kept as f64 } else { 0.0 };
+        out.rgba.push([(sum[0] * inv) as f32, (sum[1] * inv) as f32, (sum[2] * inv) as f32, hits as f32 / s.spp as f32]);
+        if s.aovs.albedo {
+            out.albedo.push((albedo / s.spp as f32).to_array());
+        }
+        if s.aovs.normal {
+            out.normal.push(normal.normalize_or_zero().to_array());
+        }
+        // Depth through the pixel centre: one deterministic ray, so Z is exact and the
+        // same for any spp (what a Facade bake re-projects).
+        let (d, tmin, tmax) = cam.ray(x as f32 + 0.5, y as f32 + 0.5);
+        let z = view.geometry.intersect(Vec3A::ZERO, d, tmin, tmax).map_or(f32::INFINITY, |h| cam.depth(d, h.t));
+        out.z.push(z);
+    }
+    (out, rays, dropped)
+}
+
+/// Writes R, G, B, A (f32, or half if `half`), Z (always f32) and any AOVs to `path`.
+/// Returns how many values were too large for half floats (written as +inf).
+pub fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64> {
+    let mut overflow = 0u64;
+    let color = |c: usize, overflow: &mut u64| -> ChannelSamples {
+        let v: Vec<f32> = image.rgba.iter().map(|p| p[c]).collect();
+        if half {
+            *overflow += v.iter().filter(|x| x.abs() > 65504.0).count() as u64;
+            ChannelSamples::F16(v)
+        } else {
+            ChannelSamples::F32(v)
+        }
+    };
+    let mut channels = vec![
+        OutChannel { name: "R".into(), samples: color(0, &mut overflow) },
+        OutChannel { name: "G".into(), samples: color(1, &mut overflow) },
+        OutChannel { name: "B".into(), samples: color(2, &mut overflow) },
+        OutChannel { name: "A".into(), samples: color(3, &mut overflow) },
+        OutChannel { name: "Z".into(), samples: ChannelSamples::F32(image.z.clone()) },
+    ];
+    for (prefix, aov) in [("albedo", &image.albedo), ("normal", &image.normal)] {
+        if let Some(v) = aov {
+            let names = if prefix == "albedo" { ["R", "G", "B"] } else { ["X", "Y", "Z"] };
+            for (c, suffix) in names.iter().enumerate() {
+                channels.push(OutChannel { name: format!("{prefix}.{suffix}"), samples: ChannelSamples::F32(v.iter().map(|p| p[c]).collect()) });
+            }
+        }
+    }
+    exr_io::write(path, image.window, channels).map_err(|e| Error::output(path, e))?;
+    Ok(overflow)
+}

@@ -1,0 +1,10 @@
+//! One integration-test binary (as ripgrep does); each module guards one behaviour.
+
+mod common;
+
+mod cli;
+mod closed_form;
+mod determinism;
+mod mitsuba_reference;
+mod robustness;
+mod scene_errors;
