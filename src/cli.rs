@@ -12,7 +12,11 @@ pub const EMBEDDED_SCENE: &str = include_str!("../examples/cornell-box/scene.yam
 pub const EMBEDDED_SCENE_NAME: &str = "<embedded>/examples/cornell-box/scene.yaml";
 
 #[derive(Parser, Debug)]
-#[command(name = "facade", version, about = "Render film sets and replace them with Facades")]
+#[command(
+    name = "facade",
+    version,
+    about = "Render film sets and replace them with Facades"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -84,10 +88,18 @@ pub enum AovName {
 
 fn parse_rect(s: &str) -> std::result::Result<Rect, String> {
     let parts: Vec<&str> = s.split(',').collect();
-    let nums: std::result::Result<Vec<u32>, _> = parts.iter().map(|p| p.trim().parse::<u32>()).collect();
+    let nums: std::result::Result<Vec<u32>, _> =
+        parts.iter().map(|p| p.trim().parse::<u32>()).collect();
     match nums {
-        Ok(v) if v.len() == 4 => Ok(Rect { x: v[0], y: v[1], width: v[2], height: v[3] }),
-        _ => Err(format!("expected X,Y,W,H (four non-negative integers), found `{s}`")),
+        Ok(v) if v.len() == 4 => Ok(Rect {
+            x: v[0],
+            y: v[1],
+            width: v[2],
+            height: v[3],
+        }),
+        _ => Err(format!(
+            "expected X,Y,W,H (four non-negative integers), found `{s}`"
+        )),
     }
 }
 
@@ -104,19 +116,34 @@ fn stats_path(out: &Path) -> PathBuf {
 }
 
 fn check_output_dir(out: &Path) -> Result<()> {
-    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !dir.is_dir() {
-        return Err(Error::argument("--out", format!("the folder {} does not exist", dir.display())));
+        return Err(Error::argument(
+            "--out",
+            format!("the folder {} does not exist", dir.display()),
+        ));
     }
     Ok(())
 }
 
 fn render_command(args: RenderArgs) -> Result<()> {
     if args.spp == 0 {
-        return Err(Error::argument("--spp", "expected at least 1 sample per pixel, found 0"));
+        return Err(Error::argument(
+            "--spp",
+            "expected at least 1 sample per pixel, found 0",
+        ));
     }
     if args.max_depth == 0 || args.max_depth < -1 {
-        return Err(Error::argument("--max-depth", format!("expected -1 (unbounded) or at least 1, found {}", args.max_depth)));
+        return Err(Error::argument(
+            "--max-depth",
+            format!(
+                "expected -1 (unbounded) or at least 1, found {}",
+                args.max_depth
+            ),
+        ));
     }
     check_output_dir(&args.out)?;
     let scene = scene::load_file(&args.scene)?;
@@ -127,12 +154,21 @@ fn render_command(args: RenderArgs) -> Result<()> {
         max_depth: args.max_depth,
         tile: args.tile,
         threads: args.threads,
-        aovs: Aovs { albedo: args.aov.contains(&AovName::Albedo), normal: args.aov.contains(&AovName::Normal) },
+        aovs: Aovs {
+            albedo: args.aov.contains(&AovName::Albedo),
+            normal: args.aov.contains(&AovName::Normal),
+        },
     };
     render_to_file(&scene, &settings, &args.out, args.half, args.stats)
 }
 
-fn render_to_file(scene: &Scene, settings: &RenderSettings, out: &Path, half: bool, print_stats: bool) -> Result<()> {
+fn render_to_file(
+    scene: &Scene,
+    settings: &RenderSettings,
+    out: &Path,
+    half: bool,
+    print_stats: bool,
+) -> Result<()> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -149,38 +185,60 @@ fn render_to_file(scene: &Scene, settings: &RenderSettings, out: &Path, half: bo
     let rows = settings.tile.map_or(prepared.camera.height, |t| t.height) as u64;
     let bar = indicatif::ProgressBar::new(rows);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} rows, {elapsed} elapsed, ETA {eta}")
-            .unwrap()
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} rows, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
     );
     bar.set_message(format!("rendering {}", prepared.camera.name));
     let (image, stats) = render::render_with_progress(&prepared, settings, &|k| bar.inc(k))?;
     bar.finish_and_clear();
     let overflow = render::write_exr(&image, out, half)?;
     if overflow > 0 {
-        eprintln!("warning: {overflow} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them");
+        eprintln!(
+            "warning: {overflow} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them"
+        );
     }
     if stats.nonfinite_samples_dropped > 0 {
-        eprintln!("warning: {} non-finite sample(s) were dropped", stats.nonfinite_samples_dropped);
+        eprintln!(
+            "warning: {} non-finite sample(s) were dropped",
+            stats.nonfinite_samples_dropped
+        );
     }
     let json = serde_json::to_string_pretty(&stats).map_err(|e| Error::Internal(e.to_string()))?;
     let sp = stats_path(out);
-    crate::atomic::write_bytes_atomically(&sp, json.as_bytes()).map_err(|e| Error::output(&sp, e))?;
+    crate::atomic::write_bytes_atomically(&sp, json.as_bytes())
+        .map_err(|e| Error::output(&sp, e))?;
     if print_stats {
         eprintln!("{stats}");
     }
-    eprintln!("wrote {} ({} x {}, {} spp) and {}", out.display(), image.window.width, image.window.height, settings.spp, sp.display());
+    eprintln!(
+        "wrote {} ({} x {}, {} spp) and {}",
+        out.display(),
+        image.window.width,
+        image.window.height,
+        settings.spp,
+        sp.display()
+    );
     Ok(())
 }
 
 fn run_command(args: RunArgs) -> Result<()> {
     if args.spp == 0 {
-        return Err(Error::argument("--spp", "expected at least 1 sample per pixel, found 0"));
+        return Err(Error::argument(
+            "--spp",
+            "expected at least 1 sample per pixel, found 0",
+        ));
     }
     let scene = scene::load_str(EMBEDDED_SCENE, Path::new(EMBEDDED_SCENE_NAME))?;
     std::fs::create_dir_all(&args.output).map_err(|e| Error::output(&args.output, e))?;
     let out = args.output.join("cornell-box.exr");
-    let settings = RenderSettings { spp: args.spp, threads: args.threads, ..Default::default() };
+    let settings = RenderSettings {
+        spp: args.spp,
+        threads: args.threads,
+        ..Default::default()
+    };
     render_to_file(&scene, &settings, &out, false, true)
 }
 

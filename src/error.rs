@@ -14,12 +14,20 @@ pub struct FileLoc {
 
 impl FileLoc {
     pub fn new(file: &Path, line: u64, column: u64) -> Self {
-        FileLoc { file: file.to_path_buf(), line, column }
+        FileLoc {
+            file: file.to_path_buf(),
+            line,
+            column,
+        }
     }
 
     /// The location of a whole file, when no finer position is known.
     pub fn file_only(file: &Path) -> Self {
-        FileLoc { file: file.to_path_buf(), line: 0, column: 0 }
+        FileLoc {
+            file: file.to_path_buf(),
+            line: 0,
+            column: 0,
+        }
     }
 }
 
@@ -48,7 +56,11 @@ pub enum Error {
     /// The input is wrong at a known place. `snippet` is an optional excerpt of the source
     /// with a caret under the offending column.
     #[error("{loc}: {message}")]
-    Input { loc: FileLoc, message: String, snippet: Option<String> },
+    Input {
+        loc: FileLoc,
+        message: String,
+        snippet: Option<String>,
+    },
 
     /// A command-line value is wrong (no file to point at).
     #[error("invalid argument {flag}: {message}")]
@@ -56,7 +68,10 @@ pub enum Error {
 
     /// Writing an output failed.
     #[error("failed to write {}: {source}", path.display())]
-    Output { path: PathBuf, source: std::io::Error },
+    Output {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 
     /// Anything else that went wrong while doing the work.
     #[error("{0}")]
@@ -65,15 +80,25 @@ pub enum Error {
 
 impl Error {
     pub fn input(loc: FileLoc, message: impl Into<String>) -> Self {
-        Error::Input { loc, message: message.into(), snippet: None }
+        Error::Input {
+            loc,
+            message: message.into(),
+            snippet: None,
+        }
     }
 
     pub fn argument(flag: &str, message: impl Into<String>) -> Self {
-        Error::Argument { flag: flag.to_string(), message: message.into() }
+        Error::Argument {
+            flag: flag.to_string(),
+            message: message.into(),
+        }
     }
 
     pub fn output(path: &Path, source: std::io::Error) -> Self {
-        Error::Output { path: path.to_path_buf(), source }
+        Error::Output {
+            path: path.to_path_buf(),
+            source,
+        }
     }
 
     pub fn exit_code(&self) -> i32 {
@@ -86,7 +111,9 @@ impl Error {
     /// The full text for a terminal: the one-line message, then the snippet if any.
     pub fn report(&self) -> String {
         match self {
-            Error::Input { snippet: Some(s), .. } => format!("error: {self}\n{s}"),
+            Error::Input {
+                snippet: Some(s), ..
+            } => format!("error: {self}\n{s}"),
             _ => format!("error: {self}"),
         }
     }
@@ -96,11 +123,15 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Turns a serde-saphyr error into an [`Error::Input`] that names `file`.
 pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> Error {
-    let (line, column) = err.location().map(|l| (l.line(), l.column())).unwrap_or((0, 0));
+    let (line, column) = err
+        .location()
+        .map(|l| (l.line(), l.column()))
+        .unwrap_or((0, 0));
     let plain = err.without_snippet().to_string();
     let message = strip_saphyr_prefix(&plain).to_string();
     let name = file.display().to_string();
-    let rendered = err.render_with_options(serde_saphyr::render_options! { source_name: Some(&name) });
+    let rendered =
+        err.render_with_options(serde_saphyr::render_options! { source_name: Some(&name) });
     // The first rendered line repeats the message; keep only the excerpt below it.
     let snippet: String = rendered.lines().skip(1).collect::<Vec<_>>().join("\n");
     Error::Input {
@@ -110,17 +141,26 @@ pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> Error {
     }
 }
 
-/// serde-saphyr prefixes messages with "error: line L column C: "; the location is
-/// printed by [`FileLoc`] already.
+/// serde-saphyr prefixes messages with "error: line L column C: " and some end with
+/// " at line L, column C"; the location is printed by [`FileLoc`] already.
 fn strip_saphyr_prefix(s: &str) -> &str {
     let s = s.strip_prefix("error: ").unwrap_or(s);
-    if let Some(rest) = s.strip_prefix("line ") {
-        if let Some(idx) = rest.find(": ") {
-            let head = &rest[..idx];
-            if head.split(" column ").all(|p| p.chars().all(|c| c.is_ascii_digit())) {
-                return &rest[idx + 2..];
-            }
+    let s = match s.rfind(" at line ") {
+        Some(i)
+            if s[i + 9..]
+                .split(", column ")
+                .all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit())) =>
+        {
+            &s[..i]
         }
+        _ => s,
+    };
+    if let Some((head, rest)) = s.strip_prefix("line ").and_then(|r| r.split_once(": "))
+        && head
+            .split(" column ")
+            .all(|p| p.chars().all(|c| c.is_ascii_digit()))
+    {
+        return rest;
     }
     s
 }
@@ -131,8 +171,20 @@ mod tests {
 
     #[test]
     fn saphyr_prefix_is_removed_but_messages_with_colons_survive() {
-        assert_eq!(strip_saphyr_prefix("error: line 4 column 5: unknown field `x`"), "unknown field `x`");
-        assert_eq!(strip_saphyr_prefix("error: expected: a number"), "expected: a number");
+        assert_eq!(
+            strip_saphyr_prefix("error: line 4 column 5: unknown field `x`"),
+            "unknown field `x`"
+        );
+        assert_eq!(
+            strip_saphyr_prefix("error: expected: a number"),
+            "expected: a number"
+        );
+        assert_eq!(
+            strip_saphyr_prefix(
+                "error: line 2 column 57: invalid floating point at line 2, column 57"
+            ),
+            "invalid floating point"
+        );
     }
 
     #[test]

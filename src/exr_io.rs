@@ -38,19 +38,28 @@ pub fn write(path: &Path, window: Window, channels: Vec<OutChannel>) -> std::io:
         .map(|c| {
             let samples = match c.samples {
                 ChannelSamples::F32(v) => FlatSamples::F32(v),
-                ChannelSamples::F16(v) => FlatSamples::F16(v.into_iter().map(f16::from_f32).collect()),
+                ChannelSamples::F16(v) => {
+                    FlatSamples::F16(v.into_iter().map(f16::from_f32).collect())
+                }
             };
             AnyChannel::new(c.name.as_str(), samples)
         })
         .collect();
-    let mut attributes = LayerAttributes::default();
-    attributes.layer_position = Vec2(window.x as i32, window.y as i32);
+    let attributes = LayerAttributes {
+        layer_position: Vec2(window.x as i32, window.y as i32),
+        ..Default::default()
+    };
     let encoding = Encoding {
         compression: Compression::ZIP16,
         blocks: Blocks::ScanLines,
         line_order: LineOrder::Increasing,
     };
-    let layer = Layer::new(size, attributes, encoding, AnyChannels::sort(SmallVec::from_vec(list)));
+    let layer = Layer::new(
+        size,
+        attributes,
+        encoding,
+        AnyChannels::sort(SmallVec::from_vec(list)),
+    );
     let mut image = Image::from_layer(layer);
     image.attributes.display_window = IntegerBounds::new(
         (0, 0),
@@ -79,14 +88,22 @@ pub struct ExrImage {
 
 impl ExrImage {
     pub fn channel(&self, name: &str) -> Option<&[f32]> {
-        self.channels.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
+        self.channels
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
     }
 
     /// R, G, B as triples, or an error naming the missing channel.
     pub fn rgb(&self) -> std::result::Result<Vec<[f32; 3]>, String> {
-        let get = |n: &str| self.channel(n).ok_or_else(|| format!("the image has no `{n}` channel"));
+        let get = |n: &str| {
+            self.channel(n)
+                .ok_or_else(|| format!("the image has no `{n}` channel"))
+        };
         let (r, g, b) = (get("R")?, get("G")?, get("B")?);
-        Ok((0..self.width * self.height).map(|i| [r[i], g[i], b[i]]).collect())
+        Ok((0..self.width * self.height)
+            .map(|i| [r[i], g[i], b[i]])
+            .collect())
     }
 }
 
@@ -99,7 +116,12 @@ pub fn read(path: &Path) -> std::result::Result<ExrImage, String> {
         .channel_data
         .list
         .into_iter()
-        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect::<Vec<f32>>()))
+        .map(|c| {
+            (
+                c.name.to_string(),
+                c.sample_data.values_as_f32().collect::<Vec<f32>>(),
+            )
+        })
         .collect();
     Ok(ExrImage {
         width: size.0,

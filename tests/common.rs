@@ -11,7 +11,11 @@ pub fn repo() -> PathBuf {
 /// `../shared/` beside the checkout. CI has it; a test that needs it fails loudly if not.
 pub fn shared() -> PathBuf {
     let p = repo().join("../shared");
-    assert!(p.is_dir(), "../shared/ is missing beside the checkout ({}); the reference tests need it", p.display());
+    assert!(
+        p.is_dir(),
+        "../shared/ is missing beside the checkout ({}); the reference tests need it",
+        p.display()
+    );
     p
 }
 

@@ -14,10 +14,12 @@ pub struct CameraRays {
     height: f32,
     near: f32,
     far: f32,
+    world_per_local: f32,
 }
 
 impl CameraRays {
-    pub fn new(c: &Camera) -> Self {
+    /// `scale` is the geometry's local units per world unit (see `Geometry::scale`).
+    pub fn new(c: &Camera, scale: f64) -> Self {
         let (w, h) = (c.width as f64, c.height as f64);
         let t = (c.fov_degrees.to_radians() / 2.0).tan();
         let along_x = match c.fov_axis {
@@ -25,7 +27,11 @@ impl CameraRays {
             FovAxis::Y => false,
             FovAxis::Smaller => w <= h,
         };
-        let (tan_x, tan_y) = if along_x { (t, t * h / w) } else { (t * w / h, t) };
+        let (tan_x, tan_y) = if along_x {
+            (t, t * h / w)
+        } else {
+            (t * w / h, t)
+        };
         CameraRays {
             left: Vec3A::from(c.left.as_vec3()),
             up: Vec3A::from(c.up.as_vec3()),
@@ -34,8 +40,9 @@ impl CameraRays {
             tan_y: tan_y as f32,
             width: w as f32,
             height: h as f32,
-            near: c.near as f32,
-            far: c.far as f32,
+            near: (c.near * scale) as f32,
+            far: (c.far * scale) as f32,
+            world_per_local: (1.0 / scale) as f32,
         }
     }
 
@@ -51,9 +58,9 @@ impl CameraRays {
         (d, self.near / cos, self.far / cos)
     }
 
-    /// Distance along the view axis of a point at `t` along unit direction `d`.
+    /// World distance along the view axis of a point at local `t` along unit direction `d`.
     #[inline]
     pub fn depth(&self, d: Vec3A, t: f32) -> f32 {
-        t * d.dot(self.forward)
+        t * d.dot(self.forward) * self.world_per_local
     }
 }

@@ -4,8 +4,8 @@
 /// A discrete distribution over `n` bins with a continuous extension on [0, 1).
 #[derive(Debug, Clone)]
 pub struct Distribution1D {
-    /// The (unnormalised) weights.
-    func: Vec<f32>,
+    /// Number of bins.
+    n: usize,
     /// Normalised cumulative sums, `cdf[0] = 0`, `cdf[n] = 1`.
     cdf: Vec<f64>,
     total: f64,
@@ -13,8 +13,10 @@ pub struct Distribution1D {
 
 impl Distribution1D {
     /// Weights must be finite and non-negative. If they sum to zero, the distribution is
-    /// uniform (callers that need "no light at all" check `total()` themselves).
-    pub fn new(weights: Vec<f32>) -> Self {
+    /// uniform (callers that need "no light at all" check `total()` themselves). They are
+    /// f64 so that powers of extreme emitters (radiance near f32::MAX times area) neither
+    /// overflow nor lose the small ones beside them.
+    pub fn new(weights: Vec<f64>) -> Self {
         let n = weights.len();
         assert!(n > 0, "a distribution needs at least one bin");
         let mut cdf = Vec::with_capacity(n + 1);
@@ -22,31 +24,29 @@ impl Distribution1D {
         let mut acc = 0.0f64;
         for w in &weights {
             debug_assert!(w.is_finite() && *w >= 0.0);
-            acc += *w as f64;
+            acc += *w;
             cdf.push(acc);
         }
         let total = acc;
-        let func = if total > 0.0 {
+        if total > 0.0 {
             for c in cdf.iter_mut() {
                 *c /= total;
             }
-            weights
         } else {
             for (i, c) in cdf.iter_mut().enumerate() {
                 *c = i as f64 / n as f64;
             }
-            vec![1.0; n]
-        };
+        }
         *cdf.last_mut().unwrap() = 1.0;
-        Distribution1D { func, cdf, total }
+        Distribution1D { n, cdf, total }
     }
 
     pub fn len(&self) -> usize {
-        self.func.len()
+        self.n
     }
 
     pub fn is_empty(&self) -> bool {
-        self.func.is_empty()
+        self.n == 0
     }
 
     pub fn total(&self) -> f64 {
@@ -58,7 +58,7 @@ impl Distribution1D {
     fn find(&self, u: f64) -> usize {
         // Largest i with cdf[i] <= u, skipping empty bins.
         let i = self.cdf.partition_point(|&c| c <= u);
-        i.saturating_sub(1).min(self.func.len() - 1)
+        i.saturating_sub(1).min(self.n - 1)
     }
 
     /// Probability of choosing bin `i`.
@@ -74,7 +74,11 @@ impl Distribution1D {
         let u = u as f64;
         let i = self.find(u);
         let (lo, hi) = (self.cdf[i], self.cdf[i + 1]);
-        let remapped = if hi > lo { ((u - lo) / (hi - lo)).min(1.0 - f64::EPSILON) } else { 0.0 };
+        let remapped = if hi > lo {
+            ((u - lo) / (hi - lo)).min(1.0 - f64::EPSILON)
+        } else {
+            0.0
+        };
         (i, (hi - lo) as f32, remapped as f32)
     }
 
@@ -82,7 +86,7 @@ impl Distribution1D {
     #[inline]
     pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
         let (i, pmf, du) = self.sample_discrete(u);
-        let n = self.func.len() as f32;
+        let n = self.n as f32;
         let x = ((i as f32 + du) / n).min(1.0 - f32::EPSILON);
         (x, pmf * n, i)
     }
@@ -90,7 +94,7 @@ impl Distribution1D {
     /// Density at a point of [0, 1) (the continuous extension).
     #[inline]
     pub fn pdf_continuous(&self, x: f32) -> f32 {
-        let n = self.func.len();
+        let n = self.n;
         let i = ((x * n as f32) as usize).min(n - 1);
         self.pmf(i) * n as f32
     }
@@ -105,11 +109,13 @@ pub struct Distribution2D {
 }
 
 impl Distribution2D {
-    pub fn new(weights: &[f32], width: usize, height: usize) -> Self {
+    pub fn new(weights: &[f64], width: usize, height: usize) -> Self {
         assert_eq!(weights.len(), width * height);
-        let rows: Vec<Distribution1D> =
-            weights.chunks_exact(width).map(|r| Distribution1D::new(r.to_vec())).collect();
-        let marginal = Distribution1D::new(rows.iter().map(|r| r.total() as f32).collect());
+        let rows: Vec<Distribution1D> = weights
+            .chunks_exact(width)
+            .map(|r| Distribution1D::new(r.to_vec()))
+            .collect();
+        let marginal = Distribution1D::new(rows.iter().map(|r| r.total()).collect());
         Distribution2D { rows, marginal }
     }
 
@@ -151,7 +157,7 @@ mod tests {
 
     #[test]
     fn pdf_2d_integrates_to_one_and_matches_sampling() {
-        let w: Vec<f32> = (0..12).map(|i| (i % 5) as f32 + 0.5).collect();
+        let w: Vec<f64> = (0..12).map(|i| (i % 5) as f64 + 0.5).collect();
         let d = Distribution2D::new(&w, 4, 3);
         let n = 200;
         let mut integral = 0.0;

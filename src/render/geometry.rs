@@ -8,12 +8,12 @@
 //! with the magnitude of the coordinates, so the offset is right at any scale.
 
 use crate::scene::Scene;
-use glam::{DVec3, Vec3, Vec3A};
+use glam::{DVec3, Vec3A};
+use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle;
-use obvhs::BvhBuildParams;
 use std::time::{Duration, Instant};
 
 pub const NO_INDEX: u32 = u32::MAX;
@@ -34,6 +34,12 @@ pub struct PrimInfo {
 pub struct Geometry {
     /// World position that maps to (0, 0, 0) in the f32 coordinates below.
     pub origin: DVec3,
+    /// Local units per world unit: a power of two (so applying it rounds nothing) that
+    /// brings the set's extent around the origin to about 2^20. obvhs' CWBVH traversal
+    /// skips boxes closer than an absolute 1e-4 along the ray; at this size that is a
+    /// relative 1e-10 whatever the set's own units (a 2 mm set would otherwise lose its
+    /// corners). Distances along local rays are world distances times `scale`.
+    pub scale: f64,
     bvh: CwBvh,
     /// Triangles in BVH leaf order (`bvh.primitive_indices` applied), so traversal reads
     /// them sequentially.
@@ -103,24 +109,58 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A 
     po
 }
 
+/// BVH build quality by size: below 100k triangles the slowest preset costs milliseconds
+/// and traces ~10% faster; above, its build time grows faster than it repays. Spatial
+/// pre-splits stay off: they would list a triangle twice (see the light numbering).
+fn build_params(triangles: usize) -> BvhBuildParams {
+    let preset = if triangles < 100_000 {
+        BvhBuildParams::very_slow_build()
+    } else {
+        BvhBuildParams::medium_build()
+    };
+    BvhBuildParams {
+        pre_split: false,
+        ..preset
+    }
+}
+
 impl Geometry {
     /// Builds the BVH over every mesh of `scene`, re-centred on `origin`. Emissive
     /// triangles are numbered in BVH order: the k-th one has `light == k`.
     pub fn build(scene: &Scene, origin: DVec3) -> Geometry {
         let start = Instant::now();
+        let extent = scene
+            .meshes
+            .iter()
+            .flat_map(|m| m.positions.iter())
+            .map(|p| (*p - origin).abs().max_element())
+            .fold(0.0f64, f64::max);
+        let scale = if extent > 0.0 && extent.is_finite() {
+            (2f64).powi(20 - extent.log2().ceil() as i32)
+        } else {
+            1.0
+        };
         let mut tris = Vec::with_capacity(scene.triangle_count());
         let mut info = Vec::with_capacity(scene.triangle_count());
         let mut degenerate = 0;
         for (mi, mesh) in scene.meshes.iter().enumerate() {
-            let local: Vec<Vec3A> = mesh.positions.iter().map(|p| Vec3A::from((*p - origin).as_vec3())).collect();
+            let local: Vec<Vec3A> = mesh
+                .positions
+                .iter()
+                .map(|p| Vec3A::from(((*p - origin) * scale).as_vec3()))
+                .collect();
             for t in &mesh.triangles {
                 let [a, b, c] = t.map(|i| local[i as usize]);
                 let n = (b - a).cross(c - a);
-                if !(n.length_squared() > 0.0) || !n.is_finite() {
+                if !n.is_finite() || n.length_squared() == 0.0 {
                     degenerate += 1;
                     continue;
                 }
-                tris.push(Triangle { v0: a, v1: b, v2: c });
+                tris.push(Triangle {
+                    v0: a,
+                    v1: b,
+                    v2: c,
+                });
                 info.push(PrimInfo {
                     normal: n.normalize(),
                     material: mesh.material.unwrap_or(NO_INDEX),
@@ -133,12 +173,21 @@ impl Geometry {
         let bvh = if tris.is_empty() {
             CwBvh::default()
         } else {
-            obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut core)
+            obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, build_params(tris.len()), &mut core)
         };
         let order = &bvh.primitive_indices;
-        let rt: Vec<RtTriangle> = order.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
-        let verts = order.iter().map(|&i| { let t = &tris[i as usize]; [t.v0, t.v1, t.v2] }).collect();
-        // medium_build() has no spatial splits, so `order` is a permutation: each triangle
+        let rt: Vec<RtTriangle> = order
+            .iter()
+            .map(|&i| RtTriangle::from(&tris[i as usize]))
+            .collect();
+        let verts = order
+            .iter()
+            .map(|&i| {
+                let t = &tris[i as usize];
+                [t.v0, t.v1, t.v2]
+            })
+            .collect();
+        // Without spatial splits `order` is a permutation: each triangle
         // appears once and becomes at most one area light.
         let mut info: Vec<PrimInfo> = order.iter().map(|&i| info[i as usize]).collect();
         let mut light_index = 0u32;
@@ -150,6 +199,7 @@ impl Geometry {
         }
         Geometry {
             origin,
+            scale,
             bvh,
             tris: rt,
             verts,
@@ -187,7 +237,10 @@ impl Geometry {
         }
         let ray = Ray::new(origin, dir, tmin, tmax);
         let mut hit = RayHit::none();
-        if !self.bvh.ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r)) {
+        if !self
+            .bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r))
+        {
             return None;
         }
         let prim = hit.primitive_id;
@@ -198,7 +251,12 @@ impl Geometry {
         let [v0, v1, v2] = self.verts[prim as usize];
         let p = v0 * b0 + v1 * b1 + v2 * b2;
         let p_error = ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs()) * gamma(7);
-        Some(Hit { t: hit.t, prim, p, p_error })
+        Some(Hit {
+            t: hit.t,
+            prim,
+            p,
+            p_error,
+        })
     }
 
     /// Whether anything blocks the segment from `origin` along `dir` up to `tmax`.
@@ -209,13 +267,10 @@ impl Geometry {
             return false;
         }
         let ray = Ray::new(origin, dir, 0.0, tmax);
-        !self.bvh.ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
+        !self
+            .bvh
+            .ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
     }
-}
-
-/// `v` rounded to f32 after re-centring; used for lights and cameras too.
-pub fn to_local(v: DVec3, origin: DVec3) -> Vec3 {
-    (v - origin).as_vec3()
 }
 
 #[cfg(test)]
@@ -234,7 +289,13 @@ mod tests {
         Scene {
             source: "test".into(),
             materials: vec![],
-            meshes: vec![crate::scene::Mesh { name: "m".into(), positions, triangles, material: None, emission: None }],
+            meshes: vec![crate::scene::Mesh {
+                name: "m".into(),
+                positions,
+                triangles,
+                material: None,
+                emission: None,
+            }],
             cameras: vec![],
             environment: None,
             sun: None,
@@ -260,16 +321,25 @@ mod tests {
                 let n = g.info[0].normal;
                 // Aim at a random point of the triangle from a point in front of it.
                 let (u, v) = ((r() * 0.5 + 0.5) as f32, (r() * 0.5 + 0.5) as f32);
-                let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+                let (u, v) = if u + v > 1.0 {
+                    (1.0 - u, 1.0 - v)
+                } else {
+                    (u, v)
+                };
                 let [a, b, c] = g.vertices(0);
                 let target = a * (1.0 - u - v) + b * u + c * v;
                 let from = target + n * (scale as f32);
                 let dir = (target - from).normalize();
-                let Some(hit) = g.intersect(from, dir, 0.0, f32::INFINITY) else { continue };
+                let Some(hit) = g.intersect(from, dir, 0.0, f32::INFINITY) else {
+                    continue;
+                };
                 for _ in 0..10 {
                     let w = Vec3A::new(r() as f32, r() as f32, r() as f32).normalize();
                     let o = offset_ray_origin(hit.p, hit.p_error, n, w);
-                    assert!(g.intersect(o, w, 0.0, f32::INFINITY).is_none(), "self-hit at scale {scale}");
+                    assert!(
+                        g.intersect(o, w, 0.0, f32::INFINITY).is_none(),
+                        "self-hit at scale {scale}"
+                    );
                 }
             }
         }
@@ -277,11 +347,22 @@ mod tests {
 
     #[test]
     fn barycentric_hit_point_agrees_with_ray_point() {
-        let scene = scene_with_triangles(&[[DVec3::new(-1.0, -1.0, 0.0), DVec3::new(2.0, -1.0, 0.0), DVec3::new(-1.0, 3.0, 0.0)]]);
+        let scene = scene_with_triangles(&[[
+            DVec3::new(-1.0, -1.0, 0.0),
+            DVec3::new(2.0, -1.0, 0.0),
+            DVec3::new(-1.0, 3.0, 0.0),
+        ]]);
         let g = Geometry::build(&scene, DVec3::ZERO);
         let o = Vec3A::new(0.25, 0.5, 5.0);
         let d = Vec3A::new(0.1, -0.05, -1.0).normalize();
         let hit = g.intersect(o, d, 0.0, f32::INFINITY).unwrap();
-        assert!((hit.p - (o + d * hit.t)).length() < 1e-5, "{:?} vs {:?}", hit.p, o + d * hit.t);
+        // Local units are world units times g.scale (2^18 here): compare relative to it.
+        let tol = 1e-6 * g.scale as f32;
+        assert!(
+            (hit.p - (o + d * hit.t)).length() < tol,
+            "{:?} vs {:?}",
+            hit.p,
+            o + d * hit.t
+        );
     }
 }

@@ -5,8 +5,8 @@
 //! `max_depth` has Mitsuba's meaning: the number of path segments, so 1 shows only emitters
 //! seen directly, 2 adds direct lighting, and -1 is unbounded.
 
-use super::geometry::{offset_ray_origin, Geometry, NO_INDEX};
-use super::lights::{basis, Lights};
+use super::geometry::{Geometry, NO_INDEX, offset_ray_origin};
+use super::lights::{Lights, basis};
 use super::sampler::Rng;
 use crate::scene::Material;
 use glam::Vec3A;
@@ -92,7 +92,12 @@ pub fn trace(
     let mut bsdf_pdf = f32::INFINITY;
     let mut prev_p = Vec3A::ZERO;
     let mut depth: u32 = 0;
-    let mut first = PathSample { radiance: Vec3A::ZERO, hit: false, albedo: Vec3A::ZERO, normal: Vec3A::ZERO };
+    let mut first = PathSample {
+        radiance: Vec3A::ZERO,
+        hit: false,
+        albedo: Vec3A::ZERO,
+        normal: Vec3A::ZERO,
+    };
     rays.camera += 1;
 
     loop {
@@ -110,10 +115,15 @@ pub fn trace(
         let front = dir.dot(n) < 0.0;
         if front && info.light != NO_INDEX {
             let le = lights.area_emission(info.light);
-            let w = if bsdf_pdf.is_infinite() { 1.0 } else { power_heuristic(bsdf_pdf, lights.area_pdf(g, info.light, prev_p, hit.p)) };
+            let w = if bsdf_pdf.is_infinite() {
+                1.0
+            } else {
+                power_heuristic(bsdf_pdf, lights.area_pdf(g, info.light, prev_p, hit.p))
+            };
             radiance += beta * le * w;
         }
-        let reflects = info.material != NO_INDEX && (front || view.two_sided[info.material as usize]);
+        let reflects =
+            info.material != NO_INDEX && (front || view.two_sided[info.material as usize]);
         if depth == 0 {
             first.hit = true;
             if info.material != NO_INDEX {
@@ -134,7 +144,11 @@ pub fn trace(
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
                 let o = offset_ray_origin(hit.p, hit.p_error, ns, ls.wi);
-                let t_max = if ls.dist.is_finite() { ls.dist * (1.0 - 1e-4) } else { f32::INFINITY };
+                let t_max = if ls.dist.is_finite() {
+                    ls.dist * (1.0 - 1e-4)
+                } else {
+                    f32::INFINITY
+                };
                 rays.shadow += 1;
                 if !g.occluded(o, ls.wi, t_max) {
                     let f_cos = albedo * (cos * FRAC_1_PI);

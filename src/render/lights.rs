@@ -90,27 +90,42 @@ impl Lights {
                     continue;
                 }
                 debug_assert_eq!(info.light as usize, prims.len());
-                let e = Vec3A::from(scene.meshes[info.mesh as usize].emission.unwrap_or(Vec3::ZERO));
+                let e = Vec3A::from(
+                    scene.meshes[info.mesh as usize]
+                        .emission
+                        .unwrap_or(Vec3::ZERO),
+                );
                 prims.push(i as u32);
                 emission.push(e);
                 area.push(triangle_area(geometry.vertices(i as u32)));
             }
             (!prims.is_empty()).then(|| {
-                let power = emission.iter().zip(&area).map(|(e, a)| luminance(*e).max(1e-12) * a).collect();
-                AreaLights { prims, emission, area, dist: Distribution1D::new(power) }
+                let power = emission
+                    .iter()
+                    .zip(&area)
+                    .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
+                    .collect();
+                AreaLights {
+                    prims,
+                    emission,
+                    area,
+                    dist: Distribution1D::new(power),
+                }
             })
         };
         let env = scene.environment.as_ref().and_then(|e| match e {
-            Environment::Constant(c) => (c.max_element() > 0.0).then(|| EnvLight::Constant(Vec3A::from(*c))),
+            Environment::Constant(c) => {
+                (c.max_element() > 0.0).then(|| EnvLight::Constant(Vec3A::from(*c)))
+            }
             Environment::Map(m) => {
                 let texels: Vec<Vec3A> = m.texels.iter().map(|t| Vec3A::from(*t)).collect();
                 let (w, h) = (m.width, m.height);
                 // Weight each texel by the brightest of its 3x3 neighbourhood: bilinear
                 // lookups reach one texel out, and the pdf must be positive wherever the
                 // radiance is.
-                let mut weights = vec![0f32; w * h];
+                let mut weights = vec![0f64; w * h];
                 for y in 0..h {
-                    let sin_theta = ((y as f32 + 0.5) / h as f32 * PI).sin();
+                    let sin_theta = ((y as f64 + 0.5) / h as f64 * std::f64::consts::PI).sin();
                     for x in 0..w {
                         let mut m = 0f32;
                         for dy in -1i64..=1 {
@@ -120,7 +135,7 @@ impl Lights {
                                 m = m.max(luminance(texels[yy * w + xx]));
                             }
                         }
-                        weights[y * w + x] = m * sin_theta;
+                        weights[y * w + x] = m as f64 * sin_theta;
                     }
                 }
                 let dist = Distribution2D::new(&weights, w, h);
@@ -138,21 +153,35 @@ impl Lights {
                 }))
             }
         });
-        let sun = scene.sun.as_ref().filter(|s| s.radiance.max_element() > 0.0).map(|s| {
-            let dir = Vec3A::from(s.direction.as_vec3()).normalize();
-            let half = s.cos_half_angle.acos();
-            let (tangent, bitangent) = basis(dir);
-            SunLight {
-                dir,
-                radiance: Vec3A::from(s.radiance),
-                cos_max: s.cos_half_angle as f32,
-                one_minus_cos_max: (2.0 * (half / 2.0).sin().powi(2)) as f32,
-                tangent,
-                bitangent,
-            }
-        });
+        let sun = scene
+            .sun
+            .as_ref()
+            .filter(|s| s.radiance.max_element() > 0.0)
+            .map(|s| {
+                let dir = Vec3A::from(s.direction.as_vec3()).normalize();
+                let half = s.cos_half_angle.acos();
+                let (tangent, bitangent) = basis(dir);
+                SunLight {
+                    dir,
+                    radiance: Vec3A::from(s.radiance),
+                    cos_max: s.cos_half_angle as f32,
+                    one_minus_cos_max: (2.0 * (half / 2.0).sin().powi(2)) as f32,
+                    tangent,
+                    bitangent,
+                }
+            });
         let strategies = area.is_some() as u32 + env.is_some() as u32 + sun.is_some() as u32;
-        Lights { area, env, sun, strategies, select_pdf: if strategies > 0 { 1.0 / strategies as f32 } else { 0.0 } }
+        Lights {
+            area,
+            env,
+            sun,
+            strategies,
+            select_pdf: if strategies > 0 {
+                1.0 / strategies as f32
+            } else {
+                0.0
+            },
+        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -174,16 +203,22 @@ impl Lights {
             }
             k -= 1;
         }
-        if let Some(e) = &self.env {
-            if k == 0 {
-                return self.sample_env(e, u[1], u[2]);
-            }
+        if let (Some(e), 0) = (&self.env, k) {
+            return self.sample_env(e, u[1], u[2]);
         }
         self.sun.as_ref().map(|s| self.sample_sun(s, u[1], u[2]))
     }
 
     #[inline]
-    fn sample_area(&self, a: &AreaLights, g: &Geometry, p: Vec3A, u0: f32, u1: f32, u2: f32) -> Option<LightSample> {
+    fn sample_area(
+        &self,
+        a: &AreaLights,
+        g: &Geometry,
+        p: Vec3A,
+        u0: f32,
+        u1: f32,
+        u2: f32,
+    ) -> Option<LightSample> {
         let (k, pmf, _) = a.dist.sample_discrete(u0);
         let prim = a.prims[k];
         let [v0, v1, v2] = g.vertices(prim);
@@ -192,7 +227,7 @@ impl Lights {
         let q = v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1);
         let d = q - p;
         let d2 = d.length_squared();
-        if !(d2 > 0.0) {
+        if d2 <= 0.0 || !d2.is_finite() {
             return None;
         }
         let dist = d2.sqrt();
@@ -202,7 +237,12 @@ impl Lights {
             return None;
         }
         let pdf = self.select_pdf * pmf / a.area[k] * d2 / cos_light;
-        Some(LightSample { wi, dist, li: a.emission[k], pdf })
+        Some(LightSample {
+            wi,
+            dist,
+            li: a.emission[k],
+            pdf,
+        })
     }
 
     fn sample_env(&self, e: &EnvLight, u1: f32, u2: f32) -> Option<LightSample> {
@@ -212,7 +252,12 @@ impl Lights {
                 let r = (1.0 - z * z).max(0.0).sqrt();
                 let phi = 2.0 * PI * u2;
                 let wi = Vec3A::new(r * phi.cos(), r * phi.sin(), z);
-                Some(LightSample { wi, dist: f32::INFINITY, li: *c, pdf: self.select_pdf / (4.0 * PI) })
+                Some(LightSample {
+                    wi,
+                    dist: f32::INFINITY,
+                    li: *c,
+                    pdf: self.select_pdf / (4.0 * PI),
+                })
             }
             EnvLight::Map(m) => {
                 let ([u, v], pdf_uv) = m.dist.sample(u1, u2);
@@ -225,7 +270,12 @@ impl Lights {
                 let local = Vec3A::new(sin_theta * phi.sin(), theta.cos(), -sin_theta * phi.cos());
                 let wi = (m.to_world * local).normalize();
                 let pdf = self.select_pdf * pdf_uv / (2.0 * PI * PI * sin_theta);
-                Some(LightSample { wi, dist: f32::INFINITY, li: m.lookup(u, v), pdf })
+                Some(LightSample {
+                    wi,
+                    dist: f32::INFINITY,
+                    li: m.lookup(u, v),
+                    pdf,
+                })
             }
         }
     }
@@ -235,8 +285,15 @@ impl Lights {
         let cos_theta = 1.0 - one_minus_cos;
         let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
         let phi = 2.0 * PI * u2;
-        let wi = (s.dir * cos_theta + (s.tangent * phi.cos() + s.bitangent * phi.sin()) * sin_theta).normalize();
-        LightSample { wi, dist: f32::INFINITY, li: s.radiance, pdf: self.select_pdf * s.pdf() }
+        let wi = (s.dir * cos_theta
+            + (s.tangent * phi.cos() + s.bitangent * phi.sin()) * sin_theta)
+            .normalize();
+        LightSample {
+            wi,
+            dist: f32::INFINITY,
+            li: s.radiance,
+            pdf: self.select_pdf * s.pdf(),
+        }
     }
 
     /// Solid-angle pdf with which `sample` would have chosen the point `q` on area-light
@@ -257,7 +314,9 @@ impl Lights {
     /// Emitted radiance of light `light` (index in the light list).
     #[inline]
     pub fn area_emission(&self, light: u32) -> Vec3A {
-        self.area.as_ref().map_or(Vec3A::ZERO, |a| a.emission[light as usize])
+        self.area
+            .as_ref()
+            .map_or(Vec3A::ZERO, |a| a.emission[light as usize])
     }
 
     /// Radiance of the environment in direction `d`, and the pdf of sampling it.
@@ -271,7 +330,10 @@ impl Lights {
                 let v = local.y.clamp(-1.0, 1.0).acos() / PI;
                 let sin_theta = (1.0 - local.y * local.y).max(0.0).sqrt();
                 let pdf = if sin_theta > 0.0 {
-                    self.select_pdf * m.dist.pdf(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON)) / (2.0 * PI * PI * sin_theta)
+                    self.select_pdf
+                        * m.dist
+                            .pdf(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON))
+                        / (2.0 * PI * PI * sin_theta)
                 } else {
                     0.0
                 };

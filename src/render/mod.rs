@@ -18,7 +18,7 @@ use crate::scene::Scene;
 use camera::CameraRays;
 use geometry::Geometry;
 use glam::Vec3A;
-use integrator::{trace, RayCounts, SceneView};
+use integrator::{RayCounts, SceneView, trace};
 use lights::Lights;
 use rayon::prelude::*;
 use sampler::Rng;
@@ -59,7 +59,15 @@ pub struct RenderSettings {
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { camera: None, spp: 16, seed: 0, max_depth: -1, tile: None, threads: 0, aovs: Aovs::default() }
+        RenderSettings {
+            camera: None,
+            spp: 16,
+            seed: 0,
+            max_depth: -1,
+            tile: None,
+            threads: 0,
+            aovs: Aovs::default(),
+        }
     }
 }
 
@@ -90,24 +98,45 @@ impl<'s> Prepared<'s> {
         let camera = match camera {
             Some(name) => scene.camera(name).ok_or_else(|| {
                 let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
-                Error::argument("--camera", format!("the scene has no camera `{name}`; it has: {}", names.join(", ")))
+                Error::argument(
+                    "--camera",
+                    format!(
+                        "the scene has no camera `{name}`; it has: {}",
+                        names.join(", ")
+                    ),
+                )
             })?,
             None => scene.cameras.first().ok_or_else(|| {
-                Error::input(crate::error::FileLoc::file_only(&scene.source), "the scene defines no camera (add one under `cameras:`)")
+                Error::input(
+                    crate::error::FileLoc::file_only(&scene.source),
+                    "the scene defines no camera (add one under `cameras:`)",
+                )
             })?,
         };
         // Re-centre on the camera: its rays start at the origin, where f32 is densest.
         let geometry = Geometry::build(scene, camera.position);
         let lights = Lights::build(scene, &geometry);
-        Ok(Prepared { scene, camera, geometry, lights })
+        Ok(Prepared {
+            scene,
+            camera,
+            geometry,
+            lights,
+        })
     }
 }
 
 pub fn check_tile(tile: Rect, width: u32, height: u32) -> Result<()> {
-    if tile.width == 0 || tile.height == 0 || tile.x as u64 + tile.width as u64 > width as u64 || tile.y as u64 + tile.height as u64 > height as u64 {
+    if tile.width == 0
+        || tile.height == 0
+        || tile.x as u64 + tile.width as u64 > width as u64
+        || tile.y as u64 + tile.height as u64 > height as u64
+    {
         return Err(Error::argument(
             "--tile",
-            format!("{},{},{},{} is not a non-empty rectangle inside the {width}x{height} image", tile.x, tile.y, tile.width, tile.height),
+            format!(
+                "{},{},{},{} is not a non-empty rectangle inside the {width}x{height} image",
+                tile.x, tile.y, tile.width, tile.height
+            ),
         ));
     }
     Ok(())
@@ -127,9 +156,17 @@ pub fn render_with_progress(
 ) -> Result<(Image, RenderStats)> {
     let cam = prepared.camera;
     if settings.spp == 0 {
-        return Err(Error::argument("--spp", "expected at least 1 sample per pixel"));
+        return Err(Error::argument(
+            "--spp",
+            "expected at least 1 sample per pixel",
+        ));
     }
-    let tile = settings.tile.unwrap_or(Rect { x: 0, y: 0, width: cam.width, height: cam.height });
+    let tile = settings.tile.unwrap_or(Rect {
+        x: 0,
+        y: 0,
+        width: cam.width,
+        height: cam.height,
+    });
     check_tile(tile, cam.width, cam.height)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads)
@@ -139,8 +176,12 @@ pub fn render_with_progress(
 
     let wall = Instant::now();
     let cpu = crate::cpu_time::process_cpu_seconds();
-    let view = SceneView::new(&prepared.geometry, &prepared.lights, &prepared.scene.materials);
-    let rays_gen = CameraRays::new(cam);
+    let view = SceneView::new(
+        &prepared.geometry,
+        &prepared.lights,
+        &prepared.scene.materials,
+    );
+    let rays_gen = CameraRays::new(cam, prepared.geometry.scale);
     let rows: Vec<(RowOut, RayCounts, u64)> = pool.install(|| {
         (tile.y..tile.y + tile.height)
             .into_par_iter()
@@ -156,7 +197,14 @@ pub fn render_with_progress(
 
     let n = (tile.width * tile.height) as usize;
     let mut image = Image {
-        window: Window { x: tile.x, y: tile.y, width: tile.width, height: tile.height, full_width: cam.width, full_height: cam.height },
+        window: Window {
+            x: tile.x,
+            y: tile.y,
+            width: tile.width,
+            height: tile.height,
+            full_width: cam.width,
+            full_height: cam.height,
+        },
         rgba: Vec::with_capacity(n),
         z: Vec::with_capacity(n),
         albedo: settings.aovs.albedo.then(|| Vec::with_capacity(n)),
@@ -208,7 +256,13 @@ struct RowOut {
     normal: Vec<[f32; 3]>,
 }
 
-fn render_row(view: &SceneView, cam: &CameraRays, s: &RenderSettings, tile: Rect, y: u32) -> (RowOut, RayCounts, u64) {
+fn render_row(
+    view: &SceneView,
+    cam: &CameraRays,
+    s: &RenderSettings,
+    tile: Rect,
+    y: u32,
+) -> (RowOut, RayCounts, u64) {
     let mut out = RowOut::default();
     let mut rays = RayCounts::default();
     let mut dropped = 0u64;
@@ -236,7 +290,12 @@ fn render_row(view: &SceneView, cam: &CameraRays, s: &RenderSettings, tile: Rect
             }
         }
         let inv = if kept > 0 { 1.0 / kept as f64 } else { 0.0 };
-        out.rgba.push([(sum[0] * inv) as f32, (sum[1] * inv) as f32, (sum[2] * inv) as f32, hits as f32 / s.spp as f32]);
+        out.rgba.push([
+            (sum[0] * inv) as f32,
+            (sum[1] * inv) as f32,
+            (sum[2] * inv) as f32,
+            hits as f32 / s.spp as f32,
+        ]);
         if s.aovs.albedo {
             out.albedo.push((albedo / s.spp as f32).to_array());
         }
@@ -246,7 +305,10 @@ fn render_row(view: &SceneView, cam: &CameraRays, s: &RenderSettings, tile: Rect
         // Depth through the pixel centre: one deterministic ray, so Z is exact and the
         // same for any spp (what a Facade bake re-projects).
         let (d, tmin, tmax) = cam.ray(x as f32 + 0.5, y as f32 + 0.5);
-        let z = view.geometry.intersect(Vec3A::ZERO, d, tmin, tmax).map_or(f32::INFINITY, |h| cam.depth(d, h.t));
+        let z = view
+            .geometry
+            .intersect(Vec3A::ZERO, d, tmin, tmax)
+            .map_or(f32::INFINITY, |h| cam.depth(d, h.t));
         out.z.push(z);
     }
     (out, rays, dropped)
@@ -266,17 +328,39 @@ pub fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64> {
         }
     };
     let mut channels = vec![
-        OutChannel { name: "R".into(), samples: color(0, &mut overflow) },
-        OutChannel { name: "G".into(), samples: color(1, &mut overflow) },
-        OutChannel { name: "B".into(), samples: color(2, &mut overflow) },
-        OutChannel { name: "A".into(), samples: color(3, &mut overflow) },
-        OutChannel { name: "Z".into(), samples: ChannelSamples::F32(image.z.clone()) },
+        OutChannel {
+            name: "R".into(),
+            samples: color(0, &mut overflow),
+        },
+        OutChannel {
+            name: "G".into(),
+            samples: color(1, &mut overflow),
+        },
+        OutChannel {
+            name: "B".into(),
+            samples: color(2, &mut overflow),
+        },
+        OutChannel {
+            name: "A".into(),
+            samples: color(3, &mut overflow),
+        },
+        OutChannel {
+            name: "Z".into(),
+            samples: ChannelSamples::F32(image.z.clone()),
+        },
     ];
     for (prefix, aov) in [("albedo", &image.albedo), ("normal", &image.normal)] {
         if let Some(v) = aov {
-            let names = if prefix == "albedo" { ["R", "G", "B"] } else { ["X", "Y", "Z"] };
+            let names = if prefix == "albedo" {
+                ["R", "G", "B"]
+            } else {
+                ["X", "Y", "Z"]
+            };
             for (c, suffix) in names.iter().enumerate() {
-                channels.push(OutChannel { name: format!("{prefix}.{suffix}"), samples: ChannelSamples::F32(v.iter().map(|p| p[c]).collect()) });
+                channels.push(OutChannel {
+                    name: format!("{prefix}.{suffix}"),
+                    samples: ChannelSamples::F32(v.iter().map(|p| p[c]).collect()),
+                });
             }
         }
     }

@@ -23,7 +23,10 @@ impl Rng {
         let pixel = ((y as u64) << 32) | x as u64;
         let h1 = mix64(mix64(pixel ^ mix64(seed)) ^ sample as u64);
         let h2 = mix64(h1 ^ 0x9e3779b97f4a7c15);
-        let mut rng = Rng { state: 0, inc: (h2 << 1) | 1 };
+        let mut rng = Rng {
+            state: 0,
+            inc: (h2 << 1) | 1,
+        };
         rng.next_u32();
         rng.state = rng.state.wrapping_add(h1);
         rng.next_u32();
@@ -52,10 +55,22 @@ mod tests {
 
     #[test]
     fn streams_are_reproducible_and_distinct() {
-        let a: Vec<u32> = { let mut r = Rng::for_sample(3, 4, 5, 6); (0..8).map(|_| r.next_u32()).collect() };
-        let b: Vec<u32> = { let mut r = Rng::for_sample(3, 4, 5, 6); (0..8).map(|_| r.next_u32()).collect() };
-        let c: Vec<u32> = { let mut r = Rng::for_sample(4, 3, 5, 6); (0..8).map(|_| r.next_u32()).collect() };
-        let d: Vec<u32> = { let mut r = Rng::for_sample(3, 4, 5, 7); (0..8).map(|_| r.next_u32()).collect() };
+        let a: Vec<u32> = {
+            let mut r = Rng::for_sample(3, 4, 5, 6);
+            (0..8).map(|_| r.next_u32()).collect()
+        };
+        let b: Vec<u32> = {
+            let mut r = Rng::for_sample(3, 4, 5, 6);
+            (0..8).map(|_| r.next_u32()).collect()
+        };
+        let c: Vec<u32> = {
+            let mut r = Rng::for_sample(4, 3, 5, 6);
+            (0..8).map(|_| r.next_u32()).collect()
+        };
+        let d: Vec<u32> = {
+            let mut r = Rng::for_sample(3, 4, 5, 7);
+            (0..8).map(|_| r.next_u32()).collect()
+        };
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);

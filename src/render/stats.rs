@@ -51,12 +51,43 @@ impl RenderStats {
 impl fmt::Display for RenderStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let t = &self.tile;
-        writeln!(f, "camera           {} ({}x{}), tile {},{},{},{}", self.camera, self.resolution[0], self.resolution[1], t.x, t.y, t.width, t.height)?;
-        writeln!(f, "samples          {} ({} spp, seed {}, max depth {})", self.samples, self.spp, self.seed, self.max_depth)?;
-        writeln!(f, "rays             {} camera, {} extension, {} shadow, {} depth", self.camera_rays, self.extension_rays, self.shadow_rays, self.depth_rays)?;
-        writeln!(f, "time             {:.3} s wall, {:.3} s CPU on {} threads", self.wall_seconds, self.cpu_seconds, self.threads)?;
-        writeln!(f, "throughput       {:.3} M samples/s, {:.3} M rays/s", self.samples_per_second() / 1e6, self.rays_per_second() / 1e6)?;
-        writeln!(f, "bvh              {} triangles, built in {:.3} s, {:.1} MiB", self.triangles, self.bvh_build_seconds, self.bvh_memory_bytes as f64 / (1024.0 * 1024.0))?;
-        write!(f, "non-finite       {} samples dropped", self.nonfinite_samples_dropped)
+        writeln!(
+            f,
+            "camera           {} ({}x{}), tile {},{},{},{}",
+            self.camera, self.resolution[0], self.resolution[1], t.x, t.y, t.width, t.height
+        )?;
+        writeln!(
+            f,
+            "samples          {} ({} spp, seed {}, max depth {})",
+            self.samples, self.spp, self.seed, self.max_depth
+        )?;
+        writeln!(
+            f,
+            "rays             {} camera, {} extension, {} shadow, {} depth",
+            self.camera_rays, self.extension_rays, self.shadow_rays, self.depth_rays
+        )?;
+        writeln!(
+            f,
+            "time             {:.3} s wall, {:.3} s CPU on {} threads",
+            self.wall_seconds, self.cpu_seconds, self.threads
+        )?;
+        writeln!(
+            f,
+            "throughput       {:.3} M samples/s, {:.3} M rays/s",
+            self.samples_per_second() / 1e6,
+            self.rays_per_second() / 1e6
+        )?;
+        writeln!(
+            f,
+            "bvh              {} triangles, built in {:.3} s, {:.1} MiB",
+            self.triangles,
+            self.bvh_build_seconds,
+            self.bvh_memory_bytes as f64 / (1024.0 * 1024.0)
+        )?;
+        write!(
+            f,
+            "non-finite       {} samples dropped",
+            self.nonfinite_samples_dropped
+        )
     }
 }

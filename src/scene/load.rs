@@ -2,8 +2,10 @@
 //! and check everything a render needs, reporting `file:line:column` for each problem.
 
 use super::yaml::{self, CameraSpec, EnvironmentSpec, ObjectSpec, SceneFile, ShapeKind, SunSpec};
-use super::{primitives, transform, Camera, Environment, EnvironmentMap, Material, Mesh, Scene, Sun};
-use crate::error::{from_yaml_error, Error, FileLoc, Result};
+use super::{
+    Camera, Environment, EnvironmentMap, Material, Mesh, Scene, Sun, primitives, transform,
+};
+use crate::error::{Error, FileLoc, Result, from_yaml_error};
 use glam::{DMat3, DMat4, DVec3, Vec3};
 use serde_saphyr::{Location, Spanned};
 use std::path::{Path, PathBuf};
@@ -12,15 +14,23 @@ use std::path::{Path, PathBuf};
 const MAX_SPHERE_SUBDIVISIONS: u32 = 10;
 
 pub fn load_file(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::input(FileLoc::file_only(path), format!("cannot read scene file: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Error::input(
+            FileLoc::file_only(path),
+            format!("cannot read scene file: {e}"),
+        )
+    })?;
     load_str(&text, path)
 }
 
 /// Loads a scene from its text; `path` names it in messages and anchors relative paths.
 pub fn load_str(text: &str, path: &Path) -> Result<Scene> {
     let file: SceneFile = serde_saphyr::from_str(text).map_err(|e| from_yaml_error(path, &e))?;
-    Resolver { path, dir: path.parent().unwrap_or(Path::new(".")).to_path_buf() }.resolve(file)
+    Resolver {
+        path,
+        dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+    }
+    .resolve(file)
 }
 
 struct Resolver<'a> {
@@ -65,7 +75,11 @@ impl Resolver<'_> {
         for (name, spec) in &file.cameras.0 {
             cameras.push(self.camera(name, spec)?);
         }
-        let environment = file.environment.as_ref().map(|e| self.environment(e)).transpose()?;
+        let environment = file
+            .environment
+            .as_ref()
+            .map(|e| self.environment(e))
+            .transpose()?;
         let sun = file.sun.as_ref().map(|s| self.sun(s)).transpose()?;
         Ok(Scene {
             source: self.path.to_path_buf(),
@@ -88,7 +102,11 @@ impl Resolver<'_> {
                     format!("a diffuse albedo must be at most 1 per channel (energy conservation), found {a:?}"),
                 );
             }
-            out.push(Material { name: name.value.clone(), albedo: rgb(&spec.diffuse.value), two_sided: spec.two_sided });
+            out.push(Material {
+                name: name.value.clone(),
+                albedo: rgb(&spec.diffuse.value),
+                two_sided: spec.two_sided,
+            });
         }
         Ok(out)
     }
@@ -101,27 +119,44 @@ impl Resolver<'_> {
         file: &SceneFile,
         materials: &[Material],
     ) -> Result<(Mesh, usize)> {
-        let name = spec.name.clone().unwrap_or_else(|| format!("object{index}"));
+        let name = spec
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("object{index}"));
         let at = &spec.shape.referenced;
         let shape = spec.shape.value;
-        if spec.file.is_some() && shape != ShapeKind::Obj {
-            return self.err(&spec.file.as_ref().unwrap().referenced, "`file` is only valid with `shape: obj`");
+        if let (Some(f), false) = (&spec.file, shape == ShapeKind::Obj) {
+            return self.err(&f.referenced, "`file` is only valid with `shape: obj`");
         }
         if let Some(s) = &spec.subdivisions {
             if shape != ShapeKind::Sphere {
-                return self.err(&s.referenced, "`subdivisions` is only valid with `shape: sphere`");
+                return self.err(
+                    &s.referenced,
+                    "`subdivisions` is only valid with `shape: sphere`",
+                );
             }
             if s.value > MAX_SPHERE_SUBDIVISIONS {
-                return self.err(&s.referenced, format!("expected at most {MAX_SPHERE_SUBDIVISIONS} subdivisions, found {}", s.value));
+                return self.err(
+                    &s.referenced,
+                    format!(
+                        "expected at most {MAX_SPHERE_SUBDIVISIONS} subdivisions, found {}",
+                        s.value
+                    ),
+                );
             }
         }
         let local = match shape {
             ShapeKind::Rectangle => primitives::rectangle(),
             ShapeKind::Cube => primitives::cube(),
-            ShapeKind::Sphere => primitives::sphere(spec.subdivisions.as_ref().map_or(4, |s| s.value)),
+            ShapeKind::Sphere => {
+                primitives::sphere(spec.subdivisions.as_ref().map_or(4, |s| s.value))
+            }
             ShapeKind::Obj => {
                 let Some(f) = &spec.file else {
-                    return self.err(at, "`shape: obj` needs `file: PATH` (relative to the scene file)");
+                    return self.err(
+                        at,
+                        "`shape: obj` needs `file: PATH` (relative to the scene file)",
+                    );
                 };
                 let p = self.dir.join(&f.value);
                 super::obj::load(&p).map_err(|e| match e.line {
@@ -135,12 +170,29 @@ impl Resolver<'_> {
             Some(m) => match materials.iter().position(|x| x.name == m.value) {
                 Some(i) => Some(i as u32),
                 None => {
-                    let known: Vec<&str> = file.materials.0.iter().map(|(k, _)| k.value.as_str()).collect();
-                    return self.err(&m.referenced, format!("unknown material `{}`; the scene defines: {}", m.value, list_or_none(&known)));
+                    let known: Vec<&str> = file
+                        .materials
+                        .0
+                        .iter()
+                        .map(|(k, _)| k.value.as_str())
+                        .collect();
+                    return self.err(
+                        &m.referenced,
+                        format!(
+                            "unknown material `{}`; the scene defines: {}",
+                            m.value,
+                            list_or_none(&known)
+                        ),
+                    );
                 }
             },
             None if spec.emission.is_some() => None,
-            None => return self.err(at, "the object has no `material` (only pure emitters may omit it)"),
+            None => {
+                return self.err(
+                    at,
+                    "the object has no `material` (only pure emitters may omit it)",
+                );
+            }
         };
 
         let matrix = match &spec.transform {
@@ -151,44 +203,81 @@ impl Resolver<'_> {
         // where the transformed normal points (as Mitsuba transforms normals).
         let mirrored = matrix.determinant() < 0.0;
         let flip = mirrored != spec.flip_normals;
-        let positions: Vec<DVec3> = local.positions.iter().map(|p| matrix.transform_point3(*p)).collect();
+        let positions: Vec<DVec3> = local
+            .positions
+            .iter()
+            .map(|p| matrix.transform_point3(*p))
+            .collect();
         let mut triangles = Vec::with_capacity(local.triangles.len());
         let mut dropped = 0;
         for &[a, b, c] in &local.triangles {
             let [pa, pb, pc] = [a, b, c].map(|i| positions[i as usize]);
             let n = (pb - pa).cross(pc - pa);
-            if !(n.length_squared() > 0.0) || !n.is_finite() {
+            if !n.is_finite() || n.length_squared() == 0.0 {
                 dropped += 1;
                 continue;
             }
             triangles.push(if flip { [a, c, b] } else { [a, b, c] });
         }
-        let emission = spec.emission.as_ref().map(|e| rgb(&e.value)).filter(|e| e.max_element() > 0.0);
-        Ok((Mesh { name, positions, triangles, material, emission }, dropped))
+        let emission = spec
+            .emission
+            .as_ref()
+            .map(|e| rgb(&e.value))
+            .filter(|e| e.max_element() > 0.0);
+        Ok((
+            Mesh {
+                name,
+                positions,
+                triangles,
+                material,
+                emission,
+            },
+            dropped,
+        ))
     }
 
     fn camera(&self, name: &Spanned<String>, spec: &CameraSpec) -> Result<Camera> {
         let [w, h] = spec.resolution.value;
         if w == 0 || h == 0 {
-            return self.err(&spec.resolution.referenced, format!("expected a resolution of at least 1x1 pixels, found {w}x{h}"));
+            return self.err(
+                &spec.resolution.referenced,
+                format!("expected a resolution of at least 1x1 pixels, found {w}x{h}"),
+            );
         }
         let fov = spec.fov.value.0;
         if !(fov > 0.0 && fov < 180.0) {
-            return self.err(&spec.fov.referenced, format!("expected a field of view strictly between 0 and 180 degrees, found {fov}"));
+            return self.err(
+                &spec.fov.referenced,
+                format!("expected a field of view strictly between 0 and 180 degrees, found {fov}"),
+            );
         }
         let near = spec.near.as_ref().map_or(0.01, |n| n.value.0);
         let far = spec.far.as_ref().map_or(1e4, |f| f.value.0);
         if near <= 0.0 {
-            return self.err(&spec.near.as_ref().unwrap().referenced, format!("expected `near` > 0, found {near}"));
+            return self.err(
+                &spec.near.as_ref().unwrap().referenced,
+                format!("expected `near` > 0, found {near}"),
+            );
         }
         if far <= near {
             let at = spec.far.as_ref().or(spec.near.as_ref()).unwrap();
-            return self.err(&at.referenced, format!("expected `far` > `near`, found near {near}, far {far}"));
+            return self.err(
+                &at.referenced,
+                format!("expected `far` > `near`, found near {near}, far {far}"),
+            );
         }
 
         let (position, left, up, forward) = if let Some(m) = &spec.to_world {
-            if let Some(other) = spec.position.as_ref().or(spec.look_at.as_ref()).or(spec.up.as_ref()) {
-                return self.err(&other.referenced, "`to_world` replaces `position`, `look_at` and `up`; give one or the other");
+            if let Some(other) = spec
+                .position
+                .as_ref()
+                .or(spec.look_at.as_ref())
+                .or(spec.up.as_ref())
+            {
+                return self.err(
+                    &other.referenced,
+                    "`to_world` replaces `position`, `look_at` and `up`; give one or the other",
+                );
             }
             let mat = transform::affine_matrix(&m.value).or_else(|e| self.err(&m.referenced, e))?;
             let col = |i: usize| mat.col(i).truncate();
@@ -203,7 +292,10 @@ impl Resolver<'_> {
             (col(3), left, up, forward)
         } else {
             let (Some(pos), Some(target)) = (&spec.position, &spec.look_at) else {
-                return self.err(&name.referenced, "a camera needs `position` and `look_at` (or a `to_world` matrix)");
+                return self.err(
+                    &name.referenced,
+                    "a camera needs `position` and `look_at` (or a `to_world` matrix)",
+                );
             };
             let (p, t) = (vec3(&pos.value), vec3(&target.value));
             let dir = t - p;
@@ -238,7 +330,12 @@ impl Resolver<'_> {
     fn environment(&self, spec: &Spanned<EnvironmentSpec>) -> Result<Environment> {
         let e = &spec.value;
         let scale = match &e.scale {
-            Some(s) if s.value.0 < 0.0 => return self.err(&s.referenced, format!("expected a non-negative `scale`, found {}", s.value.0)),
+            Some(s) if s.value.0 < 0.0 => {
+                return self.err(
+                    &s.referenced,
+                    format!("expected a non-negative `scale`, found {}", s.value.0),
+                );
+            }
             Some(s) => s.value.0 as f32,
             None => 1.0,
         };
@@ -252,22 +349,40 @@ impl Resolver<'_> {
             (None, Some(map)) => {
                 let path = self.dir.join(&map.value);
                 let image = crate::exr_io::read(&path).map_err(|m| {
-                    Error::input(self.loc(&map.referenced), format!("cannot read environment map {}: {m}", path.display()))
+                    Error::input(
+                        self.loc(&map.referenced),
+                        format!("cannot read environment map {}: {m}", path.display()),
+                    )
                 })?;
                 let rgb = image.rgb().map_err(|m| {
-                    Error::input(self.loc(&map.referenced), format!("environment map {}: {m}", path.display()))
+                    Error::input(
+                        self.loc(&map.referenced),
+                        format!("environment map {}: {m}", path.display()),
+                    )
                 })?;
-                if let Some(bad) = rgb.iter().position(|p| p.iter().any(|c| !c.is_finite() || *c < 0.0)) {
+                if let Some(bad) = rgb
+                    .iter()
+                    .position(|p| p.iter().any(|c| !c.is_finite() || *c < 0.0))
+                {
                     return self.err(
                         &map.referenced,
-                        format!("environment map {} has a negative or non-finite texel at x={}, y={}", path.display(), bad % image.width, bad / image.width),
+                        format!(
+                            "environment map {} has a negative or non-finite texel at x={}, y={}",
+                            path.display(),
+                            bad % image.width,
+                            bad / image.width
+                        ),
                     );
                 }
                 let to_world = match &e.transform {
                     Some(t) => {
-                        let m = transform::to_matrix(&t.value).or_else(|m| self.err(&t.referenced, m))?;
+                        let m = transform::to_matrix(&t.value)
+                            .or_else(|m| self.err(&t.referenced, m))?;
                         let r = DMat3::from_mat4(m);
-                        let err = (r.transpose() * r - DMat3::IDENTITY).to_cols_array().iter().fold(0.0f64, |a, b| a.max(b.abs()));
+                        let err = (r.transpose() * r - DMat3::IDENTITY)
+                            .to_cols_array()
+                            .iter()
+                            .fold(0.0f64, |a, b| a.max(b.abs()));
                         if err > 1e-4 || r.determinant() < 0.0 {
                             return self.err(&t.referenced, "an environment `transform` must be a rotation (no scale or mirror)");
                         }
@@ -279,11 +394,17 @@ impl Resolver<'_> {
                     path,
                     width: image.width,
                     height: image.height,
-                    texels: rgb.into_iter().map(|p| Vec3::from_array(p) * scale).collect(),
+                    texels: rgb
+                        .into_iter()
+                        .map(|p| Vec3::from_array(p) * scale)
+                        .collect(),
                     to_world,
                 }))
             }
-            _ => self.err(&spec.referenced, "an environment needs exactly one of `constant: [r, g, b]` and `map: FILE.exr`"),
+            _ => self.err(
+                &spec.referenced,
+                "an environment needs exactly one of `constant: [r, g, b]` and `map: FILE.exr`",
+            ),
         }
     }
 
@@ -291,7 +412,10 @@ impl Resolver<'_> {
         let s = &spec.value;
         let direction = vec3(&s.direction.value);
         if direction.length_squared() == 0.0 {
-            return self.err(&s.direction.referenced, "the sun `direction` must not be the zero vector");
+            return self.err(
+                &s.direction.referenced,
+                "the sun `direction` must not be the zero vector",
+            );
         }
         let diameter = s.angular_diameter.as_ref().map_or(0.53, |d| d.value.0);
         if !(diameter > 0.0 && diameter < 180.0) {
@@ -304,9 +428,18 @@ impl Resolver<'_> {
         let radiance = match (&s.radiance, &s.irradiance) {
             (Some(l), None) => rgb(l),
             (None, Some(e)) => rgb(e) / (std::f64::consts::PI * half.sin().powi(2)) as f32,
-            _ => return self.err(&spec.referenced, "a sun needs exactly one of `radiance` and `irradiance`"),
+            _ => {
+                return self.err(
+                    &spec.referenced,
+                    "a sun needs exactly one of `radiance` and `irradiance`",
+                );
+            }
         };
-        Ok(Sun { direction: direction.normalize(), radiance, cos_half_angle: half.cos() })
+        Ok(Sun {
+            direction: direction.normalize(),
+            radiance,
+            cos_half_angle: half.cos(),
+        })
     }
 }
 
@@ -314,6 +447,10 @@ fn list_or_none(names: &[&str]) -> String {
     if names.is_empty() {
         "(none)".to_string()
     } else {
-        names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+        names
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }

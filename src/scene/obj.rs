@@ -17,14 +17,24 @@ pub fn load(path: &Path) -> Result<TriMesh, ObjError> {
         line: None,
         message: format!("cannot read OBJ file {}: {e}", path.display()),
     })?;
-    let options = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
     let (models, _materials) = tobj::load_obj_buf(&mut text.as_bytes(), &options, |_| {
         // Materials come from the scene file: an OBJ's mtllib is ignored, not an error.
         Ok((Vec::new(), Default::default()))
     })
-    .map_err(|e| ObjError { line: None, message: format!("malformed OBJ file {}: {e}", path.display()) })?;
+    .map_err(|e| ObjError {
+        line: None,
+        message: format!("malformed OBJ file {}: {e}", path.display()),
+    })?;
 
-    let mut mesh = TriMesh { positions: Vec::new(), triangles: Vec::new() };
+    let mut mesh = TriMesh {
+        positions: Vec::new(),
+        triangles: Vec::new(),
+    };
     for model in &models {
         let m = &model.mesh;
         let base = mesh.positions.len() as u32;
@@ -34,7 +44,11 @@ pub fn load(path: &Path) -> Result<TriMesh, ObjError> {
             if !v.is_finite() {
                 return Err(ObjError {
                     line: nth_vertex_line(&text, first_vertex + k),
-                    message: format!("vertex {} of {} is not finite: {v}", first_vertex + k + 1, path.display()),
+                    message: format!(
+                        "vertex {} of {} is not finite: {v}",
+                        first_vertex + k + 1,
+                        path.display()
+                    ),
                 });
             }
             mesh.positions.push(v);
@@ -44,7 +58,10 @@ pub fn load(path: &Path) -> Result<TriMesh, ObjError> {
         }
     }
     if mesh.triangles.is_empty() {
-        return Err(ObjError { line: None, message: format!("OBJ file {} has no faces", path.display()) });
+        return Err(ObjError {
+            line: None,
+            message: format!("OBJ file {} has no faces", path.display()),
+        });
     }
     Ok(mesh)
 }

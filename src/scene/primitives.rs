@@ -41,7 +41,10 @@ pub fn cube() -> TriMesh {
             triangles.push([base, base + 2, base + 3]);
         }
     }
-    TriMesh { positions, triangles }
+    TriMesh {
+        positions,
+        triangles,
+    }
 }
 
 /// The unit sphere as an icosahedron subdivided `level` times (20 * 4^level triangles),
@@ -105,7 +108,10 @@ pub fn sphere(level: u32) -> TriMesh {
         }
         triangles = next;
     }
-    TriMesh { positions, triangles }
+    TriMesh {
+        positions,
+        triangles,
+    }
 }
 
 #[cfg(test)]
@@ -134,6 +140,11 @@ mod tests {
             assert!(face_normal(&r, t).normalize().abs_diff_eq(DVec3::Z, 1e-12));
         }
         assert_eq!(sphere(4).triangles.len(), 20 * 256);
-        assert!(sphere(4).positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-12));
+        assert!(
+            sphere(4)
+                .positions
+                .iter()
+                .all(|p| (p.length() - 1.0).abs() < 1e-12)
+        );
     }
 }

@@ -12,9 +12,15 @@ pub fn to_matrix(spec: &TransformSpec) -> Result<DMat4, String> {
         }
         return affine_matrix(&m.value);
     }
-    let scale = spec.scale.as_ref().map(|s| DVec3::from_array(s.value.0)).unwrap_or(DVec3::ONE);
+    let scale = spec
+        .scale
+        .as_ref()
+        .map(|s| DVec3::from_array(s.value.0))
+        .unwrap_or(DVec3::ONE);
     if scale.cmpeq(DVec3::ZERO).any() {
-        return Err(format!("`scale` must not be zero on any axis, found {scale}"));
+        return Err(format!(
+            "`scale` must not be zero on any axis, found {scale}"
+        ));
     }
     let mut rotation = DMat3::IDENTITY;
     for r in spec.rotate.iter().flat_map(|r| r.0.iter()) {
@@ -44,7 +50,9 @@ pub fn affine_matrix(spec: &MatrixSpec) -> Result<DMat4, String> {
     if rows.len() == 4 {
         let last: Vec<f64> = rows[3].iter().map(|n| n.0).collect();
         if last != [0.0, 0.0, 0.0, 1.0] {
-            return Err(format!("the last matrix row must be [0, 0, 0, 1] (affine), found {last:?}"));
+            return Err(format!(
+                "the last matrix row must be [0, 0, 0, 1] (affine), found {last:?}"
+            ));
         }
     }
     let r = |i: usize| DVec4::new(rows[i][0].0, rows[i][1].0, rows[i][2].0, rows[i][3].0);
@@ -85,17 +93,39 @@ mod tests {
         ];
         for (i, row) in expected.iter().enumerate() {
             for (j, v) in row.iter().enumerate() {
-                assert!((m.row(i)[j] - v).abs() < 1e-6, "m[{i}][{j}] = {} != {v}", m.row(i)[j]);
+                assert!(
+                    (m.row(i)[j] - v).abs() < 1e-6,
+                    "m[{i}][{j}] = {} != {v}",
+                    m.row(i)[j]
+                );
             }
         }
     }
 
     #[test]
     fn matrix_rows_are_row_major_and_bad_shapes_are_refused() {
-        let rows = |v: &[&[f64]]| MatrixSpec(v.iter().map(|r| r.iter().map(|x| Num(*x)).collect()).collect());
-        let m = affine_matrix(&rows(&[&[1., 0., 0., 5.], &[0., 1., 0., 6.], &[0., 0., 1., 7.]])).unwrap();
+        let rows = |v: &[&[f64]]| {
+            MatrixSpec(
+                v.iter()
+                    .map(|r| r.iter().map(|x| Num(*x)).collect())
+                    .collect(),
+            )
+        };
+        let m = affine_matrix(&rows(&[
+            &[1., 0., 0., 5.],
+            &[0., 1., 0., 6.],
+            &[0., 0., 1., 7.],
+        ]))
+        .unwrap();
         assert_eq!(m.transform_point3(DVec3::ZERO), DVec3::new(5.0, 6.0, 7.0));
         assert!(affine_matrix(&rows(&[&[1., 0., 0.], &[0., 1., 0.], &[0., 0., 1.]])).is_err());
-        assert!(affine_matrix(&rows(&[&[0., 0., 0., 0.], &[0., 1., 0., 0.], &[0., 0., 1., 0.]])).is_err());
+        assert!(
+            affine_matrix(&rows(&[
+                &[0., 0., 0., 0.],
+                &[0., 1., 0., 0.],
+                &[0., 0., 1., 0.]
+            ]))
+            .is_err()
+        );
     }
 }

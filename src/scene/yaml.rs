@@ -5,8 +5,8 @@
 //! after parsing keep their source position in a [`Spanned`], so those checks can point
 //! at the line and column too. [`super::load`] turns these into the resolved [`super::Scene`].
 
-use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde_saphyr::Spanned;
 use std::fmt;
 
@@ -20,7 +20,9 @@ impl<'de> Deserialize<'de> for Num {
         if v.is_finite() {
             Ok(Num(v))
         } else {
-            Err(de::Error::custom(format!("expected a finite number, found {v}")))
+            Err(de::Error::custom(format!(
+                "expected a finite number, found {v}"
+            )))
         }
     }
 }

@@ -1,0 +1,118 @@
+//! Renderer benchmark: prints medians of repeated runs.
+//!
+//!     cargo run --release --example bench_render [-- --runs N]
+//!
+//! 1. The Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s
+//!    (compare with Mitsuba 3 on the same machine; see the README).
+//! 2. A sphere field of over 1M triangles: BVH build time and memory, and rays/s.
+
+use facade::render::{self, Prepared, RenderSettings, RenderStats};
+use facade::scene;
+use std::path::Path;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn sphere_field_yaml(rows: usize, level: u32) -> String {
+    let mut y = String::from(
+        "materials:\n  ground: { diffuse: [0.5, 0.5, 0.5] }\n  ball: { diffuse: [0.7, 0.3, 0.2] }\nobjects:\n  - shape: rectangle\n    material: ground\n    transform: { scale: 50, rotate: { axis: [1, 0, 0], degrees: -90 } }\n",
+    );
+    for i in 0..rows {
+        for j in 0..rows {
+            y += &format!(
+                "  - shape: sphere\n    subdivisions: {level}\n    material: ball\n    transform: {{ scale: 0.9, translate: [{}, 1, {}] }}\n",
+                (i as f64 - rows as f64 / 2.0) * 2.2,
+                -(j as f64) * 2.2
+            );
+        }
+    }
+    y += "sun: { direction: [1, 2, 1], irradiance: [3, 3, 3] }\nenvironment: { constant: [0.3, 0.4, 0.6] }\ncameras:\n  main: { position: [0, 6, 8], look_at: [0, 0, -4], fov: 60, resolution: [256, 256] }\n";
+    y
+}
+
+fn main() {
+    let runs: usize = std::env::args()
+        .skip_while(|a| a != "--runs")
+        .nth(1)
+        .map(|v| v.parse().expect("--runs N"))
+        .unwrap_or(5);
+
+    let cornell = scene::load_str(
+        facade::cli::EMBEDDED_SCENE,
+        Path::new(facade::cli::EMBEDDED_SCENE_NAME),
+    )
+    .unwrap();
+    let prepared = Prepared::new(&cornell, None).unwrap();
+    let settings = RenderSettings {
+        spp: 64,
+        max_depth: -1,
+        ..Default::default()
+    };
+    let _warm = render::render(
+        &prepared,
+        &RenderSettings {
+            spp: 4,
+            ..settings.clone()
+        },
+    )
+    .unwrap();
+    let mut all: Vec<RenderStats> = Vec::new();
+    for _ in 0..runs {
+        all.push(render::render(&prepared, &settings).unwrap().1);
+    }
+    let sps = median(all.iter().map(|s| s.samples_per_second()).collect());
+    let rps = median(all.iter().map(|s| s.rays_per_second()).collect());
+    let wall = median(all.iter().map(|s| s.wall_seconds).collect());
+    let s = &all[0];
+    println!(
+        "cornell-box 256x256 64spp max_depth=-1, {} threads, median of {runs}:",
+        s.threads
+    );
+    println!(
+        "  wall {wall:.3} s, {:.3} M samples/s, {:.2} M rays/s ({:.2} rays/sample)",
+        sps / 1e6,
+        rps / 1e6,
+        s.total_rays() as f64 / s.samples as f64
+    );
+
+    let yaml = sphere_field_yaml(4, 6);
+    let field = scene::load_str(&yaml, Path::new("sphere-field.yaml")).unwrap();
+    let mut builds = Vec::new();
+    let mut field_rps = Vec::new();
+    let mut mem = 0;
+    let mut tris = 0;
+    for _ in 0..runs.min(3) {
+        let p = Prepared::new(&field, None).unwrap();
+        builds.push(p.geometry.build_seconds);
+        mem = p.geometry.memory_bytes();
+        tris = p.geometry.triangle_count();
+        let (_, st) = render::render(
+            &p,
+            &RenderSettings {
+                spp: 8,
+                max_depth: -1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        field_rps.push(st.rays_per_second());
+    }
+    println!(
+        "sphere field ({tris} triangles), median of {}:",
+        builds.len()
+    );
+    println!(
+        "  BVH build {:.3} s ({:.2} M tris/s), {:.1} MiB; render 256x256 8spp: {:.2} M rays/s",
+        median(builds.clone()),
+        tris as f64 / median(builds) / 1e6,
+        mem as f64 / 1048576.0,
+        median(field_rps) / 1e6
+    );
+}
