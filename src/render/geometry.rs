@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 pub const NO_INDEX: u32 = u32::MAX;
 
-/// Per-triangle shading data, in BVH order.
+/// Per-triangle shading data, indexed by triangle (the scene's order, degenerate ones left out).
 #[derive(Debug, Clone, Copy)]
 pub struct PrimInfo {
     /// Unit geometric normal of the front side.
@@ -41,8 +41,8 @@ pub struct Geometry {
     /// corners). Distances along local rays are world distances times `scale`.
     pub scale: f64,
     bvh: CwBvh,
-    /// Triangles in BVH leaf order (`bvh.primitive_indices` applied), so traversal reads
-    /// them sequentially.
+    /// Triangles by BVH slot (`bvh.primitive_indices` applied), so traversal reads them
+    /// sequentially.
     tris: Vec<RtTriangle>,
     verts: Vec<[Vec3A; 3]>,
     pub info: Vec<PrimInfo>,
@@ -110,23 +110,18 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A 
 }
 
 /// BVH build quality by size: below 100k triangles the slowest preset costs milliseconds
-/// and traces ~10% faster; above, its build time grows faster than it repays. Spatial
-/// pre-splits stay off: they would list a triangle twice (see the light numbering).
+/// and traces faster; above, its build time grows faster than it repays.
 fn build_params(triangles: usize) -> BvhBuildParams {
-    let preset = if triangles < 100_000 {
+    if triangles < 100_000 {
         BvhBuildParams::very_slow_build()
     } else {
         BvhBuildParams::medium_build()
-    };
-    BvhBuildParams {
-        pre_split: false,
-        ..preset
     }
 }
 
 impl Geometry {
     /// Builds the BVH over every mesh of `scene`, re-centred on `origin`. Emissive
-    /// triangles are numbered in BVH order: the k-th one has `light == k`.
+    /// triangles are numbered in order: the k-th one has `light == k`.
     pub fn build(scene: &Scene, origin: DVec3) -> Geometry {
         let start = Instant::now();
         let extent = scene
@@ -175,21 +170,14 @@ impl Geometry {
         } else {
             obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, build_params(tris.len()), &mut core)
         };
-        let order = &bvh.primitive_indices;
-        let rt: Vec<RtTriangle> = order
+        // Traversal reads triangles by BVH slot; with spatial splits a triangle can fill
+        // several slots, so everything else stays indexed by triangle.
+        let rt: Vec<RtTriangle> = bvh
+            .primitive_indices
             .iter()
             .map(|&i| RtTriangle::from(&tris[i as usize]))
             .collect();
-        let verts = order
-            .iter()
-            .map(|&i| {
-                let t = &tris[i as usize];
-                [t.v0, t.v1, t.v2]
-            })
-            .collect();
-        // Without spatial splits `order` is a permutation: each triangle
-        // appears once and becomes at most one area light.
-        let mut info: Vec<PrimInfo> = order.iter().map(|&i| info[i as usize]).collect();
+        let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
         for p in info.iter_mut() {
             if scene.meshes[p.mesh as usize].emission.is_some() {
@@ -210,7 +198,7 @@ impl Geometry {
     }
 
     pub fn triangle_count(&self) -> usize {
-        self.tris.len()
+        self.info.len()
     }
 
     /// Bytes held by the acceleration structure and per-triangle data.
@@ -223,7 +211,7 @@ impl Geometry {
             + self.info.len() * size_of::<PrimInfo>()
     }
 
-    /// The vertices of triangle `prim` (BVH order), in re-centred coordinates.
+    /// The vertices of triangle `prim`, in local (re-centred, scaled) coordinates.
     #[inline]
     pub fn vertices(&self, prim: u32) -> [Vec3A; 3] {
         self.verts[prim as usize]
@@ -243,8 +231,9 @@ impl Geometry {
         {
             return None;
         }
-        let prim = hit.primitive_id;
-        let tri = &self.tris[prim as usize];
+        let slot = hit.primitive_id as usize;
+        let prim = self.bvh.primitive_indices[slot];
+        let tri = &self.tris[slot];
         let uv = tri.compute_barycentric(&ray);
         let (b1, b2) = (uv.x, uv.y);
         let b0 = 1.0 - b1 - b2;
