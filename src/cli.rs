@@ -29,6 +29,57 @@ pub enum Command {
     Run(RunArgs),
     /// Render one camera of a scene file to OpenEXR.
     Render(RenderArgs),
+    /// Bake a set into a Facade asset (six captured faces, their meshes, USD, manifest).
+    Bake(BakeArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct BakeArgs {
+    /// The set (a scene file; its cameras are ignored).
+    pub scene: PathBuf,
+    /// Capture point X,Y,Z (world units).
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    pub at: glam::DVec3,
+    /// Pixels per face side.
+    #[arg(long)]
+    pub res: u32,
+    /// Tiles per face side (each face is T x T tiles, the unit of farm work).
+    #[arg(long, default_value_t = 1)]
+    pub tiles: u32,
+    /// Samples per pixel of the capture.
+    #[arg(long)]
+    pub spp: u32,
+    /// `uniform:G` (G x G cells per face) or `adaptive:TOL` (relative depth tolerance).
+    #[arg(long)]
+    pub mesh: crate::facade::mesh::MeshMode,
+    /// What to do with triangles spanning a depth jump: keep (rubber sheet) or cut (hole).
+    #[arg(long, value_enum, default_value_t = crate::facade::mesh::Discontinuity::Keep)]
+    pub discontinuity: crate::facade::mesh::Discontinuity,
+    /// Where sky vertices go (default: 10 x the farthest captured depth).
+    #[arg(long)]
+    pub sky_distance: Option<f64>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
+    pub max_depth: i32,
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// The asset directory to write (replaced if it exists).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn parse_point(s: &str) -> std::result::Result<glam::DVec3, String> {
+    let v: std::result::Result<Vec<f64>, _> =
+        s.split(',').map(|p| p.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+            Ok(glam::DVec3::new(v[0], v[1], v[2]))
+        }
+        _ => Err(format!(
+            "expected X,Y,Z (three finite numbers), found `{s}`"
+        )),
+    }
 }
 
 #[derive(Args, Debug)]
@@ -108,7 +159,79 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(args) => render_command(args),
         Command::Run(args) => run_command(args),
+        Command::Bake(args) => bake_command(args),
     }
+}
+
+fn bake_command(args: BakeArgs) -> Result<()> {
+    if args.max_depth == 0 || args.max_depth < -1 {
+        return Err(Error::argument(
+            "--max-depth",
+            format!(
+                "expected -1 (unbounded) or at least 1, found {}",
+                args.max_depth
+            ),
+        ));
+    }
+    if let Some(d) = args.sky_distance {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Error::argument(
+                "--sky-distance",
+                format!("expected a finite positive distance, found {d}"),
+            ));
+        }
+    }
+    let set = scene::load_file(&args.scene)?;
+    for w in &set.warnings {
+        eprintln!("warning: {w}");
+    }
+    let settings = crate::facade::bake::BakeSettings {
+        capture: crate::facade::capture::CaptureSettings {
+            at: args.at,
+            resolution: args.res,
+            tiles: args.tiles,
+            spp: args.spp,
+            seed: args.seed,
+            max_depth: args.max_depth,
+        },
+        mode: args.mesh,
+        discontinuity: args.discontinuity,
+        sky_distance: args.sky_distance,
+        threads: args.threads,
+    };
+    settings.capture.check()?;
+    let bar = indicatif::ProgressBar::new(6 * (args.tiles as u64).pow(2));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "capturing [{bar:40}] {pos}/{len} tiles, {elapsed} elapsed, ETA {eta} {msg}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    let manifest = crate::facade::bake::bake(&set, &settings, &args.out, &|face, tx, ty| {
+        bar.set_message(format!("(last: {} {tx},{ty})", face.name()));
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    eprintln!("face  vertices  triangles  edge-on  max depth error  uncovered");
+    for f in &manifest.faces {
+        eprintln!(
+            "{:4}  {:8}  {:9}  {:7}  {:15.3e}  {:9.4}",
+            f.face, f.vertices, f.triangles, f.discontinuities, f.max_depth_error, f.uncovered
+        );
+    }
+    eprintln!(
+        "wrote {} ({} triangles, mesh {}, depth range {}, sky at {:.4e}) in {:.2} s",
+        args.out.display(),
+        manifest.triangles,
+        manifest.mesh,
+        manifest
+            .depth_range
+            .map_or("all sky".to_string(), |[a, b]| format!("{a:.4e}..{b:.4e}")),
+        manifest.sky_distance,
+        manifest.bake_seconds
+    );
+    Ok(())
 }
 
 fn stats_path(out: &Path) -> PathBuf {

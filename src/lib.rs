@@ -9,5 +9,6 @@ pub mod cli;
 pub mod cpu_time;
 pub mod error;
 pub mod exr_io;
+pub mod facade;
 pub mod render;
 pub mod scene;

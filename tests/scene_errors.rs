@@ -67,7 +67,7 @@ fn unknown_keys_list_the_valid_ones() {
         "objectz: []\n",
         &d,
         "objectz",
-        "expected one of `materials`, `objects`, `cameras`, `environment`, `sun`",
+        "expected one of `materials`, `objects`, `cameras`, `environment`, `sun`, `facade`",
     );
     expect(
         "cameras:\n  main:\n    position: [0, 0, 3]\n    look_at: [0, 0, 0]\n    fov: 40\n    resolutoin: [8, 8]\n",

@@ -27,8 +27,9 @@ pub struct PrimInfo {
     pub material: u32,
     /// Index into the area-light list, or [`NO_INDEX`].
     pub light: u32,
-    /// Index of the scene mesh it came from.
+    /// Index of the mesh it came from, and of the triangle in that mesh.
     pub mesh: u32,
+    pub triangle: u32,
 }
 
 pub struct Geometry {
@@ -61,6 +62,9 @@ pub struct Hit {
     pub p: Vec3A,
     /// Conservative bound on the absolute rounding error of `p`, per axis.
     pub p_error: Vec3A,
+    /// Barycentric weights of the second and third vertex.
+    pub b1: f32,
+    pub b2: f32,
 }
 
 #[inline]
@@ -120,31 +124,72 @@ fn build_params(triangles: usize) -> BvhBuildParams {
 }
 
 impl Geometry {
-    /// Builds the BVH over every mesh of `scene`, re-centred on `origin`. Emissive
-    /// triangles are numbered in order: the k-th one has `light == k`.
-    pub fn build(scene: &Scene, origin: DVec3) -> Geometry {
-        let start = Instant::now();
-        let extent = scene
+    /// The local scale (see [`Geometry::scale`]) for all geometry of `scene`, its Facade
+    /// included, seen from `origin`.
+    pub fn scale_for(scene: &Scene, origin: DVec3) -> f64 {
+        let mut extent = scene
             .meshes
             .iter()
             .flat_map(|m| m.positions.iter())
             .map(|p| (*p - origin).abs().max_element())
             .fold(0.0f64, f64::max);
-        let scale = if extent > 0.0 && extent.is_finite() {
+        if let Some(f) = &scene.facade {
+            for m in &f.asset.meshes {
+                for p in &m.positions {
+                    extent = extent.max((f.asset.at + p.as_dvec3() - origin).abs().max_element());
+                }
+            }
+        }
+        if extent > 0.0 && extent.is_finite() {
             (2f64).powi(20 - extent.log2().ceil() as i32)
         } else {
             1.0
-        };
-        let mut tris = Vec::with_capacity(scene.triangle_count());
-        let mut info = Vec::with_capacity(scene.triangle_count());
+        }
+    }
+
+    /// Builds the BVH over every mesh of `scene`, re-centred on `origin`. Emissive
+    /// triangles are numbered in order: the k-th one has `light == k`.
+    pub fn build(scene: &Scene, origin: DVec3) -> Geometry {
+        Self::build_meshes(&scene.meshes, origin, Self::scale_for(scene, origin))
+    }
+
+    /// The BVH of a Facade's six meshes (mesh index = face index), for the same frame.
+    pub fn build_facade(
+        asset: &crate::facade::asset::FacadeAsset,
+        origin: DVec3,
+        scale: f64,
+    ) -> Geometry {
+        let meshes: Vec<crate::scene::Mesh> = asset
+            .meshes
+            .iter()
+            .map(|m| crate::scene::Mesh {
+                name: format!("facade-{}", m.face.name()),
+                positions: m
+                    .positions
+                    .iter()
+                    .map(|p| asset.at + p.as_dvec3())
+                    .collect(),
+                triangles: m.triangles.clone(),
+                material: None,
+                emission: None,
+            })
+            .collect();
+        Self::build_meshes(&meshes, origin, scale)
+    }
+
+    pub fn build_meshes(meshes: &[crate::scene::Mesh], origin: DVec3, scale: f64) -> Geometry {
+        let start = Instant::now();
+        let triangle_count: usize = meshes.iter().map(|m| m.triangles.len()).sum();
+        let mut tris = Vec::with_capacity(triangle_count);
+        let mut info = Vec::with_capacity(triangle_count);
         let mut degenerate = 0;
-        for (mi, mesh) in scene.meshes.iter().enumerate() {
+        for (mi, mesh) in meshes.iter().enumerate() {
             let local: Vec<Vec3A> = mesh
                 .positions
                 .iter()
                 .map(|p| Vec3A::from(((*p - origin) * scale).as_vec3()))
                 .collect();
-            for t in &mesh.triangles {
+            for (ti, t) in mesh.triangles.iter().enumerate() {
                 let [a, b, c] = t.map(|i| local[i as usize]);
                 let n = (b - a).cross(c - a);
                 if !n.is_finite() || n.length_squared() == 0.0 {
@@ -161,6 +206,7 @@ impl Geometry {
                     material: mesh.material.unwrap_or(NO_INDEX),
                     light: NO_INDEX,
                     mesh: mi as u32,
+                    triangle: ti as u32,
                 });
             }
         }
@@ -180,7 +226,7 @@ impl Geometry {
         let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
         for p in info.iter_mut() {
-            if scene.meshes[p.mesh as usize].emission.is_some() {
+            if meshes[p.mesh as usize].emission.is_some() {
                 p.light = light_index;
                 light_index += 1;
             }
@@ -245,6 +291,8 @@ impl Geometry {
             prim,
             p,
             p_error,
+            b1,
+            b2,
         })
     }
 
@@ -288,6 +336,7 @@ mod tests {
             cameras: vec![],
             environment: None,
             sun: None,
+            facade: None,
             warnings: vec![],
         }
     }

@@ -1,6 +1,10 @@
 //! Unidirectional path tracing with next-event estimation and multiple importance sampling
-//! (power heuristic) over area lights, the environment and the sun; Lambertian surfaces
-//! only; Russian roulette from depth 5 as Mitsuba 3's `path` integrator.
+//! (power heuristic) over area lights, the environment, the sun and a Facade; Lambertian
+//! surfaces only; Russian roulette from depth 5 as Mitsuba 3's `path` integrator.
+//!
+//! A Facade is a light, not a surface: a ray that reaches it takes its radiance and stops.
+//! It never occludes (shadow rays test the foreground only): it stands for a set that has
+//! been removed. In `lighting` mode camera rays pass through it.
 //!
 //! `max_depth` has Mitsuba's meaning: the number of path segments, so 1 shows only emitters
 //! seen directly, 2 adds direct lighting, and -1 is unbounded.
@@ -17,16 +21,26 @@ const RR_DEPTH: u32 = 5;
 
 pub struct SceneView<'a> {
     pub geometry: &'a Geometry,
+    pub facade: Option<&'a Geometry>,
+    /// Camera rays see the Facade (`visible` mode).
+    pub facade_visible: bool,
     pub lights: &'a Lights,
     pub albedo: Vec<Vec3A>,
     pub two_sided: Vec<bool>,
 }
 
 impl<'a> SceneView<'a> {
-    pub fn new(geometry: &'a Geometry, lights: &'a Lights, materials: &[Material]) -> Self {
+    pub fn new(p: &'a super::Prepared) -> Self {
+        let materials: &[Material] = &p.scene.materials;
         SceneView {
-            geometry,
-            lights,
+            geometry: &p.geometry,
+            facade: p.facade.as_ref(),
+            facade_visible: p
+                .scene
+                .facade
+                .as_ref()
+                .is_some_and(|f| f.mode == crate::scene::FacadeMode::Visible),
+            lights: &p.lights,
             albedo: materials.iter().map(|m| Vec3A::from(m.albedo)).collect(),
             two_sided: materials.iter().map(|m| m.two_sided).collect(),
         }
@@ -101,7 +115,29 @@ pub fn trace(
     rays.camera += 1;
 
     loop {
-        let Some(hit) = g.intersect(origin, dir, tmin, tmax) else {
+        let found = g.intersect(origin, dir, tmin, tmax);
+        if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
+            let limit = found.map_or(tmax, |h| h.t);
+            if let Some(fh) = fg.intersect(origin, dir, tmin, limit) {
+                if depth == 0 {
+                    first.hit = true;
+                }
+                let n = fg.info[fh.prim as usize].normal;
+                if dir.dot(n) < 0.0 {
+                    if let Some(f) = &lights.facade {
+                        let le = f.radiance(fh.prim, fh.b1, fh.b2);
+                        let w = if bsdf_pdf.is_infinite() {
+                            1.0
+                        } else {
+                            power_heuristic(bsdf_pdf, lights.facade_pdf(fg, fh.prim, prev_p, fh.p))
+                        };
+                        radiance += beta * le * w;
+                    }
+                }
+                break;
+            }
+        }
+        let Some(hit) = found else {
             if let Some((le, pdf)) = lights.env(dir) {
                 radiance += beta * le * power_heuristic(bsdf_pdf, pdf);
             }
@@ -140,7 +176,7 @@ pub fn trace(
 
         // Next-event estimation.
         let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-        if let Some(ls) = lights.sample(g, hit.p, u) {
+        if let Some(ls) = lights.sample(g, view.facade, hit.p, u) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
                 let o = offset_ray_origin(hit.p, hit.p_error, ns, ls.wi);

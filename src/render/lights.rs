@@ -42,6 +42,7 @@ pub struct SunLight {
 
 pub struct Lights {
     pub area: Option<AreaLights>,
+    pub facade: Option<super::facade_light::FacadeLight>,
     pub env: Option<EnvLight>,
     pub sun: Option<SunLight>,
     strategies: u32,
@@ -80,7 +81,7 @@ fn triangle_area(v: [Vec3A; 3]) -> f32 {
 }
 
 impl Lights {
-    pub fn build(scene: &Scene, geometry: &Geometry) -> Lights {
+    pub fn build(scene: &Scene, geometry: &Geometry, facade: Option<&Geometry>) -> Lights {
         let area = {
             let mut prims = Vec::new();
             let mut emission = Vec::new();
@@ -170,9 +171,17 @@ impl Lights {
                     bitangent,
                 }
             });
-        let strategies = area.is_some() as u32 + env.is_some() as u32 + sun.is_some() as u32;
+        let facade_light = match (&scene.facade, facade) {
+            (Some(f), Some(g)) => super::facade_light::FacadeLight::build(&f.asset, g),
+            _ => None,
+        };
+        let strategies = area.is_some() as u32
+            + env.is_some() as u32
+            + sun.is_some() as u32
+            + facade_light.is_some() as u32;
         Lights {
             area,
+            facade: facade_light,
             env,
             sun,
             strategies,
@@ -188,9 +197,16 @@ impl Lights {
         self.strategies == 0
     }
 
-    /// Samples a light as seen from `p` with three uniforms.
+    /// Samples a light as seen from `p` with three uniforms. `facade` is the Facade's
+    /// geometry when the scene has one.
     #[inline]
-    pub fn sample(&self, geometry: &Geometry, p: Vec3A, u: [f32; 3]) -> Option<LightSample> {
+    pub fn sample(
+        &self,
+        geometry: &Geometry,
+        facade: Option<&Geometry>,
+        p: Vec3A,
+        u: [f32; 3],
+    ) -> Option<LightSample> {
         if self.strategies == 0 {
             return None;
         }
@@ -203,10 +219,52 @@ impl Lights {
             }
             k -= 1;
         }
-        if let (Some(e), 0) = (&self.env, k) {
-            return self.sample_env(e, u[1], u[2]);
+        if let Some(e) = &self.env {
+            if k == 0 {
+                return self.sample_env(e, u[1], u[2]);
+            }
+            k -= 1;
         }
-        self.sun.as_ref().map(|s| self.sample_sun(s, u[1], u[2]))
+        if let Some(s) = &self.sun {
+            if k == 0 {
+                return Some(self.sample_sun(s, u[1], u[2]));
+            }
+        }
+        let (f, g) = (self.facade.as_ref()?, facade?);
+        let (prim, b1, b2, area_pdf) = f.sample(u_rest, u[1], u[2]);
+        let [v0, v1, v2] = g.vertices(prim);
+        let q = v0 * (1.0 - b1 - b2) + v1 * b1 + v2 * b2;
+        let d = q - p;
+        let d2 = d.length_squared();
+        if d2 <= 0.0 || !d2.is_finite() {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let wi = d / dist;
+        let cos_light = -wi.dot(g.info[prim as usize].normal);
+        if cos_light <= 0.0 {
+            return None;
+        }
+        Some(LightSample {
+            wi,
+            dist,
+            li: f.radiance(prim, b1, b2),
+            pdf: self.select_pdf * area_pdf * d2 / cos_light,
+        })
+    }
+
+    /// Solid-angle pdf with which `sample` would have chosen the point `q` on Facade
+    /// triangle `prim`, seen from `p`.
+    #[inline]
+    pub fn facade_pdf(&self, g: &Geometry, prim: u32, p: Vec3A, q: Vec3A) -> f32 {
+        let Some(f) = &self.facade else { return 0.0 };
+        let d = q - p;
+        let d2 = d.length_squared();
+        let cos_light = -(d / d2.sqrt()).dot(g.info[prim as usize].normal);
+        if cos_light <= 0.0 {
+            return 0.0;
+        }
+        self.select_pdf * f.area_pdf(prim) * d2 / cos_light
     }
 
     #[inline]

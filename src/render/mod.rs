@@ -6,6 +6,7 @@
 
 pub mod camera;
 pub mod distribution;
+pub mod facade_light;
 pub mod geometry;
 pub mod integrator;
 pub mod lights;
@@ -88,8 +89,12 @@ pub struct Image {
 /// for many tiles of the same camera.
 pub struct Prepared<'s> {
     pub scene: &'s Scene,
-    pub camera: &'s crate::scene::Camera,
+    /// The camera rendered. Another camera at the same position may replace it (the six
+    /// faces of a capture rig share one BVH this way).
+    pub camera: crate::scene::Camera,
     pub geometry: Geometry,
+    /// The scene's Facade, if it has one, in the same local frame as `geometry`.
+    pub facade: Option<Geometry>,
     pub lights: Lights,
 }
 
@@ -113,15 +118,25 @@ impl<'s> Prepared<'s> {
                 )
             })?,
         };
+        Ok(Self::at(scene, camera.clone()))
+    }
+
+    /// Prepares `scene` for an explicit camera (not necessarily one of the scene's).
+    pub fn at(scene: &'s Scene, camera: crate::scene::Camera) -> Self {
         // Re-centre on the camera: its rays start at the origin, where f32 is densest.
         let geometry = Geometry::build(scene, camera.position);
-        let lights = Lights::build(scene, &geometry);
-        Ok(Prepared {
+        let facade = scene
+            .facade
+            .as_ref()
+            .map(|f| Geometry::build_facade(&f.asset, camera.position, geometry.scale));
+        let lights = Lights::build(scene, &geometry, facade.as_ref());
+        Prepared {
             scene,
             camera,
             geometry,
+            facade,
             lights,
-        })
+        }
     }
 }
 
@@ -154,7 +169,7 @@ pub fn render_with_progress(
     settings: &RenderSettings,
     on_rows: &(dyn Fn(u64) + Sync),
 ) -> Result<(Image, RenderStats)> {
-    let cam = prepared.camera;
+    let cam = &prepared.camera;
     if settings.spp == 0 {
         return Err(Error::argument(
             "--spp",
@@ -176,11 +191,7 @@ pub fn render_with_progress(
 
     let wall = Instant::now();
     let cpu = crate::cpu_time::process_cpu_seconds();
-    let view = SceneView::new(
-        &prepared.geometry,
-        &prepared.lights,
-        &prepared.scene.materials,
-    );
+    let view = SceneView::new(prepared);
     let rays_gen = CameraRays::new(cam, prepared.geometry.scale);
     let rows: Vec<(RowOut, RayCounts, u64)> = pool.install(|| {
         (tile.y..tile.y + tile.height)
@@ -240,9 +251,12 @@ pub fn render_with_progress(
         depth_rays: n as u64,
         wall_seconds,
         cpu_seconds,
-        triangles: prepared.geometry.triangle_count() as u64,
+        triangles: (prepared.geometry.triangle_count()
+            + prepared.facade.as_ref().map_or(0, |f| f.triangle_count())) as u64,
         bvh_build_seconds: prepared.geometry.build_seconds,
-        bvh_memory_bytes: prepared.geometry.memory_bytes() as u64,
+        bvh_memory_bytes: (prepared.geometry.memory_bytes()
+            + prepared.facade.as_ref().map_or(0, |f| f.memory_bytes()))
+            as u64,
         warnings: prepared.scene.warnings.clone(),
     };
     Ok((image, stats))

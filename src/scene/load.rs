@@ -81,6 +81,22 @@ impl Resolver<'_> {
             .map(|e| self.environment(e))
             .transpose()?;
         let sun = file.sun.as_ref().map(|s| self.sun(s)).transpose()?;
+        let facade = match &file.facade {
+            Some(f) => {
+                let dir = self.dir.join(&f.value.asset.value);
+                let asset = crate::facade::asset::read_asset(&dir).map_err(|e| {
+                    Error::input(
+                        self.loc(&f.value.asset.referenced),
+                        format!("cannot use the Facade {}: {e}", dir.display()),
+                    )
+                })?;
+                Some(super::FacadeInstance {
+                    asset: std::sync::Arc::new(asset),
+                    mode: f.value.mode,
+                })
+            }
+            None => None,
+        };
         Ok(Scene {
             source: self.path.to_path_buf(),
             materials,
@@ -88,6 +104,7 @@ impl Resolver<'_> {
             cameras,
             environment,
             sun,
+            facade,
             warnings,
         })
     }

@@ -16,7 +16,25 @@ pub use load::{load_file, load_str};
 
 use glam::{DMat3, DVec3, Vec3};
 use std::path::PathBuf;
-pub use yaml::FovAxis;
+pub use yaml::{FacadeMode, FovAxis};
+
+/// A Facade placed in a scene.
+#[derive(Clone)]
+pub struct FacadeInstance {
+    pub asset: std::sync::Arc<crate::facade::asset::FacadeAsset>,
+    pub mode: FacadeMode,
+}
+
+impl std::fmt::Debug for FacadeInstance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "FacadeInstance({}, {:?})",
+            self.asset.dir.display(),
+            self.mode
+        )
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -27,6 +45,7 @@ pub struct Scene {
     pub cameras: Vec<Camera>,
     pub environment: Option<Environment>,
     pub sun: Option<Sun>,
+    pub facade: Option<FacadeInstance>,
     /// Things worth telling the user that did not stop the load (skipped triangles, ...).
     pub warnings: Vec<String>,
 }

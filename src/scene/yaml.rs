@@ -93,6 +93,28 @@ pub struct SceneFile {
     pub environment: Option<Spanned<EnvironmentSpec>>,
     #[serde(default)]
     pub sun: Option<Spanned<SunSpec>>,
+    /// A baked Facade standing in for (or lighting instead of) the set.
+    #[serde(default)]
+    pub facade: Option<Spanned<FacadeSpec>>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FacadeMode {
+    /// The Facade lights the scene but camera rays pass through it (alpha 0 behind).
+    #[default]
+    Lighting,
+    /// Camera rays see it too: it replaces the set.
+    Visible,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FacadeSpec {
+    /// The asset directory written by `facade bake`, relative to the scene file.
+    pub asset: Spanned<String>,
+    #[serde(default)]
+    pub mode: FacadeMode,
 }
 
 /// A Lambertian material.

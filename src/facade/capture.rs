@@ -1,0 +1,264 @@
+//! Capturing a set from a point: each face is split into T x T tiles (the unit of work a
+//! farm schedules); a tile holds the face's radiance, alpha and axis depth for its pixels
+//! and the depth at its pixel corners (what meshing displaces vertices to). Assembling the
+//! tiles of a face gives exactly the bytes of capturing the face whole.
+
+use super::rig::{Face, corner_cube_point};
+use crate::error::{Error, Result};
+use crate::render::{self, Prepared, Rect, RenderSettings, RenderStats};
+use crate::scene::Scene;
+use glam::{DVec3, Vec3A};
+
+/// What a capture renders. One set of these is shared by all tiles of a Facade.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureSettings {
+    pub at: DVec3,
+    /// Pixels per face side.
+    pub resolution: u32,
+    /// Tiles per face side.
+    pub tiles: u32,
+    pub spp: u32,
+    pub seed: u64,
+    pub max_depth: i32,
+}
+
+impl CaptureSettings {
+    pub fn check(&self) -> Result<()> {
+        if self.resolution == 0 {
+            return Err(Error::argument(
+                "--res",
+                "expected a face resolution of at least 1 pixel",
+            ));
+        }
+        if self.tiles == 0 || self.tiles > self.resolution {
+            return Err(Error::argument(
+                "--tiles",
+                format!(
+                    "expected 1 to {} tiles per face side (the resolution), found {}",
+                    self.resolution, self.tiles
+                ),
+            ));
+        }
+        if self.spp == 0 {
+            return Err(Error::argument(
+                "--spp",
+                "expected at least 1 sample per pixel",
+            ));
+        }
+        if !self.at.is_finite() {
+            return Err(Error::argument("--at", "the capture point must be finite"));
+        }
+        Ok(())
+    }
+
+    /// The pixel rectangle of tile (tx, ty): the face split as evenly as possible.
+    pub fn tile_rect(&self, tx: u32, ty: u32) -> Rect {
+        let edge = |k: u32| (k as u64 * self.resolution as u64 / self.tiles as u64) as u32;
+        Rect {
+            x: edge(tx),
+            y: edge(ty),
+            width: edge(tx + 1) - edge(tx),
+            height: edge(ty + 1) - edge(ty),
+        }
+    }
+}
+
+/// One captured tile of one face.
+pub struct FaceTile {
+    pub face: Face,
+    pub rect: Rect,
+    pub rgba: Vec<[f32; 4]>,
+    /// Axis depth through each pixel centre (+inf: sky).
+    pub z: Vec<f32>,
+    /// Axis depth at each pixel corner of the tile, (w + 1) x (h + 1), row-major.
+    pub corners: Vec<f32>,
+    pub stats: RenderStats,
+}
+
+/// A whole captured face.
+pub struct FaceCapture {
+    pub face: Face,
+    pub resolution: u32,
+    pub rgba: Vec<[f32; 4]>,
+    pub z: Vec<f32>,
+    /// (R + 1) x (R + 1) corner depths.
+    pub corners: Vec<f32>,
+}
+
+impl FaceCapture {
+    #[inline]
+    pub fn corner(&self, i: u32, j: u32) -> f32 {
+        self.corners[(j * (self.resolution + 1) + i) as usize]
+    }
+}
+
+/// The static set prepared once for every face and tile of a capture point.
+pub struct Rig<'s> {
+    prepared: Prepared<'s>,
+    settings: CaptureSettings,
+}
+
+impl<'s> Rig<'s> {
+    pub fn new(set: &'s Scene, settings: CaptureSettings) -> Result<Self> {
+        settings.check()?;
+        let camera = Face::PX.camera(settings.at, settings.resolution, 0.0, f64::INFINITY);
+        Ok(Rig {
+            prepared: Prepared::at(set, camera),
+            settings,
+        })
+    }
+
+    pub fn settings(&self) -> &CaptureSettings {
+        &self.settings
+    }
+
+    pub fn bvh_build_seconds(&self) -> f64 {
+        self.prepared.geometry.build_seconds
+    }
+
+    /// Renders tile (tx, ty) of `face`.
+    pub fn capture_tile(
+        &mut self,
+        face: Face,
+        tx: u32,
+        ty: u32,
+        threads: usize,
+    ) -> Result<FaceTile> {
+        let s = &self.settings;
+        if tx >= s.tiles || ty >= s.tiles {
+            return Err(Error::argument(
+                "tile",
+                format!(
+                    "tile ({tx}, {ty}) is outside the {0}x{0} tiles of a face",
+                    s.tiles
+                ),
+            ));
+        }
+        let rect = s.tile_rect(tx, ty);
+        self.prepared.camera = face.camera(s.at, s.resolution, 0.0, f64::INFINITY);
+        let settings = RenderSettings {
+            camera: None,
+            spp: s.spp,
+            seed: s.seed,
+            max_depth: s.max_depth,
+            tile: Some(rect),
+            threads,
+            aovs: Default::default(),
+        };
+        let (image, stats) = render::render(&self.prepared, &settings)?;
+        let corners = self.corner_depths(face, rect);
+        Ok(FaceTile {
+            face,
+            rect,
+            rgba: image.rgba,
+            z: image.z,
+            corners,
+            stats,
+        })
+    }
+
+    /// Depth along each corner's own ray (see `rig` for why these rays agree across faces).
+    fn corner_depths(&self, face: Face, rect: Rect) -> Vec<f32> {
+        let g = &self.prepared.geometry;
+        let res = self.settings.resolution;
+        let mut out = Vec::with_capacity(((rect.width + 1) * (rect.height + 1)) as usize);
+        for j in rect.y..=rect.y + rect.height {
+            for i in rect.x..=rect.x + rect.width {
+                let p = corner_cube_point(face, i, j, res);
+                let len = p.length();
+                let dir = Vec3A::from((p / len).as_vec3());
+                let z = match g.intersect(Vec3A::ZERO, dir, 0.0, f32::INFINITY) {
+                    // Local t -> world distance -> axis depth (the cube point has axis length 1).
+                    Some(hit) => (hit.t as f64 / g.scale / len) as f32,
+                    None => f32::INFINITY,
+                };
+                out.push(z);
+            }
+        }
+        out
+    }
+
+    /// Captures a whole face tile by tile, and assembles it.
+    pub fn capture_face(
+        &mut self,
+        face: Face,
+        threads: usize,
+    ) -> Result<(FaceCapture, Vec<RenderStats>)> {
+        let t = self.settings.tiles;
+        let mut tiles = Vec::with_capacity((t * t) as usize);
+        for ty in 0..t {
+            for tx in 0..t {
+                tiles.push(self.capture_tile(face, tx, ty, threads)?);
+            }
+        }
+        let stats = tiles.iter().map(|t| t.stats.clone()).collect();
+        Ok((assemble(face, self.settings.resolution, &tiles)?, stats))
+    }
+}
+
+/// Puts tiles together into a face. Every pixel must be covered exactly once; corners
+/// shared by neighbouring tiles are identical and taken from either.
+pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceCapture> {
+    let r = resolution as usize;
+    let mut rgba = vec![[0f32; 4]; r * r];
+    let mut z = vec![0f32; r * r];
+    let mut corners = vec![0f32; (r + 1) * (r + 1)];
+    let mut covered = vec![false; r * r];
+    for t in tiles {
+        if t.face != face {
+            return Err(Error::Internal(format!(
+                "a tile of face {} was given to face {}",
+                t.face.name(),
+                face.name()
+            )));
+        }
+        let Rect {
+            x,
+            y,
+            width,
+            height,
+        } = t.rect;
+        let (x, y, w, h) = (x as usize, y as usize, width as usize, height as usize);
+        if x + w > r || y + h > r {
+            return Err(Error::Internal(format!(
+                "tile {:?} is outside a {r}x{r} face",
+                t.rect
+            )));
+        }
+        for row in 0..h {
+            for col in 0..w {
+                let (dst, src) = ((y + row) * r + x + col, row * w + col);
+                if covered[dst] {
+                    return Err(Error::Internal(format!(
+                        "tiles overlap at pixel ({}, {})",
+                        x + col,
+                        y + row
+                    )));
+                }
+                covered[dst] = true;
+                rgba[dst] = t.rgba[src];
+                z[dst] = t.z[src];
+            }
+        }
+        for row in 0..=h {
+            for col in 0..=w {
+                corners[(y + row) * (r + 1) + x + col] = t.corners[row * (w + 1) + col];
+            }
+        }
+    }
+    if let Some(i) = covered.iter().position(|c| !c) {
+        return Err(Error::Internal(format!(
+            "no tile covers pixel ({}, {}) of face {}",
+            i % r,
+            i / r,
+            face.name()
+        )));
+    }
+    Ok(FaceCapture {
+        face,
+        resolution,
+        rgba,
+        z,
+        corners,
+    })
+}
