@@ -5,6 +5,7 @@ mod common;
 mod cli;
 mod closed_form;
 mod determinism;
+mod facade;
 mod mitsuba_reference;
 mod robustness;
 mod scene_errors;

@@ -14,8 +14,11 @@
 //!   more than TOL (relative: |z_mesh - z| / z). A planar triangle's 1/z is linear in image
 //!   space, so the miss at a corner is exact. Leaves of different sizes meet without
 //!   T-junction cracks: every leaf is triangulated as a fan over all vertices on its edges.
-//!   The face border is refined in 1D from the border depths alone, which both faces of
-//!   an edge share bit for bit, so they choose the same border vertices.
+//!   Every pixel corner on the face border is a vertex, so the two faces of an edge, whose
+//!   quadtrees differ inside, still share exactly the same border vertices and edges.
+//!   (Refining the border in 1D from its own depths would also be shared, but the
+//!   quadtree's corners on the border would then have to be a subset of it, which the
+//!   interior refinement can't promise.)
 //! - Discontinuities: a triangle seen nearly edge-on (its normal more than
 //!   `GRAZING_DEGREES` from its view ray) spans a depth jump. `keep` leaves it (a
 //!   stretched rubber sheet), `cut` removes it (a hole).
@@ -144,21 +147,6 @@ impl DepthGrid<'_> {
         worst
     }
 
-    /// Max relative miss along a border segment between grid points p0 and p1 (same row
-    /// or column).
-    fn segment_error(&self, p0: (u32, u32), p1: (u32, u32)) -> f64 {
-        let n = p1.0.abs_diff(p0.0).max(p1.1.abs_diff(p0.1));
-        let (a, b) = (1.0 / self.z(p0.0, p0.1), 1.0 / self.z(p1.0, p1.1));
-        let mut worst = 0f64;
-        for k in 0..=n {
-            let t = k as f64 / n as f64;
-            let i = (p0.0 as f64 + (p1.0 as f64 - p0.0 as f64) * t).round() as u32;
-            let j = (p0.1 as f64 + (p1.1 as f64 - p0.1 as f64) * t).round() as u32;
-            let z = self.z(i, j);
-            worst = worst.max((1.0 / (a + (b - a) * t) - z).abs() / z);
-        }
-        worst
-    }
 }
 
 pub fn check_settings(settings: &MeshSettings, resolution: u32) -> Result<()> {
@@ -218,23 +206,11 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
                 }
             }
             leaves.sort_unstable();
-            // Border vertices from the border depths alone (shared with the next face).
-            for (p0, p1) in [
-                ((0, 0), (res, 0)),
-                ((0, res), (res, res)),
-                ((0, 0), (0, res)),
-                ((res, 0), (res, res)),
-            ] {
-                let mut segs = vec![(p0, p1)];
-                while let Some((a, b)) = segs.pop() {
-                    mark(&mut marked, a.0, a.1);
-                    mark(&mut marked, b.0, b.1);
-                    let len = b.0.abs_diff(a.0).max(b.1.abs_diff(a.1));
-                    if len > 1 && grid.segment_error(a, b) > tolerance {
-                        let m = ((a.0 + b.0) / 2, (a.1 + b.1) / 2);
-                        segs.push((a, m));
-                        segs.push((m, b));
-                    }
+            // Every border corner is a vertex: the face next door has the same ones (its
+            // corners cast the same rays), whatever either quadtree chose inside.
+            for k in 0..=res {
+                for (i, j) in [(k, 0), (k, res), (0, k), (res, k)] {
+                    mark(&mut marked, i, j);
                 }
             }
         }
