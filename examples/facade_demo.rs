@@ -26,25 +26,44 @@ fn camera(look_at: DVec3) -> String {
 }
 
 fn sphere(at: DVec3) -> String {
-    format!("  - {{ shape: sphere, subdivisions: 5, material: grey, transform: {{ scale: 0.2, translate: [{}, {}, {}] }} }}\n", at.x, at.y, at.z)
+    format!(
+        "  - {{ shape: sphere, subdivisions: 5, material: grey, transform: {{ scale: 0.2, translate: [{}, {}, {}] }} }}\n",
+        at.x, at.y, at.z
+    )
 }
 
 fn full_scene(at: DVec3, dir: &Path) -> Scene {
     let text = SET
-        .replacen("materials:\n", "materials:\n  grey: { diffuse: [0.8, 0.8, 0.8] }\n", 1)
+        .replacen(
+            "materials:\n",
+            "materials:\n  grey: { diffuse: [0.8, 0.8, 0.8] }\n",
+            1,
+        )
         .replacen("objects:\n", &format!("objects:\n{}", sphere(at)), 1);
     let text = text[..text.find("cameras:").unwrap()].to_string() + &camera(at);
     scene::load_str(&text, &dir.join("full.yaml")).unwrap()
 }
 
 fn facade_scene(at: DVec3, asset: &str, dir: &Path) -> Scene {
-    let text = format!("materials:\n  grey: {{ diffuse: [0.8, 0.8, 0.8] }}\nobjects:\n{}facade: {{ asset: {asset}, mode: lighting }}\n{}", sphere(at), camera(at));
+    let text = format!(
+        "materials:\n  grey: {{ diffuse: [0.8, 0.8, 0.8] }}\nobjects:\n{}facade: {{ asset: {asset}, mode: lighting }}\n{}",
+        sphere(at),
+        camera(at)
+    );
     scene::load_str(&text, &dir.join("facade.yaml")).unwrap()
 }
 
 fn render(s: &Scene, spp: u32, seed: u64) -> (Image, f64) {
     let p = Prepared::new(s, None).unwrap();
-    let (img, st) = render::render(&p, &RenderSettings { spp, seed, ..Default::default() }).unwrap();
+    let (img, st) = render::render(
+        &p,
+        &RenderSettings {
+            spp,
+            seed,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     (img, st.wall_seconds)
 }
 
@@ -70,7 +89,14 @@ fn main() {
     let set = scene::load_str(SET, &dir.join("set.yaml")).unwrap();
     let at = DVec3::ZERO;
     let settings = |mode, discontinuity| BakeSettings {
-        capture: CaptureSettings { at, resolution: 128, tiles: 2, spp: 256, seed: 1, max_depth: -1 },
+        capture: CaptureSettings {
+            at,
+            resolution: 128,
+            tiles: 2,
+            spp: 256,
+            seed: 1,
+            max_depth: -1,
+        },
         mode,
         discontinuity,
         sky_distance: None,
@@ -78,15 +104,40 @@ fn main() {
     };
     println!("Facade of the Cornell box at {at}, 6 faces x 128^2 px, 2x2 tiles, 256 spp");
     for (name, mode, disc) in [
-        ("uniform-32", MeshMode::Uniform { grid: 32 }, Discontinuity::Keep),
-        ("uniform-128", MeshMode::Uniform { grid: 128 }, Discontinuity::Keep),
-        ("adaptive-keep", MeshMode::Adaptive { tolerance: 0.01 }, Discontinuity::Keep),
-        ("adaptive-cut", MeshMode::Adaptive { tolerance: 0.01 }, Discontinuity::Cut),
+        (
+            "uniform-32",
+            MeshMode::Uniform { grid: 32 },
+            Discontinuity::Keep,
+        ),
+        (
+            "uniform-128",
+            MeshMode::Uniform { grid: 128 },
+            Discontinuity::Keep,
+        ),
+        (
+            "adaptive-keep",
+            MeshMode::Adaptive { tolerance: 0.01 },
+            Discontinuity::Keep,
+        ),
+        (
+            "adaptive-cut",
+            MeshMode::Adaptive { tolerance: 0.01 },
+            Discontinuity::Cut,
+        ),
     ] {
         let m = bake::bake(&set, &settings(mode, disc), &dir.join(name), &|_, _, _| {}).unwrap();
-        let err = m.faces.iter().map(|f| f.max_depth_error).fold(0.0, f64::max);
+        let err = m
+            .faces
+            .iter()
+            .map(|f| f.max_depth_error)
+            .fold(0.0, f64::max);
         let holes = m.faces.iter().map(|f| f.uncovered).sum::<f64>() / 6.0;
-        println!("  {name:14} {:7} triangles, max depth error {err:.2e}, uncovered {:.2}%, bake {:.2} s", m.triangles, holes * 100.0, m.bake_seconds);
+        println!(
+            "  {name:14} {:7} triangles, max depth error {err:.2e}, uncovered {:.2}%, bake {:.2} s",
+            m.triangles,
+            holes * 100.0,
+            m.bake_seconds
+        );
     }
 
     println!("Sphere (r = 0.2, albedo 0.8) at the capture point, 64x64 px, relMSE on the sphere:");
@@ -94,19 +145,37 @@ fn main() {
     let lit = facade_scene(at, "adaptive-keep", &dir);
     let (reference, t_ref) = render(&full, 4096, 99);
     println!("  reference: full set, 4096 spp, {t_ref:.2} s");
-    for spp in [16, 64, 4096] {
+    println!("  (error = relMSE against the reference; noise = half the relMSE between two seeds)");
+    for spp in [16, 64, 1024] {
         let (a, ta) = render(&full, spp, 1);
+        let (a2, _) = render(&full, spp, 2);
         let (b, tb) = render(&lit, spp, 1);
-        let e_full = if spp == 4096 { f64::NAN } else { rel_mse(&a, &reference, &b) };
-        println!("  {spp:5} spp: full set {e_full:.2e} in {ta:.3} s | Facade {:.2e} in {tb:.3} s", rel_mse(&b, &reference, &b));
+        let (b2, _) = render(&lit, spp, 2);
+        println!(
+            "  {spp:5} spp: full set error {:.2e} noise {:.2e} in {ta:.3} s | Facade error {:.2e} noise {:.2e} in {tb:.3} s",
+            rel_mse(&a, &reference, &b),
+            rel_mse(&a, &a2, &b) / 2.0,
+            rel_mse(&b, &reference, &b),
+            rel_mse(&b, &b2, &b) / 2.0
+        );
     }
+    let (converged, t) = render(&lit, 4096, 3);
+    println!(
+        "  Facade converged (4096 spp, {t:.2} s): error {:.2e} (its bias: the sphere's shadow on the set and its occlusion are missing)",
+        rel_mse(&converged, &reference, &converged)
+    );
 
-    println!("Sphere moved away from the capture point (parallax), Facade vs full set at 1024 spp:");
+    println!(
+        "Sphere moved away from the capture point (parallax), Facade vs full set at 1024 spp:"
+    );
     for offset in [DVec3::new(0.3, 0.0, 0.3), DVec3::new(-0.5, 0.3, 0.5)] {
         let (reference, _) = render(&full_scene(offset, &dir), 1024, 7);
         for asset in ["adaptive-keep", "adaptive-cut", "uniform-32"] {
             let (b, _) = render(&facade_scene(offset, asset, &dir), 1024, 7);
-            println!("  offset {offset}: {asset:14} relMSE {:.2e}", rel_mse(&b, &reference, &b));
+            println!(
+                "  offset {offset}: {asset:14} relMSE {:.2e}",
+                rel_mse(&b, &reference, &b)
+            );
         }
     }
 }

@@ -173,13 +173,13 @@ fn bake_command(args: BakeArgs) -> Result<()> {
             ),
         ));
     }
-    if let Some(d) = args.sky_distance {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(Error::argument(
-                "--sky-distance",
-                format!("expected a finite positive distance, found {d}"),
-            ));
-        }
+    if let Some(d) = args.sky_distance
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(Error::argument(
+            "--sky-distance",
+            format!("expected a finite positive distance, found {d}"),
+        ));
     }
     let set = scene::load_file(&args.scene)?;
     for w in &set.warnings {

@@ -16,18 +16,41 @@ fn cornell() -> Scene {
 }
 
 fn capture(at: DVec3, resolution: u32, tiles: u32, spp: u32) -> CaptureSettings {
-    CaptureSettings { at, resolution, tiles, spp, seed: 5, max_depth: -1 }
+    CaptureSettings {
+        at,
+        resolution,
+        tiles,
+        spp,
+        seed: 5,
+        max_depth: -1,
+    }
 }
 
 fn capture_all(set: &Scene, s: CaptureSettings) -> Vec<FaceCapture> {
     let mut rig = Rig::new(set, s).unwrap();
-    Face::ALL.iter().map(|f| rig.capture_face(*f, 0).unwrap().0).collect()
+    Face::ALL
+        .iter()
+        .map(|f| rig.capture_face(*f, 0).unwrap().0)
+        .collect()
 }
 
-fn mesh_all(caps: &[FaceCapture], mode: MeshMode, discontinuity: Discontinuity) -> (Vec<FaceMesh>, f64) {
+fn mesh_all(
+    caps: &[FaceCapture],
+    mode: MeshMode,
+    discontinuity: Discontinuity,
+) -> (Vec<FaceMesh>, f64) {
     let sky = bake::sky_distance(None, bake::depth_range(caps));
-    let ms = MeshSettings { mode, discontinuity, sky_distance: sky };
-    (caps.iter().map(|c| mesh::mesh_face(c, &ms).unwrap()).collect(), sky)
+    let ms = MeshSettings {
+        mode,
+        discontinuity,
+        sky_distance: sky,
+    };
+    (
+        caps.iter()
+            .map(|c| mesh::mesh_face(c, &ms).unwrap())
+            .collect(),
+        sky,
+    )
 }
 
 #[test]
@@ -53,11 +76,20 @@ fn boundary_edges(at: DVec3, m: &FaceMesh) -> HashSet<([u64; 3], [u64; 3])> {
     let mut count: HashMap<([u64; 3], [u64; 3]), usize> = HashMap::new();
     for t in &m.triangles {
         for k in 0..3 {
-            let (a, b) = (key(at, m.positions[t[k] as usize]), key(at, m.positions[t[(k + 1) % 3] as usize]));
-            *count.entry(if a < b { (a, b) } else { (b, a) }).or_default() += 1;
+            let (a, b) = (
+                key(at, m.positions[t[k] as usize]),
+                key(at, m.positions[t[(k + 1) % 3] as usize]),
+            );
+            *count
+                .entry(if a < b { (a, b) } else { (b, a) })
+                .or_default() += 1;
         }
     }
-    count.into_iter().filter(|(_, n)| *n == 1).map(|(e, _)| e).collect()
+    count
+        .into_iter()
+        .filter(|(_, n)| *n == 1)
+        .map(|(e, _)| e)
+        .collect()
 }
 
 /// The six meshes close up: every boundary edge of one face is a boundary edge of
@@ -67,14 +99,27 @@ fn the_six_meshes_meet_at_the_seams_without_gaps() {
     let set = cornell();
     for at in [DVec3::ZERO, DVec3::new(0.31, -0.47, 0.52)] {
         let caps = capture_all(&set, capture(at, 32, 2, 1));
-        for mode in [MeshMode::Uniform { grid: 8 }, MeshMode::Adaptive { tolerance: 0.01 }, MeshMode::Adaptive { tolerance: 0.2 }] {
+        for mode in [
+            MeshMode::Uniform { grid: 8 },
+            MeshMode::Adaptive { tolerance: 0.01 },
+            MeshMode::Adaptive { tolerance: 0.2 },
+        ] {
             let (meshes, _) = mesh_all(&caps, mode, Discontinuity::Keep);
             let edges: Vec<_> = meshes.iter().map(|m| boundary_edges(at, m)).collect();
             for (i, ei) in edges.iter().enumerate() {
                 assert!(!ei.is_empty());
                 for e in ei {
-                    let others = edges.iter().enumerate().filter(|(j, ej)| *j != i && ej.contains(e)).count();
-                    assert_eq!(others, 1, "{mode} at {at}: a border edge of face {} has no partner on the next face", meshes[i].face.name());
+                    let others = edges
+                        .iter()
+                        .enumerate()
+                        .filter(|(j, ej)| *j != i && ej.contains(e))
+                        .count();
+                    assert_eq!(
+                        others,
+                        1,
+                        "{mode} at {at}: a border edge of face {} has no partner on the next face",
+                        meshes[i].face.name()
+                    );
                 }
             }
             // And each face's interior is closed: a boundary edge lies on the face border.
@@ -112,7 +157,12 @@ fn extreme_set(dir: &std::path::Path, scale: f64, radiance: f64) -> Scene {
 #[test]
 fn vertices_reproject_to_their_pixel_corner_at_every_scale() {
     let dir = temp_dir("facade_reproject");
-    for (scale, offset) in [(1.0, DVec3::ZERO), (1e-3, DVec3::ZERO), (1e4, DVec3::ZERO), (1.0, DVec3::new(1e5, 0.0, -1e5))] {
+    for (scale, offset) in [
+        (1.0, DVec3::ZERO),
+        (1e-3, DVec3::ZERO),
+        (1e4, DVec3::ZERO),
+        (1.0, DVec3::new(1e5, 0.0, -1e5)),
+    ] {
         let set = extreme_set(&dir, scale, 1e6);
         let mut set = set;
         for m in &mut set.meshes {
@@ -123,17 +173,28 @@ fn vertices_reproject_to_their_pixel_corner_at_every_scale() {
         let at = offset;
         let caps = capture_all(&set, capture(at, 32, 2, 1));
         let range = bake::depth_range(&caps).unwrap();
-        assert!(range[0] < 2e-3 * scale && range[1] > 9e5 * scale, "depth range {range:?} at scale {scale}");
-        for mode in [MeshMode::Uniform { grid: 16 }, MeshMode::Adaptive { tolerance: 0.01 }] {
+        assert!(
+            range[0] < 2e-3 * scale && range[1] > 9e5 * scale,
+            "depth range {range:?} at scale {scale}"
+        );
+        for mode in [
+            MeshMode::Uniform { grid: 16 },
+            MeshMode::Adaptive { tolerance: 0.01 },
+        ] {
             for disc in [Discontinuity::Keep, Discontinuity::Cut] {
                 let (meshes, _) = mesh_all(&caps, mode, disc);
                 for m in &meshes {
                     for (p, [u, v]) in m.positions.iter().zip(&m.uvs) {
                         assert!(p.is_finite());
-                        let (x, y, z) = rig::project(m.face, p.as_dvec3(), 32).expect("a vertex behind its face");
+                        let (x, y, z) = rig::project(m.face, p.as_dvec3(), 32)
+                            .expect("a vertex behind its face");
                         assert!(z > 0.0 && z.is_finite());
                         let (ex, ey) = (x - *u as f64 * 32.0, y - *v as f64 * 32.0);
-                        assert!(ex.abs() < 0.5 && ey.abs() < 0.5, "scale {scale}: vertex off by ({ex}, {ey}) px on face {}", m.face.name());
+                        assert!(
+                            ex.abs() < 0.5 && ey.abs() < 0.5,
+                            "scale {scale}: vertex off by ({ex}, {ey}) px on face {}",
+                            m.face.name()
+                        );
                     }
                 }
             }
@@ -152,32 +213,61 @@ fn extreme_captures_give_valid_assets() {
         threads: 0,
     };
     let empty = load_yaml("materials:\n  m: { diffuse: [0.5, 0.5, 0.5] }\n", &dir);
-    let cube = load_yaml("materials:\n  m: { diffuse: [0.5, 0.5, 0.5] }\nobjects:\n  - { shape: cube, material: m, emission: [1, 2, 3] }\n", &dir);
+    let cube = load_yaml(
+        "materials:\n  m: { diffuse: [0.5, 0.5, 0.5] }\nobjects:\n  - { shape: cube, material: m, emission: [1, 2, 3] }\n",
+        &dir,
+    );
     let cases: Vec<(&str, Scene, DVec3)> = vec![
         ("all sky", empty, DVec3::ZERO),
-        ("inside a closed object", cube.clone(), DVec3::new(0.2, 0.1, 0.0)),
+        (
+            "inside a closed object",
+            cube.clone(),
+            DVec3::new(0.2, 0.1, 0.0),
+        ),
         ("touching a surface", cube, DVec3::new(1.0, 0.3, 0.2)),
-        ("1e-3 to 1e6 with radiance 1e6", extreme_set(&dir, 1.0, 1e6), DVec3::ZERO),
+        (
+            "1e-3 to 1e6 with radiance 1e6",
+            extreme_set(&dir, 1.0, 1e6),
+            DVec3::ZERO,
+        ),
     ];
     for (what, set, at) in cases {
         let out = dir.join(what.replace(' ', "_"));
-        let manifest = bake::bake(&set, &settings(at), &out, &|_, _, _| {}).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let manifest = bake::bake(&set, &settings(at), &out, &|_, _, _| {})
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
         let a = asset::read_asset(&out).unwrap_or_else(|e| panic!("{what}: {e}"));
-        assert!(manifest.sky_distance.is_finite() && manifest.sky_distance > 0.0, "{what}");
+        assert!(
+            manifest.sky_distance.is_finite() && manifest.sky_distance > 0.0,
+            "{what}"
+        );
         for m in &a.meshes {
             assert!(m.positions.iter().all(|p| p.is_finite()), "{what}");
         }
         for img in &a.radiance {
-            assert!(img.iter().all(|c| c.is_finite()), "{what}: non-finite radiance");
+            assert!(
+                img.iter().all(|c| c.is_finite()),
+                "{what}: non-finite radiance"
+            );
         }
         if what == "all sky" {
             assert!(manifest.depth_range.is_none());
             // One quadtree leaf per face, fanned over the 4 R border vertices.
-            assert!(a.meshes.iter().all(|m| m.triangles.len() == 4 * 16), "an all-sky face is one leaf");
+            assert!(
+                a.meshes.iter().all(|m| m.triangles.len() == 4 * 16),
+                "an all-sky face is one leaf"
+            );
         }
         if what.starts_with("1e-3") {
-            let brightest = a.radiance.iter().flatten().map(|c| c.max_element()).fold(0f32, f32::max);
-            assert!(brightest > 5e5, "radiance 1e6 must survive the bake (found {brightest})");
+            let brightest = a
+                .radiance
+                .iter()
+                .flatten()
+                .map(|c| c.max_element())
+                .fold(0f32, f32::max);
+            assert!(
+                brightest > 5e5,
+                "radiance 1e6 must survive the bake (found {brightest})"
+            );
         }
     }
 }
@@ -186,8 +276,17 @@ fn extreme_captures_give_valid_assets() {
 fn adaptive_meshes_need_several_times_fewer_triangles_at_the_same_depth_error() {
     let set = cornell();
     let caps = capture_all(&set, capture(DVec3::ZERO, 128, 1, 1));
-    let (adaptive, sky) = mesh_all(&caps, MeshMode::Adaptive { tolerance: 0.002 }, Discontinuity::Keep);
-    let error = |ms: &[FaceMesh]| ms.iter().zip(&caps).map(|(m, c)| mesh::depth_error(m, c, sky).max_relative).fold(0.0, f64::max);
+    let (adaptive, sky) = mesh_all(
+        &caps,
+        MeshMode::Adaptive { tolerance: 0.002 },
+        Discontinuity::Keep,
+    );
+    let error = |ms: &[FaceMesh]| {
+        ms.iter()
+            .zip(&caps)
+            .map(|(m, c)| mesh::depth_error(m, c, sky).max_relative)
+            .fold(0.0, f64::max)
+    };
     let tris = |ms: &[FaceMesh]| ms.iter().map(|m| m.triangles.len()).sum::<usize>();
     let e_adaptive = error(&adaptive);
     // The coarsest uniform grid that is at least as accurate.
@@ -201,14 +300,25 @@ fn adaptive_meshes_need_several_times_fewer_triangles_at_the_same_depth_error() 
     }
     let (g, n_uniform) = best.unwrap();
     let n_adaptive = tris(&adaptive);
-    eprintln!("max depth error {e_adaptive:.2e}: adaptive {n_adaptive} triangles, uniform:{g} {n_uniform} triangles");
-    assert!(n_uniform as f64 >= 3.0 * n_adaptive as f64, "adaptive {n_adaptive} vs uniform {n_uniform} triangles");
+    eprintln!(
+        "max depth error {e_adaptive:.2e}: adaptive {n_adaptive} triangles, uniform:{g} {n_uniform} triangles"
+    );
+    assert!(
+        n_uniform as f64 >= 3.0 * n_adaptive as f64,
+        "adaptive {n_adaptive} vs uniform {n_uniform} triangles"
+    );
 }
 
 #[test]
 fn the_usd_file_passes_usd_validation() {
     let dir = temp_dir("facade_usd");
-    let s = BakeSettings { capture: capture(DVec3::ZERO, 16, 1, 1), mode: MeshMode::Adaptive { tolerance: 0.05 }, discontinuity: Discontinuity::Keep, sky_distance: None, threads: 0 };
+    let s = BakeSettings {
+        capture: capture(DVec3::ZERO, 16, 1, 1),
+        mode: MeshMode::Adaptive { tolerance: 0.05 },
+        discontinuity: Discontinuity::Keep,
+        sky_distance: None,
+        threads: 0,
+    };
     bake::bake(&cornell(), &s, &dir.join("asset"), &|_, _, _| {}).unwrap();
     let out = std::process::Command::new("python3")
         .arg(repo().join("tests/tools/validate_usd.py"))
@@ -226,7 +336,13 @@ fn the_usd_file_passes_usd_validation() {
 #[test]
 fn a_corrupt_asset_is_refused() {
     let dir = temp_dir("facade_corrupt");
-    let s = BakeSettings { capture: capture(DVec3::ZERO, 8, 1, 1), mode: MeshMode::Uniform { grid: 4 }, discontinuity: Discontinuity::Keep, sky_distance: None, threads: 0 };
+    let s = BakeSettings {
+        capture: capture(DVec3::ZERO, 8, 1, 1),
+        mode: MeshMode::Uniform { grid: 4 },
+        discontinuity: Discontinuity::Keep,
+        sky_distance: None,
+        threads: 0,
+    };
     let out = dir.join("asset");
     bake::bake(&cornell(), &s, &out, &|_, _, _| {}).unwrap();
     assert!(asset::read_asset(&out).is_ok());
@@ -235,8 +351,14 @@ fn a_corrupt_asset_is_refused() {
     let n = bytes.len();
     bytes[n / 2] ^= 0x40;
     std::fs::write(&mesh, &bytes).unwrap();
-    let err = asset::read_asset(&out).err().expect("a flipped bit must be detected").to_string();
-    assert!(err.contains("facade.mesh") && err.contains("SHA-256"), "{err}");
+    let err = asset::read_asset(&out)
+        .err()
+        .expect("a flipped bit must be detected")
+        .to_string();
+    assert!(
+        err.contains("facade.mesh") && err.contains("SHA-256"),
+        "{err}"
+    );
     std::fs::write(&mesh, &bytes[..n - 7]).unwrap();
     assert!(asset::read_asset(&out).is_err());
 }
@@ -246,31 +368,79 @@ fn a_corrupt_asset_is_refused() {
 #[test]
 fn a_facade_lights_the_foreground_like_the_set() {
     let dir = temp_dir("facade_lights");
-    let s = BakeSettings { capture: capture(DVec3::ZERO, 64, 2, 64), mode: MeshMode::Adaptive { tolerance: 0.01 }, discontinuity: Discontinuity::Keep, sky_distance: None, threads: 0 };
+    let s = BakeSettings {
+        capture: capture(DVec3::ZERO, 64, 2, 64),
+        mode: MeshMode::Adaptive { tolerance: 0.01 },
+        discontinuity: Discontinuity::Keep,
+        sky_distance: None,
+        threads: 0,
+    };
     bake::bake(&cornell(), &s, &dir.join("asset"), &|_, _, _| {}).unwrap();
     let camera = "cameras:\n  main: { position: [0, 0, 3.9], look_at: [0, 0, 0], fov: 12, resolution: [64, 64], near: 0.001, far: 100 }\n";
-    let sphere = "  - { shape: sphere, subdivisions: 5, material: grey, transform: { scale: 0.2 } }\n";
-    let with_facade = load_yaml(&format!("materials:\n  grey: {{ diffuse: [0.8, 0.8, 0.8] }}\nobjects:\n{sphere}facade: {{ asset: asset, mode: lighting }}\n{camera}"), &dir);
-    let full_text = std::fs::read_to_string(repo().join("examples/cornell-box/scene.yaml")).unwrap();
+    let sphere =
+        "  - { shape: sphere, subdivisions: 5, material: grey, transform: { scale: 0.2 } }\n";
+    let with_facade = load_yaml(
+        &format!(
+            "materials:\n  grey: {{ diffuse: [0.8, 0.8, 0.8] }}\nobjects:\n{sphere}facade: {{ asset: asset, mode: lighting }}\n{camera}"
+        ),
+        &dir,
+    );
+    let full_text =
+        std::fs::read_to_string(repo().join("examples/cornell-box/scene.yaml")).unwrap();
     let full_text = full_text
-        .replacen("materials:\n", "materials:\n  grey: { diffuse: [0.8, 0.8, 0.8] }\n", 1)
+        .replacen(
+            "materials:\n",
+            "materials:\n  grey: { diffuse: [0.8, 0.8, 0.8] }\n",
+            1,
+        )
         .replacen("objects:\n", &format!("objects:\n{sphere}"), 1);
     let full_text = full_text[..full_text.find("cameras:").unwrap()].to_string() + camera;
     let full = load_yaml(&full_text, &dir);
-    let (a, _) = render_scene(&with_facade, &RenderSettings { spp: 256, ..Default::default() });
-    let (b, _) = render_scene(&full, &RenderSettings { spp: 256, ..Default::default() });
+    let (a, _) = render_scene(
+        &with_facade,
+        &RenderSettings {
+            spp: 256,
+            ..Default::default()
+        },
+    );
+    let (b, _) = render_scene(
+        &full,
+        &RenderSettings {
+            spp: 256,
+            ..Default::default()
+        },
+    );
     let mask: Vec<usize> = (0..a.rgba.len()).filter(|&i| a.rgba[i][3] == 1.0).collect();
     assert!(mask.len() > 500, "the sphere covers {} pixels", mask.len());
-    assert!(a.rgba.iter().all(|p| p[3] == 0.0 || p[3] == 1.0 || p[3] > 0.0), "alpha is coverage");
-    let pick = |img: &facade::render::Image| mask.iter().map(|&i| [img.rgba[i][0], img.rgba[i][1], img.rgba[i][2]]).collect::<Vec<_>>();
+    assert!(
+        a.rgba
+            .iter()
+            .all(|p| p[3] == 0.0 || p[3] == 1.0 || p[3] > 0.0),
+        "alpha is coverage"
+    );
+    let pick = |img: &facade::render::Image| {
+        mask.iter()
+            .map(|&i| [img.rgba[i][0], img.rgba[i][1], img.rgba[i][2]])
+            .collect::<Vec<_>>()
+    };
     let (fa, fb) = (mean_rgb(&pick(&a)), mean_rgb(&pick(&b)));
     eprintln!("sphere mean: Facade {fa:?}, full set {fb:?}");
     for c in 0..3 {
         // The Facade can't show the sphere's own shadow on the set (it was baked without
         // the sphere), so a few percent brighter is expected, not more.
         let rel = (fa[c] - fb[c]) / fb[c];
-        assert!(rel.abs() < 0.08, "channel {c}: Facade {} vs set {} ({:+.1}%)", fa[c], fb[c], rel * 100.0);
+        assert!(
+            rel.abs() < 0.08,
+            "channel {c}: Facade {} vs set {} ({:+.1}%)",
+            fa[c],
+            fb[c],
+            rel * 100.0
+        );
     }
     // Outside the sphere the lighting-mode render is empty (alpha 0, black).
-    assert!(a.rgba.iter().all(|p| p[3] > 0.0 || (p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0)));
+    assert!(
+        a.rgba
+            .iter()
+            .all(|p| p[3] > 0.0 || (p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0))
+    );
 }

@@ -146,17 +146,18 @@ impl DepthGrid<'_> {
         }
         worst
     }
-
 }
 
 pub fn check_settings(settings: &MeshSettings, resolution: u32) -> Result<()> {
     match settings.mode {
-        MeshMode::Uniform { grid } if grid == 0 || resolution % grid != 0 => Err(Error::argument(
-            "--mesh",
-            format!(
-                "uniform:{grid} needs a grid that divides the face resolution {resolution} (vertices sit on pixel corners)"
-            ),
-        )),
+        MeshMode::Uniform { grid } if grid == 0 || !resolution.is_multiple_of(grid) => {
+            Err(Error::argument(
+                "--mesh",
+                format!(
+                    "uniform:{grid} needs a grid that divides the face resolution {resolution} (vertices sit on pixel corners)"
+                ),
+            ))
+        }
         MeshMode::Adaptive { .. } if !resolution.is_power_of_two() => Err(Error::argument(
             "--res",
             format!(

@@ -1,22 +1,44 @@
 //! A Facade as a light: its triangles emit the captured radiance (bilinear in the face
-//! image at the hit's UV) from their front side, towards the capture point. Next-event
-//! estimation picks a triangle in proportion to its emitted power, then a uniform point
-//! on it, so the Facade is importance-sampled the way an environment map is.
+//! image at the hit's UV) from their front side, towards the capture point.
+//!
+//! Next-event estimation samples it the way an environment map is sampled: a texel of the
+//! six faces is chosen in proportion to its luminance times its solid angle as seen from
+//! the capture point, the ray from the capture point through it finds the point of the
+//! mesh that shows it, and the pdf is converted to area measure there. Every vertex of a
+//! face mesh lies on its own ray from the capture point and faces are triangulated in
+//! image space, so each direction from the capture point meets the mesh once (folded
+//! rubber sheets aside) and the pdf of a point is the pdf of its direction. Sampling by
+//! triangle power instead would miss a small bright light (the Cornell box's) inside a
+//! large flat triangle and turn it into fireflies.
 
-use super::distribution::Distribution1D;
+use super::distribution::{Distribution1D, Distribution2D};
 use super::geometry::Geometry;
 use super::lights::luminance;
 use crate::facade::asset::FacadeAsset;
+use crate::facade::rig::Face;
 use glam::{Vec2, Vec3A};
 
 pub struct FacadeLight {
-    /// Per triangle of the Facade geometry: its three UVs, face and area (local units).
+    /// Per triangle of the Facade geometry: its three UVs and its face.
     uvs: Vec<[Vec2; 3]>,
     face: Vec<u8>,
-    area: Vec<f32>,
-    dist: Distribution1D,
     resolution: usize,
     images: Vec<Vec<Vec3A>>,
+    /// The capture point in the geometry's local frame.
+    centre: Vec3A,
+    /// Face frames (forward, up, right) in f32.
+    frames: [(Vec3A, Vec3A, Vec3A); 6],
+    faces: Distribution1D,
+    texels: Vec<Distribution2D>,
+}
+
+/// A point on the Facade chosen by [`FacadeLight::sample`].
+pub struct FacadePoint {
+    pub prim: u32,
+    pub p: Vec3A,
+    pub radiance: Vec3A,
+    /// Density per unit area of the mesh (without the choice of the Facade strategy).
+    pub area_pdf: f32,
 }
 
 impl FacadeLight {
@@ -24,46 +46,66 @@ impl FacadeLight {
         if g.triangle_count() == 0 {
             return None;
         }
+        let r = asset.resolution as usize;
         let images: Vec<Vec<Vec3A>> = asset
             .radiance
             .iter()
             .map(|img| img.iter().map(|c| Vec3A::from(*c)).collect())
             .collect();
-        let mut light = FacadeLight {
-            uvs: Vec::with_capacity(g.triangle_count()),
-            face: Vec::with_capacity(g.triangle_count()),
-            area: Vec::with_capacity(g.triangle_count()),
-            dist: Distribution1D::new(vec![1.0]),
-            resolution: asset.resolution as usize,
-            images,
-        };
-        let mut power = Vec::with_capacity(g.triangle_count());
-        for (prim, info) in g.info.iter().enumerate() {
-            let m = &asset.meshes[info.mesh as usize];
-            let t = m.triangles[info.triangle as usize];
-            let uv = t.map(|v| Vec2::from_array(m.uvs[v as usize]));
-            let face = m.face.index() as u8;
-            let [a, b, c] = g.vertices(prim as u32);
-            let area = 0.5 * (b - a).cross(c - a).length();
-            light.uvs.push(uv);
-            light.face.push(face);
-            light.area.push(area);
-            // Mean radiance from a few points of the triangle; a small floor keeps the pdf
-            // positive wherever the texture may be bright between them.
-            let probe = [uv[0], uv[1], uv[2], (uv[0] + uv[1] + uv[2]) / 3.0];
-            let mean = probe
-                .iter()
-                .map(|p| luminance(light.lookup(face, *p)) as f64)
-                .sum::<f64>()
-                / 4.0;
-            power.push(area as f64 * (mean + 1e-6));
+        let mut texels = Vec::with_capacity(6);
+        let mut totals = Vec::with_capacity(6);
+        for img in &images {
+            let mut w = vec![0f64; r * r];
+            for y in 0..r {
+                for x in 0..r {
+                    // Bilinear lookups reach a texel out: weight by the brightest neighbour.
+                    let mut m = 0f32;
+                    for yy in y.saturating_sub(1)..=(y + 1).min(r - 1) {
+                        for xx in x.saturating_sub(1)..=(x + 1).min(r - 1) {
+                            m = m.max(luminance(img[yy * r + xx]));
+                        }
+                    }
+                    let (s, t) = (
+                        2.0 * (x as f64 + 0.5) / r as f64 - 1.0,
+                        1.0 - 2.0 * (y as f64 + 0.5) / r as f64,
+                    );
+                    let solid_angle = 4.0 / (r * r) as f64 / (1.0 + s * s + t * t).powf(1.5);
+                    w[y * r + x] = m as f64 * solid_angle;
+                }
+            }
+            let d = Distribution2D::new(&w, r, r);
+            totals.push(d.total());
+            texels.push(d);
         }
-        let total: f64 = power.iter().sum();
-        if !(total > 0.0) {
+        if totals.iter().sum::<f64>() <= 0.0 {
             return None;
         }
-        light.dist = Distribution1D::new(power);
-        Some(light)
+        let mut uvs = Vec::with_capacity(g.triangle_count());
+        let mut face = Vec::with_capacity(g.triangle_count());
+        for info in &g.info {
+            let m = &asset.meshes[info.mesh as usize];
+            let t = m.triangles[info.triangle as usize];
+            uvs.push(t.map(|v| Vec2::from_array(m.uvs[v as usize])));
+            face.push(m.face.index() as u8);
+        }
+        let frames = Face::ALL.map(|f| {
+            let (a, b, c) = f.frame();
+            (
+                Vec3A::from(a.as_vec3()),
+                Vec3A::from(b.as_vec3()),
+                Vec3A::from(c.as_vec3()),
+            )
+        });
+        Some(FacadeLight {
+            uvs,
+            face,
+            resolution: r,
+            images,
+            centre: Vec3A::from(((asset.at - g.origin) * g.scale).as_vec3()),
+            frames,
+            faces: Distribution1D::new(totals),
+            texels,
+        })
     }
 
     /// Bilinear lookup in face `face` at `uv` (x / R, y / R, v down), clamped at the edges.
@@ -91,20 +133,56 @@ impl FacadeLight {
         )
     }
 
-    /// A point on the Facade: (triangle, barycentrics, area pdf without the strategy
-    /// choice).
+    /// Density per unit solid angle, at the capture point, of direction `w` (unit).
     #[inline]
-    pub fn sample(&self, u0: f32, u1: f32, u2: f32) -> (u32, f32, f32, f32) {
-        let (k, pmf, _) = self.dist.sample_discrete(u0);
-        let su = u1.sqrt();
-        let (b1, b2) = (u2 * su, 1.0 - su);
-        // (b0 = 1 - b1 - b2 = su - u2 su >= 0.)
-        (k as u32, b1, b2, pmf / self.area[k])
+    fn direction_pdf(&self, w: Vec3A) -> f32 {
+        let a = w.abs();
+        let axis = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let face = axis * 2 + (w[axis] < 0.0) as usize;
+        let (f, u, r) = self.frames[face];
+        let z = w.dot(f);
+        let (s, t) = (w.dot(r) / z, w.dot(u) / z);
+        let (x, y) = (
+            ((s + 1.0) * 0.5).clamp(0.0, 1.0 - f32::EPSILON),
+            ((1.0 - t) * 0.5).clamp(0.0, 1.0 - f32::EPSILON),
+        );
+        let p_uv = self.faces.pmf(face) * self.texels[face].pdf(x, y);
+        p_uv * (1.0 + s * s + t * t).powf(1.5) / 4.0
     }
 
-    /// Area pdf of choosing a point on triangle `prim` (without the strategy choice).
+    /// A point of the Facade, found through a direction from the capture point.
     #[inline]
-    pub fn area_pdf(&self, prim: u32) -> f32 {
-        self.dist.pmf(prim as usize) / self.area[prim as usize]
+    pub fn sample(&self, g: &Geometry, u0: f32, u1: f32, u2: f32) -> Option<FacadePoint> {
+        let (face, _, _) = self.faces.sample_discrete(u0);
+        let ([x, y], _) = self.texels[face].sample(u1, u2);
+        let (f, u, r) = self.frames[face];
+        let w = (f + r * (2.0 * x - 1.0) + u * (1.0 - 2.0 * y)).normalize();
+        let hit = g.intersect(self.centre, w, 0.0, f32::INFINITY)?;
+        let area_pdf = self.area_pdf(g, hit.prim, hit.p);
+        (area_pdf > 0.0).then(|| FacadePoint {
+            prim: hit.prim,
+            p: hit.p,
+            radiance: self.radiance(hit.prim, hit.b1, hit.b2),
+            area_pdf,
+        })
+    }
+
+    /// Density per unit area with which `sample` picks point `q` of triangle `prim`.
+    #[inline]
+    pub fn area_pdf(&self, g: &Geometry, prim: u32, q: Vec3A) -> f32 {
+        let d = q - self.centre;
+        let d2 = d.length_squared();
+        if d2 <= 0.0 {
+            return 0.0;
+        }
+        let w = d / d2.sqrt();
+        let cos = g.info[prim as usize].normal.dot(w).abs();
+        self.direction_pdf(w) * cos / d2
     }
 }

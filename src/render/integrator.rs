@@ -123,16 +123,16 @@ pub fn trace(
                     first.hit = true;
                 }
                 let n = fg.info[fh.prim as usize].normal;
-                if dir.dot(n) < 0.0 {
-                    if let Some(f) = &lights.facade {
-                        let le = f.radiance(fh.prim, fh.b1, fh.b2);
-                        let w = if bsdf_pdf.is_infinite() {
-                            1.0
-                        } else {
-                            power_heuristic(bsdf_pdf, lights.facade_pdf(fg, fh.prim, prev_p, fh.p))
-                        };
-                        radiance += beta * le * w;
-                    }
+                if dir.dot(n) < 0.0
+                    && let Some(f) = &lights.facade
+                {
+                    let le = f.radiance(fh.prim, fh.b1, fh.b2);
+                    let w = if bsdf_pdf.is_infinite() {
+                        1.0
+                    } else {
+                        power_heuristic(bsdf_pdf, lights.facade_pdf(fg, fh.prim, prev_p, fh.p))
+                    };
+                    radiance += beta * le * w;
                 }
                 break;
             }

@@ -225,31 +225,29 @@ impl Lights {
             }
             k -= 1;
         }
-        if let Some(s) = &self.sun {
-            if k == 0 {
-                return Some(self.sample_sun(s, u[1], u[2]));
-            }
+        if let Some(s) = &self.sun
+            && k == 0
+        {
+            return Some(self.sample_sun(s, u[1], u[2]));
         }
         let (f, g) = (self.facade.as_ref()?, facade?);
-        let (prim, b1, b2, area_pdf) = f.sample(u_rest, u[1], u[2]);
-        let [v0, v1, v2] = g.vertices(prim);
-        let q = v0 * (1.0 - b1 - b2) + v1 * b1 + v2 * b2;
-        let d = q - p;
+        let q = f.sample(g, u_rest, u[1], u[2])?;
+        let d = q.p - p;
         let d2 = d.length_squared();
         if d2 <= 0.0 || !d2.is_finite() {
             return None;
         }
         let dist = d2.sqrt();
         let wi = d / dist;
-        let cos_light = -wi.dot(g.info[prim as usize].normal);
+        let cos_light = -wi.dot(g.info[q.prim as usize].normal);
         if cos_light <= 0.0 {
             return None;
         }
         Some(LightSample {
             wi,
             dist,
-            li: f.radiance(prim, b1, b2),
-            pdf: self.select_pdf * area_pdf * d2 / cos_light,
+            li: q.radiance,
+            pdf: self.select_pdf * q.area_pdf * d2 / cos_light,
         })
     }
 
@@ -264,7 +262,7 @@ impl Lights {
         if cos_light <= 0.0 {
             return 0.0;
         }
-        self.select_pdf * f.area_pdf(prim) * d2 / cos_light
+        self.select_pdf * f.area_pdf(g, prim, q) * d2 / cos_light
     }
 
     #[inline]
