@@ -205,21 +205,55 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
     let dir = temp_dir("cli_bake");
     let scene = repo().join("examples/cornell-box/scene.yaml");
     let s = scene.to_str().unwrap();
-    let o = facade(&["bake", s, "--at", "0,-0.5,0", "--res", "16", "--tiles", "2", "--spp", "4", "--mesh", "adaptive:0.01", "--discontinuity", "keep", "--out", "asset"], &dir);
+    let o = facade(
+        &[
+            "bake",
+            s,
+            "--at",
+            "0,-0.5,0",
+            "--res",
+            "16",
+            "--tiles",
+            "2",
+            "--spp",
+            "4",
+            "--mesh",
+            "adaptive:0.01",
+            "--discontinuity",
+            "keep",
+            "--out",
+            "asset",
+        ],
+        &dir,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("asset/manifest.json")).unwrap()).unwrap();
-    assert_eq!(manifest["capture_point"], serde_json::json!([0.0, -0.5, 0.0]));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("asset/manifest.json")).unwrap()).unwrap();
+    assert_eq!(
+        manifest["capture_point"],
+        serde_json::json!([0.0, -0.5, 0.0])
+    );
     assert_eq!(manifest["mesh"], "adaptive:0.01");
-    assert_eq!(manifest["files"].as_object().unwrap().len(), 15, "6 faces, 6 corner maps, mesh, usda, obj");
+    assert_eq!(
+        manifest["files"].as_object().unwrap().len(),
+        15,
+        "6 faces, 6 corner maps, mesh, usda, obj"
+    );
     std::fs::write(
         dir.join("lit.yaml"),
         "materials:\n  m: { diffuse: [0.5, 0.5, 0.5] }\nobjects:\n  - { shape: sphere, material: m, transform: { scale: 0.1, translate: [0, -0.5, 0] } }\nfacade: { asset: asset, mode: visible }\ncameras:\n  c: { position: [0, -0.5, 0.5], look_at: [0, -0.5, 0], fov: 60, resolution: [16, 16] }\n",
     )
     .unwrap();
-    let o = facade(&["render", "lit.yaml", "--spp", "4", "--out", "lit.exr"], &dir);
+    let o = facade(
+        &["render", "lit.yaml", "--spp", "4", "--out", "lit.exr"],
+        &dir,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let img = facade::exr_io::read(&dir.join("lit.exr")).unwrap();
-    assert!(img.channel("A").unwrap().iter().all(|a| *a == 1.0), "in visible mode the Facade fills the frame");
+    assert!(
+        img.channel("A").unwrap().iter().all(|a| *a == 1.0),
+        "in visible mode the Facade fills the frame"
+    );
 
     for (args, says) in [
         (vec!["--mesh", "uniform:7"], "divides the face resolution"),
@@ -227,9 +261,25 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
         (vec!["--at", "0,0"], "X,Y,Z"),
         (vec!["--tiles", "17"], "--tiles"),
     ] {
-        let mut full = vec!["bake", s, "--at", "0,0,0", "--res", "16", "--spp", "1", "--mesh", "uniform:4", "--out", "bad"];
+        let mut full = vec![
+            "bake",
+            s,
+            "--at",
+            "0,0,0",
+            "--res",
+            "16",
+            "--spp",
+            "1",
+            "--mesh",
+            "uniform:4",
+            "--out",
+            "bad",
+        ];
         for pair in args.chunks(2) {
-            let i = full.iter().position(|a| *a == pair[0]).unwrap_or(full.len());
+            let i = full
+                .iter()
+                .position(|a| *a == pair[0])
+                .unwrap_or(full.len());
             if i < full.len() {
                 full[i + 1] = pair[1];
             } else {
@@ -238,12 +288,23 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
         }
         let o = facade(&full, &dir);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-        assert!(stderr(&o).contains(says), "{args:?} should say `{says}`: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(says),
+            "{args:?} should say `{says}`: {}",
+            stderr(&o)
+        );
         assert!(!dir.join("bad").exists(), "nothing is written on bad input");
     }
     // A scene naming a corrupt asset is bad input too, at the line of `asset:`.
     std::fs::write(dir.join("asset/facade.obj"), "tampered").unwrap();
-    let o = facade(&["render", "lit.yaml", "--spp", "1", "--out", "x.exr"], &dir);
+    let o = facade(
+        &["render", "lit.yaml", "--spp", "1", "--out", "x.exr"],
+        &dir,
+    );
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("lit.yaml:5:18") && stderr(&o).contains("SHA-256"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("lit.yaml:5:18") && stderr(&o).contains("SHA-256"),
+        "{}",
+        stderr(&o)
+    );
 }
