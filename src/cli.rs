@@ -24,9 +24,16 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Run the main job. With no sequence (the orchestrator is not built yet) this renders
-    /// the embedded example scene into ./facade-out/.
+    /// Run a sequence (default: the embedded demo): plan, run what the cache lacks, report.
     Run(RunArgs),
+    /// Print the plan of a sequence: tasks, keys, cached or to run and why.
+    Plan(PlanArgs),
+    /// Single tasks.
+    #[command(subcommand)]
+    Task(TaskCommand),
+    /// The cache.
+    #[command(subcommand)]
+    Cache(CacheCommand),
     /// Render one camera of a scene file to OpenEXR.
     Render(RenderArgs),
     /// Bake a set into a Facade asset (six captured faces, their meshes, USD, manifest).
@@ -84,15 +91,63 @@ fn parse_point(s: &str) -> std::result::Result<glam::DVec3, String> {
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Output folder.
-    #[arg(long, default_value = "facade-out")]
-    pub output: PathBuf,
-    /// Samples per pixel.
-    #[arg(long, default_value_t = 64)]
-    pub spp: u32,
-    /// Worker threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    /// The sequence file. Without one, runs the embedded demo sequence.
+    pub sequence: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: OverrideArgs,
+}
+
+#[derive(Args, Debug, Clone, Default)]
+pub struct OverrideArgs {
+    /// Output folder (default: the sequence's `output`, else ./facade-out).
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Cache folder (default: the sequence's `cache`, else .facade-cache beside it).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Parallel tasks (default: the config's, 0 = one per core).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Quality preset of config/default.yaml.
+    #[arg(long)]
+    pub quality: Option<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// The sequence file (default: the embedded demo).
+    pub sequence: Option<PathBuf>,
+    #[arg(long, value_parser = ["text", "json", "dot"], default_value = "text")]
+    pub format: String,
+    #[command(flatten)]
+    pub overrides: OverrideArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum TaskCommand {
+    /// Run one task alone from its key (how a farm node runs it).
+    Run {
+        key: String,
+        #[arg(long)]
+        cache: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum CacheCommand {
+    /// Disk use of a cache.
+    Du {
+        #[arg(long, default_value = ".facade-cache")]
+        cache: PathBuf,
+    },
+    /// Remove every entry the given sequences don't need.
+    Gc {
+        sequences: Vec<PathBuf>,
+        #[arg(long)]
+        cache: Option<PathBuf>,
+    },
 }
 
 #[derive(Args, Debug)]
@@ -159,6 +214,64 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(args) => render_command(args),
         Command::Run(args) => run_command(args),
+        Command::Plan(args) => plan_command(args),
+        Command::Task(TaskCommand::Run {
+            key,
+            cache,
+            threads,
+        }) => {
+            let r = crate::orchestrate::task_run(&key, &cache, threads)?;
+            eprintln!(
+                "ran {} ({}) in {:.2} s, {:.2} CPU s",
+                r.id,
+                r.key.short(),
+                r.wall_seconds,
+                r.cpu_seconds
+            );
+            Ok(())
+        }
+        Command::Cache(CacheCommand::Du { cache }) => {
+            let c = crate::cache::Cache::open(&cache)?;
+            let du = c.disk_usage();
+            for (k, v) in &du {
+                println!("{k:8} {:10.2} MiB", *v as f64 / 1048576.0);
+            }
+            println!(
+                "{:8} {:10.2} MiB in {} entries",
+                "total",
+                du.values().sum::<u64>() as f64 / 1048576.0,
+                c.entry_keys().len()
+            );
+            Ok(())
+        }
+        Command::Cache(CacheCommand::Gc { sequences, cache }) => {
+            if sequences.is_empty() {
+                return Err(Error::argument(
+                    "SEQUENCES",
+                    "name the sequences whose entries to keep",
+                ));
+            }
+            let seqs: Vec<_> = sequences
+                .iter()
+                .map(|p| {
+                    crate::sequence::load_file(
+                        p,
+                        &crate::sequence::Overrides {
+                            cache: cache.clone(),
+                            ..Default::default()
+                        },
+                    )
+                })
+                .collect::<Result<_>>()?;
+            let c = crate::cache::Cache::open(&seqs[0].cache)?;
+            let _lock = c.lock()?;
+            let (n, bytes) = c.gc(&crate::orchestrate::needed_keys(&seqs))?;
+            println!(
+                "removed {n} entries, freed {:.2} MiB",
+                bytes as f64 / 1048576.0
+            );
+            Ok(())
+        }
         Command::Bake(args) => bake_command(args),
     }
 }
@@ -347,22 +460,83 @@ fn render_to_file(
     Ok(())
 }
 
-fn run_command(args: RunArgs) -> Result<()> {
-    if args.spp == 0 {
-        return Err(Error::argument(
-            "--spp",
-            "expected at least 1 sample per pixel, found 0",
-        ));
+fn overrides(o: &OverrideArgs) -> crate::sequence::Overrides {
+    crate::sequence::Overrides {
+        quality: o.quality.clone(),
+        output: o.output.clone(),
+        cache: o.cache.clone(),
+        workers: o.workers,
     }
-    let scene = scene::load_str(EMBEDDED_SCENE, Path::new(EMBEDDED_SCENE_NAME))?;
-    std::fs::create_dir_all(&args.output).map_err(|e| Error::output(&args.output, e))?;
-    let out = args.output.join("cornell-box.exr");
-    let settings = RenderSettings {
-        spp: args.spp,
-        threads: args.threads,
-        ..Default::default()
-    };
-    render_to_file(&scene, &settings, &out, false, true)
+}
+
+/// The sequence to use: the given file, or the embedded demo written under the output.
+fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
+    match given {
+        Some(p) => Ok(p.clone()),
+        None => crate::orchestrate::materialise_demo(
+            &o.output
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("facade-out"))
+                .join("demo-sequence"),
+        ),
+    }
+}
+
+fn run_command(args: RunArgs) -> Result<()> {
+    let path = sequence_path(&args.sequence, &args.overrides)?;
+    let mut ov = overrides(&args.overrides);
+    if args.sequence.is_none() && ov.output.is_none() {
+        ov.output = Some(PathBuf::from("facade-out"));
+    }
+    let seq = crate::sequence::load_file(&path, &ov)?;
+    for w in seq
+        .set
+        .warnings
+        .iter()
+        .chain(seq.shots.iter().flat_map(|s| s.foreground.warnings.iter()))
+    {
+        eprintln!("warning: {w}");
+    }
+    let r = crate::orchestrate::run_sequence(&seq, true)?;
+    let count = |s| r.summary.records.iter().filter(|x| x.status == s).count();
+    use crate::exec::runner::Status;
+    eprintln!(
+        "{}: {} tasks: {} run, {} cached, {} failed, {} skipped in {:.1} s",
+        seq.name,
+        r.summary.records.len(),
+        count(Status::Run),
+        count(Status::Cached),
+        count(Status::Failed),
+        count(Status::Skipped),
+        r.summary.wall_seconds
+    );
+    if !r.failed.is_empty() {
+        for (id, err, log) in &r.failed {
+            eprintln!(
+                "failed: {id}: {err}{}",
+                log.as_ref()
+                    .map_or(String::new(), |l| format!(" (log: {})", l.display()))
+            );
+        }
+        return Err(Error::Internal(format!(
+            "{} task(s) failed; their dependents were skipped",
+            r.failed.len()
+        )));
+    }
+    eprintln!("report: {}", r.report_dir.join("report.md").display());
+    eprintln!("run record: {}", seq.output.join("run.json").display());
+    Ok(())
+}
+
+fn plan_command(args: PlanArgs) -> Result<()> {
+    let path = sequence_path(&args.sequence, &args.overrides)?;
+    let seq = crate::sequence::load_file(&path, &overrides(&args.overrides))?;
+    let plan = crate::plan::plan(&seq);
+    print!(
+        "{}",
+        crate::orchestrate::print_plan(&seq, &plan, &args.format)?
+    );
+    Ok(())
 }
 
 /// For messages about the embedded scene.

@@ -5,10 +5,17 @@
 //! `atomic` do the file output; `cli` resolves command lines into calls of the library.
 
 pub mod atomic;
+pub mod cache;
 pub mod cli;
 pub mod cpu_time;
 pub mod error;
+pub mod exec;
 pub mod exr_io;
 pub mod facade;
+pub mod hash;
+pub mod orchestrate;
+pub mod plan;
 pub mod render;
+pub mod report;
 pub mod scene;
+pub mod sequence;

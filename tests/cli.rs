@@ -191,13 +191,21 @@ fn bad_input_exits_2_names_the_place_and_writes_nothing() {
 }
 
 #[test]
-fn run_renders_the_embedded_scene_without_the_repository() {
-    // From an empty folder: the main job needs nothing but the binary.
-    let dir = temp_dir("cli_run");
-    let o = facade(&["run", "--spp", "2"], &dir);
+fn the_embedded_demo_needs_nothing_but_the_binary() {
+    // From an empty folder: the main job's sequence and set are compiled in.
+    let dir = temp_dir("cli_demo");
+    let o = facade(&["plan", "--format", "json"], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
-    let img = facade::exr_io::read(&dir.join("facade-out/cornell-box.exr")).unwrap();
-    assert_eq!((img.width, img.height), (256, 256));
+    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(plan["sequence"], "night-street");
+    let facades = plan["facades"].as_array().unwrap();
+    assert!(
+        facades
+            .iter()
+            .any(|f| f["shots"].as_array().unwrap().len() >= 2),
+        "two shots share a Facade: {facades:?}"
+    );
+    assert!(dir.join("facade-out/demo-sequence/sequence.yaml").is_file());
 }
 
 #[test]

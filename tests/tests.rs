@@ -7,5 +7,6 @@ mod closed_form;
 mod determinism;
 mod facade;
 mod mitsuba_reference;
+mod orchestrator;
 mod robustness;
 mod scene_errors;

@@ -73,7 +73,9 @@ impl std::fmt::Display for MeshMode {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Discontinuity {
     Keep,
@@ -311,7 +313,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
 }
 
 /// How well a mesh follows the captured depth, measured at every pixel corner it covers.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct MeshError {
     /// Largest |z_mesh - z| / z.
     pub max_relative: f64,

@@ -190,21 +190,28 @@ pub fn render_with_progress(
     let threads = pool.current_num_threads();
 
     let wall = Instant::now();
-    let cpu = crate::cpu_time::process_cpu_seconds();
     let view = SceneView::new(prepared);
     let rays_gen = CameraRays::new(cam, prepared.geometry.scale);
-    let rows: Vec<(RowOut, RayCounts, u64)> = pool.install(|| {
+    // CPU time is summed per row from each thread's own clock, so a render's cost is
+    // its own even when other work shares the process (the orchestrator's workers).
+    let rows: Vec<(RowOut, RayCounts, u64, f64)> = pool.install(|| {
         (tile.y..tile.y + tile.height)
             .into_par_iter()
             .map(|y| {
-                let row = render_row(&view, &rays_gen, settings, tile, y);
+                let t0 = crate::cpu_time::thread_cpu_seconds();
+                let (row, rays, dropped) = render_row(&view, &rays_gen, settings, tile, y);
                 on_rows(1);
-                row
+                (
+                    row,
+                    rays,
+                    dropped,
+                    crate::cpu_time::thread_cpu_seconds() - t0,
+                )
             })
             .collect()
     });
     let wall_seconds = wall.elapsed().as_secs_f64();
-    let cpu_seconds = crate::cpu_time::process_cpu_seconds() - cpu;
+    let cpu_seconds: f64 = rows.iter().map(|r| r.3).sum();
 
     let n = (tile.width * tile.height) as usize;
     let mut image = Image {
@@ -223,7 +230,7 @@ pub fn render_with_progress(
     };
     let mut rays = RayCounts::default();
     let mut dropped = 0;
-    for (row, r, d) in rows {
+    for (row, r, d, _) in rows {
         image.rgba.extend(row.rgba);
         image.z.extend(row.z);
         if let Some(a) = image.albedo.as_mut() {

@@ -25,7 +25,7 @@ pub struct RenderStats {
     /// One ray per pixel through its centre for the Z channel.
     pub depth_rays: u64,
     pub wall_seconds: f64,
-    /// Process CPU time (user + system) spent while rendering.
+    /// CPU time of the threads while they rendered this image (per-thread clocks).
     pub cpu_seconds: f64,
     pub triangles: u64,
     pub bvh_build_seconds: f64,

@@ -26,6 +26,12 @@ pub fn load_file(path: &Path) -> Result<Scene> {
 /// Loads a scene from its text; `path` names it in messages and anchors relative paths.
 pub fn load_str(text: &str, path: &Path) -> Result<Scene> {
     let file: SceneFile = serde_saphyr::from_str(text).map_err(|e| from_yaml_error(path, &e))?;
+    resolve_file(file, path)
+}
+
+/// Resolves an already parsed scene (or a fragment of one embedded in another file,
+/// such as a shot's foreground): `path` is the file its locations refer to.
+pub fn resolve_file(file: SceneFile, path: &Path) -> Result<Scene> {
     Resolver {
         path,
         dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),

@@ -51,6 +51,91 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// A digest of what the scene describes (geometry, materials, lights, Facade), not of
+    /// how its file is written: comments, formatting, key order, names and cameras don't
+    /// change it. What a capture of the set reads, and nothing else.
+    pub fn content_hash(&self) -> crate::hash::ContentHash {
+        let mut h = crate::hash::Canonical::default();
+        h.tag("facade-scene-v1");
+        h.u64(self.materials.len() as u64);
+        for m in &self.materials {
+            for c in m.albedo.to_array() {
+                h.f32(c);
+            }
+            h.u64(m.two_sided as u64);
+        }
+        h.u64(self.meshes.len() as u64);
+        for m in &self.meshes {
+            h.u64(m.material.map_or(u64::MAX, |x| x as u64));
+            match m.emission {
+                Some(e) => e.to_array().iter().fold(h.tag("emits"), |h, c| h.f32(*c)),
+                None => h.tag("dark"),
+            };
+            h.u64(m.positions.len() as u64);
+            for p in &m.positions {
+                h.f64(p.x).f64(p.y).f64(p.z);
+            }
+            h.u64(m.triangles.len() as u64);
+            for t in &m.triangles {
+                h.u64(t[0] as u64).u64(t[1] as u64).u64(t[2] as u64);
+            }
+        }
+        match &self.environment {
+            None => h.tag("no-env"),
+            Some(Environment::Constant(c)) => c
+                .to_array()
+                .iter()
+                .fold(h.tag("env-constant"), |h, v| h.f32(*v)),
+            Some(Environment::Map(m)) => {
+                h.tag("env-map").u64(m.width as u64).u64(m.height as u64);
+                for v in m.to_world.to_cols_array() {
+                    h.f64(v);
+                }
+                for t in &m.texels {
+                    h.f32(t.x).f32(t.y).f32(t.z);
+                }
+                &mut h
+            }
+        };
+        match &self.sun {
+            None => h.tag("no-sun"),
+            Some(s) => h
+                .tag("sun")
+                .f64(s.direction.x)
+                .f64(s.direction.y)
+                .f64(s.direction.z)
+                .f32(s.radiance.x)
+                .f32(s.radiance.y)
+                .f32(s.radiance.z)
+                .f64(s.cos_half_angle),
+        };
+        match &self.facade {
+            None => h.tag("no-facade"),
+            Some(f) => h
+                .tag("facade")
+                .bytes(
+                    serde_json::to_string(&f.asset.manifest.files)
+                        .unwrap_or_default()
+                        .as_bytes(),
+                )
+                .tag(&format!("{:?}", f.mode)),
+        };
+        h.finish()
+    }
+
+    /// This scene with `other`'s materials and meshes added (a foreground in a set).
+    pub fn with_objects_of(&self, other: &Scene) -> Scene {
+        let mut s = self.clone();
+        let offset = s.materials.len() as u32;
+        s.materials.extend(other.materials.iter().cloned());
+        s.meshes.extend(other.meshes.iter().map(|m| Mesh {
+            material: m.material.map(|i| i + offset),
+            ..m.clone()
+        }));
+        s.warnings.extend(other.warnings.iter().cloned());
+        s
+    }
+
     pub fn camera(&self, name: &str) -> Option<&Camera> {
         self.cameras.iter().find(|c| c.name == name)
     }

@@ -1,0 +1,50 @@
+# facade's defaults, compiled into the binary. A sequence's own settings override these
+# key by key, and command-line flags override both.
+
+# The quality preset a sequence gets when it names none (`quality:` in the sequence,
+# or --quality on the command line).
+quality: preview
+
+presets:
+  # Fast enough to check a sequence end to end on a laptop.
+  preview:
+    # Shot image size before `resolution_scale`.
+    resolution: [320, 180]
+    facade:
+      # Pixels per face side (a power of two for adaptive meshes). A face covers 90
+      # degrees: 256 would match a 160-pixel-wide, 50-degree shot for `visible` use;
+      # lighting needs less.
+      resolution: 128
+      tiles: 2                # tiles per face side: 6 x 2 x 2 = 24 capture tasks
+      spp: 32                 # samples per pixel of the capture
+      mesh: adaptive:0.01     # uniform:G, or adaptive:TOL (relative depth tolerance)
+      # keep (rubber sheets) or cut (holes) at depth jumps. Seen from the capture point a
+      # rubber sheet is edge-on and invisible while a hole shows black; away from it
+      # (lighting a foreground that moves) cutting is more accurate (docs/facade.md).
+      discontinuity: cut
+    validate:
+      frames: [first, last]   # first, middle, last, or frame numbers
+      resolution_scale: 0.5   # of `resolution`
+      spp: 16
+      error_budget: 0.05      # largest acceptable bias (relMSE) of the Facade render
+  # What a production review would look at.
+  final:
+    resolution: [1920, 1080]
+    facade:
+      resolution: 512
+      tiles: 4
+      spp: 256
+      mesh: adaptive:0.002
+      discontinuity: cut
+    validate:
+      frames: [first, middle, last]
+      resolution_scale: 0.25
+      spp: 256
+      error_budget: 0.01
+
+run:
+  workers: 0                  # 0: one per core
+  retries: 1                  # extra attempts for a failing task before giving up on it
+  # A shot reuses a Facade (facade: auto) while the parallax its camera path causes on
+  # the nearest captured surface stays under this many pixels of that shot.
+  parallax_pixels: 2.0

@@ -1,0 +1,508 @@
+//! The local scheduler. One owner of run state (this dispatcher) hands ready tasks to N
+//! worker threads and gets results back over channels; workers only do work. Every task
+//! is looked up in the cache by key first, then by content (early cutoff), and only then
+//! run; a failing task is retried, then its dependents are skipped while everything else
+//! still runs.
+
+use super::tasks::{self, TaskInput, Upstream};
+use crate::cache::{Cache, EntryManifest, Lookup};
+use crate::error::{Error, Result};
+use crate::hash::{ContentHash, TaskKey, hash_json};
+use crate::plan::{KeyInput, Plan, TaskKind};
+use crate::sequence::Sequence;
+use crossbeam::channel;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Everything `facade task run KEY` needs to run a task alone (written to the cache as
+/// the plan is run; a farm node needs only this and the cache).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TaskSpec {
+    pub key: TaskKey,
+    pub id: String,
+    pub hash: KeyInput,
+    /// The sequence file (absolute) and the quality it was planned with.
+    pub sequence: PathBuf,
+    pub quality: String,
+    /// Upstream tasks: kind, key, parameters.
+    pub upstream: Vec<(TaskKind, TaskKey, serde_json::Value)>,
+    /// Every task upstream, directly or not.
+    pub transitive: Vec<TaskKey>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Cached,
+    Run,
+    Failed,
+    Skipped,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskRecord {
+    pub key: TaskKey,
+    pub id: String,
+    pub kind: TaskKind,
+    pub status: Status,
+    /// Reused through early cutoff (same inputs as another entry).
+    pub early_cutoff: bool,
+    pub attempts: u32,
+    pub wall_seconds: f64,
+    pub cpu_seconds: f64,
+    pub error: Option<String>,
+    /// Where the task's log is (its entry's manifest), if it has one.
+    pub log: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone)]
+pub enum Event {
+    Started {
+        task: usize,
+        worker: usize,
+        attempt: u32,
+    },
+    Finished {
+        task: usize,
+        worker: usize,
+        record: TaskRecord,
+    },
+    Cached {
+        task: usize,
+        record: TaskRecord,
+    },
+    Corrupt {
+        task: usize,
+        why: String,
+    },
+    Retrying {
+        task: usize,
+        error: String,
+    },
+    Failed {
+        task: usize,
+        record: TaskRecord,
+    },
+    Skipped {
+        task: usize,
+        because: String,
+    },
+}
+
+pub struct RunOptions {
+    pub workers: usize,
+    pub retries: u32,
+    /// Threads inside each task (render pools): workers x threads stays near the cores.
+    pub threads_per_task: usize,
+}
+
+pub struct RunSummary {
+    pub records: Vec<TaskRecord>,
+    pub wall_seconds: f64,
+}
+
+/// The key early cutoff matches on: what the task reads, with upstream *outputs* in place
+/// of upstream keys, so a task whose upstream reran to identical bytes is not rerun.
+pub fn content_key(hash: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash {
+    let mut outs: Vec<ContentHash> = upstream.iter().map(|m| m.outputs_digest()).collect();
+    outs.sort();
+    ContentHash(hash_json(&(
+        hash.kind,
+        hash.version,
+        &hash.params,
+        &hash.inputs,
+        outs,
+    )))
+}
+
+/// Runs one task into the cache: the code path of both the scheduler and `task run`.
+pub fn run_one(
+    seq: &Sequence,
+    cache: &Cache,
+    spec: &TaskSpec,
+    upstream: Vec<Upstream>,
+    transitive: Vec<EntryManifest>,
+    threads: usize,
+) -> Result<EntryManifest> {
+    let refs: Vec<&EntryManifest> = upstream.iter().map(|u| &u.manifest).collect();
+    let ck = content_key(&spec.hash, &refs);
+    let tmp = cache.begin(&spec.key)?;
+    let out = tmp.join("out");
+    let wall = Instant::now();
+    let cpu = crate::cpu_time::thread_cpu_seconds();
+    let input = TaskInput {
+        seq,
+        kind: spec.hash.kind,
+        params: &spec.hash.params,
+        inputs: &spec.hash.inputs,
+        upstream,
+        transitive,
+        cache,
+        out: &out,
+        threads,
+    };
+    let outcome = match tasks::execute(&input) {
+        Ok(o) => o,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+    };
+    let manifest = EntryManifest {
+        key: spec.key,
+        id: spec.id.clone(),
+        kind: spec.hash.kind,
+        outputs: BTreeMap::new(),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        cpu_seconds: crate::cpu_time::thread_cpu_seconds() - cpu + outcome.pool_cpu_seconds,
+        rays: outcome.rays,
+        memory_bytes: outcome.memory_bytes,
+        log: outcome.log,
+        content_key: ck,
+    };
+    cache.commit(&tmp, manifest)
+}
+
+fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
+    let mut seen = vec![false; plan.tasks.len()];
+    let mut stack: Vec<usize> = plan.tasks[i].upstream.clone();
+    let mut out = Vec::new();
+    while let Some(j) = stack.pop() {
+        if !seen[j] {
+            seen[j] = true;
+            out.push(j);
+            stack.extend(plan.tasks[j].upstream.iter().copied());
+        }
+    }
+    out.sort();
+    out
+}
+
+pub fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
+    let t = &plan.tasks[i];
+    TaskSpec {
+        key: t.key,
+        id: t.id.clone(),
+        hash: t.hash.clone(),
+        sequence: std::fs::canonicalize(&seq.path).unwrap_or_else(|_| seq.path.clone()),
+        quality: seq.quality.clone(),
+        upstream: t
+            .upstream
+            .iter()
+            .map(|&u| {
+                (
+                    plan.tasks[u].hash.kind,
+                    plan.tasks[u].key,
+                    plan.tasks[u].hash.params.clone(),
+                )
+            })
+            .collect(),
+        transitive: transitive(plan, i)
+            .into_iter()
+            .map(|j| plan.tasks[j].key)
+            .collect(),
+    }
+}
+
+enum State {
+    Waiting,
+    Queued,
+    Done(Box<EntryManifest>),
+    Failed,
+    Skipped,
+}
+
+struct Job {
+    task: usize,
+    attempt: u32,
+    spec: TaskSpec,
+    upstream: Vec<Upstream>,
+    transitive: Vec<EntryManifest>,
+}
+
+struct JobResult {
+    task: usize,
+    worker: usize,
+    attempt: u32,
+    wall: f64,
+    /// None: the worker has just started the task.
+    result: Option<Result<EntryManifest>>,
+}
+
+pub fn run_plan(
+    seq: &Sequence,
+    plan: &Plan,
+    cache: &Cache,
+    opts: &RunOptions,
+    on_event: &mut dyn FnMut(&Event),
+) -> RunSummary {
+    let start = Instant::now();
+    let n = plan.tasks.len();
+    let mut state: Vec<State> = (0..n).map(|_| State::Waiting).collect();
+    let mut records: Vec<Option<TaskRecord>> = vec![None; n];
+    let record = |i: usize,
+                  status: Status,
+                  early: bool,
+                  attempts: u32,
+                  m: Option<&EntryManifest>,
+                  error: Option<String>| TaskRecord {
+        key: plan.tasks[i].key,
+        id: plan.tasks[i].id.clone(),
+        kind: plan.tasks[i].hash.kind,
+        status,
+        early_cutoff: early,
+        attempts,
+        wall_seconds: m.map_or(0.0, |m| m.wall_seconds),
+        cpu_seconds: m.map_or(0.0, |m| m.cpu_seconds),
+        error,
+        log: m.map(|m| cache.entry_dir(&m.key).join("manifest.json")),
+    };
+
+    let workers = opts.workers.max(1);
+    let (job_tx, job_rx) = channel::unbounded::<Job>();
+    let (res_tx, res_rx) = channel::unbounded::<JobResult>();
+    std::thread::scope(|scope| {
+        for w in 0..workers {
+            let (job_rx, res_tx) = (job_rx.clone(), res_tx.clone());
+            let threads = opts.threads_per_task;
+            scope.spawn(move || {
+                for job in job_rx {
+                    let _ = res_tx.send(JobResult {
+                        task: job.task,
+                        worker: w,
+                        attempt: job.attempt,
+                        wall: 0.0,
+                        result: None,
+                    });
+                    let wall = Instant::now();
+                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        run_one(seq, cache, &job.spec, job.upstream, job.transitive, threads)
+                    }))
+                    .unwrap_or_else(|p| {
+                        Err(Error::Internal(format!(
+                            "the task panicked: {}",
+                            p.downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                                .unwrap_or_default()
+                        )))
+                    });
+                    if res_tx
+                        .send(JobResult {
+                            task: job.task,
+                            worker: w,
+                            attempt: job.attempt,
+                            wall: wall.elapsed().as_secs_f64(),
+                            result: Some(result),
+                        })
+                        .is_err()
+                    {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(job_rx);
+        drop(res_tx);
+
+        let mut in_flight = 0usize;
+        loop {
+            // Settle everything that can be settled without running: cache hits, early
+            // cutoffs, skips; queue the rest.
+            let mut progressed = true;
+            while progressed {
+                progressed = false;
+                for i in 0..n {
+                    if !matches!(state[i], State::Waiting) {
+                        continue;
+                    }
+                    let ups = &plan.tasks[i].upstream;
+                    if let Some(&bad) = ups
+                        .iter()
+                        .find(|&&u| matches!(state[u], State::Failed | State::Skipped))
+                    {
+                        state[i] = State::Skipped;
+                        records[i] = Some(record(
+                            i,
+                            Status::Skipped,
+                            false,
+                            0,
+                            None,
+                            Some(format!("upstream {} did not complete", plan.tasks[bad].id)),
+                        ));
+                        on_event(&Event::Skipped {
+                            task: i,
+                            because: plan.tasks[bad].id.clone(),
+                        });
+                        progressed = true;
+                        continue;
+                    }
+                    if !ups.iter().all(|&u| matches!(state[u], State::Done(_))) {
+                        continue;
+                    }
+                    progressed = true;
+                    let key = plan.tasks[i].key;
+                    match cache.get(&key) {
+                        Lookup::Hit(m) => {
+                            let r = record(i, Status::Cached, false, 0, Some(&m), None);
+                            on_event(&Event::Cached {
+                                task: i,
+                                record: r.clone(),
+                            });
+                            records[i] = Some(r);
+                            state[i] = State::Done(Box::new(m));
+                            continue;
+                        }
+                        Lookup::Corrupt(why) => on_event(&Event::Corrupt { task: i, why }),
+                        Lookup::Miss => {}
+                    }
+                    let up_manifests: Vec<&EntryManifest> = ups
+                        .iter()
+                        .map(|&u| match &state[u] {
+                            State::Done(m) => m.as_ref(),
+                            _ => unreachable!(),
+                        })
+                        .collect();
+                    let ck = content_key(&plan.tasks[i].hash, &up_manifests);
+                    if let Some(prev) = cache.by_content(&ck)
+                        && let Ok(m) = cache.alias(&prev, &key, &plan.tasks[i].id)
+                    {
+                        let r = record(i, Status::Cached, true, 0, Some(&m), None);
+                        on_event(&Event::Cached {
+                            task: i,
+                            record: r.clone(),
+                        });
+                        records[i] = Some(r);
+                        state[i] = State::Done(Box::new(m));
+                        continue;
+                    }
+                    let spec = spec_of(seq, plan, i);
+                    let _ = cache.write_spec(&key, &spec);
+                    let upstream = ups
+                        .iter()
+                        .map(|&u| Upstream {
+                            kind: plan.tasks[u].hash.kind,
+                            manifest: up_manifests[ups.iter().position(|x| *x == u).unwrap()]
+                                .clone(),
+                            params: plan.tasks[u].hash.params.clone(),
+                        })
+                        .collect();
+                    let trans = transitive(plan, i)
+                        .into_iter()
+                        .filter_map(|j| match &state[j] {
+                            State::Done(m) => Some((**m).clone()),
+                            _ => None,
+                        })
+                        .collect();
+                    state[i] = State::Queued;
+                    in_flight += 1;
+                    let _ = job_tx.send(Job {
+                        task: i,
+                        attempt: 1,
+                        spec,
+                        upstream,
+                        transitive: trans,
+                    });
+                }
+            }
+            if in_flight == 0 {
+                break;
+            }
+            let Ok(res) = res_rx.recv() else { break };
+            let i = res.task;
+            let Some(result) = res.result else {
+                on_event(&Event::Started {
+                    task: i,
+                    worker: res.worker,
+                    attempt: res.attempt,
+                });
+                continue;
+            };
+            in_flight -= 1;
+            match result {
+                Ok(m) => {
+                    let mut r = record(i, Status::Run, false, res.attempt, Some(&m), None);
+                    r.wall_seconds = res.wall;
+                    on_event(&Event::Finished {
+                        task: i,
+                        worker: res.worker,
+                        record: r.clone(),
+                    });
+                    records[i] = Some(r);
+                    state[i] = State::Done(Box::new(m));
+                }
+                Err(e) if res.attempt <= opts.retries => {
+                    on_event(&Event::Retrying {
+                        task: i,
+                        error: e.to_string(),
+                    });
+                    let ups = &plan.tasks[i].upstream;
+                    let upstream = ups
+                        .iter()
+                        .map(|&u| match &state[u] {
+                            State::Done(m) => Upstream {
+                                kind: plan.tasks[u].hash.kind,
+                                manifest: (**m).clone(),
+                                params: plan.tasks[u].hash.params.clone(),
+                            },
+                            _ => unreachable!(),
+                        })
+                        .collect();
+                    let trans = transitive(plan, i)
+                        .into_iter()
+                        .filter_map(|j| match &state[j] {
+                            State::Done(m) => Some((**m).clone()),
+                            _ => None,
+                        })
+                        .collect();
+                    in_flight += 1;
+                    let _ = job_tx.send(Job {
+                        task: i,
+                        attempt: res.attempt + 1,
+                        spec: spec_of(seq, plan, i),
+                        upstream,
+                        transitive: trans,
+                    });
+                }
+                Err(e) => {
+                    let r = record(
+                        i,
+                        Status::Failed,
+                        false,
+                        res.attempt,
+                        None,
+                        Some(e.to_string()),
+                    );
+                    on_event(&Event::Failed {
+                        task: i,
+                        record: r.clone(),
+                    });
+                    records[i] = Some(r);
+                    state[i] = State::Failed;
+                }
+            }
+        }
+        drop(job_tx);
+    });
+    RunSummary {
+        records: records
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.unwrap_or_else(|| {
+                    record(
+                        i,
+                        Status::Skipped,
+                        false,
+                        0,
+                        None,
+                        Some("not reached".into()),
+                    )
+                })
+            })
+            .collect(),
+        wall_seconds: start.elapsed().as_secs_f64(),
+    }
+}

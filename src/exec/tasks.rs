@@ -1,0 +1,475 @@
+//! What each kind of task does: read its upstream entries' outputs, call the library
+//! (capture, meshing, asset, render, metrics), write its outputs into `out`. The same
+//! code runs under the local scheduler and under `facade task run KEY`.
+
+use crate::cache::{Cache, EntryManifest};
+use crate::error::{Error, Result};
+use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
+use crate::facade::asset::{self, AssetContent, FaceSummary, Manifest};
+use crate::facade::capture::{self, CaptureSettings, FaceCapture, FaceTile, Rig};
+use crate::facade::mesh::{self, FaceMesh, MeshSettings};
+use crate::facade::rig::Face;
+use crate::plan::{
+    AssetParams, CaptureTileParams, FaceParams, MeshParams, RenderParams, TaskKind, Variant,
+};
+use crate::render::{self, Prepared, Rect, RenderSettings};
+use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
+use crate::sequence::Sequence;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// One upstream task as seen by a running task.
+pub struct Upstream {
+    pub kind: TaskKind,
+    pub manifest: EntryManifest,
+    pub params: serde_json::Value,
+}
+
+pub struct TaskInput<'a> {
+    pub seq: &'a Sequence,
+    pub kind: TaskKind,
+    pub params: &'a serde_json::Value,
+    /// Content hashes the task reads, by role (as in its key).
+    pub inputs: &'a std::collections::BTreeMap<String, crate::hash::ContentHash>,
+    pub upstream: Vec<Upstream>,
+    /// Every task this one depends on, directly or not (for costs).
+    pub transitive: Vec<EntryManifest>,
+    pub cache: &'a Cache,
+    pub out: &'a Path,
+    pub threads: usize,
+}
+
+#[derive(Debug, Default, Clone)]
+pub struct Outcome {
+    pub rays: u64,
+    pub memory_bytes: u64,
+    /// CPU seconds of helper threads (render pools), on top of the worker thread's own.
+    pub pool_cpu_seconds: f64,
+    pub log: String,
+}
+
+fn params<T: for<'de> Deserialize<'de>>(v: &serde_json::Value) -> Result<T> {
+    serde_json::from_value(v.clone()).map_err(|e| Error::Internal(format!("task parameters: {e}")))
+}
+
+fn face_of(name: &str) -> Result<Face> {
+    Face::from_name(name).ok_or_else(|| Error::Internal(format!("unknown face `{name}`")))
+}
+
+fn out_err(p: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |e| Error::output(p, e)
+}
+
+fn write_rgbaz(path: &Path, window: Window, rgba: &[[f32; 4]], z: &[f32]) -> Result<()> {
+    let ch = |n: &str, k: usize| OutChannel {
+        name: n.into(),
+        samples: ChannelSamples::F32(rgba.iter().map(|p| p[k]).collect()),
+    };
+    exr_io::write(
+        path,
+        window,
+        vec![
+            ch("R", 0),
+            ch("G", 1),
+            ch("B", 2),
+            ch("A", 3),
+            OutChannel {
+                name: "Z".into(),
+                samples: ChannelSamples::F32(z.to_vec()),
+            },
+        ],
+    )
+    .map_err(out_err(path))
+}
+
+fn write_z(path: &Path, window: Window, z: &[f32]) -> Result<()> {
+    exr_io::write(
+        path,
+        window,
+        vec![OutChannel {
+            name: "Z".into(),
+            samples: ChannelSamples::F32(z.to_vec()),
+        }],
+    )
+    .map_err(out_err(path))
+}
+
+fn read_exr(path: &Path) -> Result<exr_io::ExrImage> {
+    exr_io::read(path).map_err(|m| Error::Internal(format!("{}: {m}", path.display())))
+}
+
+fn rgbaz(img: &exr_io::ExrImage) -> Result<(Vec<[f32; 4]>, Vec<f32>)> {
+    let get = |n: &str| {
+        img.channel(n)
+            .ok_or_else(|| Error::Internal(format!("missing channel {n}")))
+    };
+    let (r, g, b, a, z) = (get("R")?, get("G")?, get("B")?, get("A")?, get("Z")?);
+    Ok((
+        (0..r.len()).map(|i| [r[i], g[i], b[i], a[i]]).collect(),
+        z.to_vec(),
+    ))
+}
+
+fn read_face(cache: &Cache, u: &Upstream, face: Face, resolution: u32) -> Result<FaceCapture> {
+    let img = read_exr(&cache.output(&u.manifest.key, "face.exr"))?;
+    let (rgba, z) = rgbaz(&img)?;
+    let corners = read_exr(&cache.output(&u.manifest.key, "corners.exr"))?;
+    Ok(FaceCapture {
+        face,
+        resolution,
+        rgba,
+        z,
+        corners: corners.channel("Z").unwrap_or_default().to_vec(),
+    })
+}
+
+#[derive(Serialize, Deserialize)]
+struct MeshSummary {
+    face: String,
+    sky_distance: f64,
+    discontinuities: usize,
+    error: mesh::MeshError,
+}
+
+/// Runs one task.
+pub fn execute(t: &TaskInput) -> Result<Outcome> {
+    match t.kind {
+        TaskKind::CaptureTile => capture_tile(t),
+        TaskKind::AssembleFace => assemble_face(t),
+        TaskKind::MeshFace => mesh_face(t),
+        TaskKind::FacadeAsset => facade_asset(t),
+        TaskKind::ValidationRender => validation_render(t),
+        TaskKind::ShotMetrics => crate::report::metrics::shot_metrics(t),
+        TaskKind::Report => crate::report::summary::report(t),
+    }
+}
+
+fn capture_tile(t: &TaskInput) -> Result<Outcome> {
+    let p: CaptureTileParams = params(t.params)?;
+    let face = face_of(&p.face)?;
+    let settings = CaptureSettings {
+        at: DVec3::from_array(p.at),
+        resolution: p.resolution,
+        tiles: p.tiles,
+        spp: p.spp,
+        seed: p.seed,
+        max_depth: p.max_depth,
+    };
+    let mut rig = Rig::new(&t.seq.set, settings)?;
+    let tile = rig.capture_tile(face, p.tx, p.ty, t.threads)?;
+    let r = tile.rect;
+    write_rgbaz(
+        &t.out.join("tile.exr"),
+        Window {
+            x: r.x,
+            y: r.y,
+            width: r.width,
+            height: r.height,
+            full_width: p.resolution,
+            full_height: p.resolution,
+        },
+        &tile.rgba,
+        &tile.z,
+    )?;
+    write_z(
+        &t.out.join("corners.exr"),
+        Window {
+            x: r.x,
+            y: r.y,
+            width: r.width + 1,
+            height: r.height + 1,
+            full_width: p.resolution + 1,
+            full_height: p.resolution + 1,
+        },
+        &tile.corners,
+    )?;
+    Ok(Outcome {
+        rays: tile.stats.total_rays() + tile.corners.len() as u64,
+        memory_bytes: tile.stats.bvh_memory_bytes,
+        pool_cpu_seconds: tile.stats.cpu_seconds,
+        log: format!("{}", tile.stats),
+    })
+}
+
+fn assemble_face(t: &TaskInput) -> Result<Outcome> {
+    let p: FaceParams = params(t.params)?;
+    let face = face_of(&p.face)?;
+    let mut tiles = Vec::new();
+    for u in &t.upstream {
+        let img = read_exr(&t.cache.output(&u.manifest.key, "tile.exr"))?;
+        let (rgba, z) = rgbaz(&img)?;
+        let corners = read_exr(&t.cache.output(&u.manifest.key, "corners.exr"))?;
+        let rect = Rect {
+            x: img.x as u32,
+            y: img.y as u32,
+            width: img.width as u32,
+            height: img.height as u32,
+        };
+        tiles.push(FaceTile {
+            face,
+            rect,
+            rgba,
+            z,
+            corners: corners.channel("Z").unwrap_or_default().to_vec(),
+            stats: dummy_stats(rect),
+        });
+    }
+    let f = capture::assemble(face, p.resolution, &tiles)?;
+    let full = |n: u32| Window {
+        x: 0,
+        y: 0,
+        width: n,
+        height: n,
+        full_width: n,
+        full_height: n,
+    };
+    write_rgbaz(&t.out.join("face.exr"), full(p.resolution), &f.rgba, &f.z)?;
+    write_z(
+        &t.out.join("corners.exr"),
+        full(p.resolution + 1),
+        &f.corners,
+    )?;
+    Ok(Outcome {
+        log: format!("assembled {} tiles of face {}", tiles.len(), p.face),
+        ..Default::default()
+    })
+}
+
+fn dummy_stats(tile: Rect) -> render::RenderStats {
+    render::RenderStats {
+        camera: String::new(),
+        resolution: [0, 0],
+        tile,
+        spp: 0,
+        seed: 0,
+        max_depth: 0,
+        threads: 0,
+        samples: 0,
+        nonfinite_samples_dropped: 0,
+        camera_rays: 0,
+        extension_rays: 0,
+        shadow_rays: 0,
+        depth_rays: 0,
+        wall_seconds: 0.0,
+        cpu_seconds: 0.0,
+        triangles: 0,
+        bvh_build_seconds: 0.0,
+        bvh_memory_bytes: 0,
+        warnings: vec![],
+    }
+}
+
+fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
+    let mut faces = Vec::new();
+    for u in t
+        .upstream
+        .iter()
+        .filter(|u| u.kind == TaskKind::AssembleFace)
+    {
+        let fp: FaceParams = params(&u.params)?;
+        faces.push(read_face(t.cache, u, face_of(&fp.face)?, resolution)?);
+    }
+    faces.sort_by_key(|f| f.face);
+    if faces.len() != 6 {
+        return Err(Error::Internal(format!(
+            "expected the 6 assembled faces upstream, found {}",
+            faces.len()
+        )));
+    }
+    Ok(faces)
+}
+
+fn mesh_face(t: &TaskInput) -> Result<Outcome> {
+    let p: MeshParams = params(t.params)?;
+    let face = face_of(&p.face)?;
+    let first: FaceParams = params(&t.upstream[0].params)?;
+    let faces = six_faces(t, first.resolution)?;
+    let sky = crate::facade::bake::sky_distance(None, crate::facade::bake::depth_range(&faces));
+    let ms = MeshSettings {
+        mode: p.mesh.parse().map_err(Error::Internal)?,
+        discontinuity: p.discontinuity,
+        sky_distance: sky,
+    };
+    let c = &faces[face.index()];
+    let m = mesh::mesh_face(c, &ms)?;
+    let error = mesh::depth_error(&m, c, sky);
+    std::fs::write(
+        t.out.join("mesh.bin"),
+        asset::write_binary(DVec3::ZERO, first.resolution, std::slice::from_ref(&m)),
+    )
+    .map_err(out_err(t.out))?;
+    let summary = MeshSummary {
+        face: p.face.clone(),
+        sky_distance: sky,
+        discontinuities: m.discontinuities,
+        error,
+    };
+    std::fs::write(
+        t.out.join("mesh.json"),
+        serde_json::to_vec_pretty(&summary).unwrap(),
+    )
+    .map_err(out_err(t.out))?;
+    Ok(Outcome {
+        log: format!(
+            "face {}: {} triangles, max depth error {:.3e}",
+            p.face,
+            m.triangles.len(),
+            error.max_relative
+        ),
+        ..Default::default()
+    })
+}
+
+fn facade_asset(t: &TaskInput) -> Result<Outcome> {
+    let p: AssetParams = params(t.params)?;
+    let faces = six_faces(t, p.resolution)?;
+    let mut meshes: Vec<(FaceMesh, MeshSummary)> = Vec::new();
+    for u in t.upstream.iter().filter(|u| u.kind == TaskKind::MeshFace) {
+        let (_, _, mut m) = asset::read_binary(&t.cache.output(&u.manifest.key, "mesh.bin"))?;
+        let s: MeshSummary = serde_json::from_slice(
+            &std::fs::read(t.cache.output(&u.manifest.key, "mesh.json")).map_err(out_err(t.out))?,
+        )
+        .map_err(|e| Error::Internal(e.to_string()))?;
+        let mut fm = m
+            .pop()
+            .ok_or_else(|| Error::Internal("empty mesh".into()))?;
+        fm.discontinuities = s.discontinuities;
+        meshes.push((fm, s));
+    }
+    meshes.sort_by_key(|(m, _)| m.face);
+    let sky = meshes.first().map_or(1.0, |(_, s)| s.sky_distance);
+    let build_cpu: f64 = t.transitive.iter().map(|m| m.cpu_seconds).sum();
+    let rays: u64 = t.transitive.iter().map(|m| m.rays).sum();
+    let manifest = Manifest {
+        format: "facade-asset".into(),
+        version: 1,
+        capture_point: p.at,
+        resolution: p.resolution,
+        tiles: p.tiles,
+        spp: p.spp,
+        seed: 0,
+        max_depth: -1,
+        mesh: p.mesh.clone(),
+        discontinuity: format!("{:?}", p.discontinuity).to_lowercase(),
+        sky_distance: sky,
+        triangles: meshes.iter().map(|(m, _)| m.triangles.len()).sum(),
+        depth_range: crate::facade::bake::depth_range(&faces),
+        faces: meshes
+            .iter()
+            .map(|(m, s)| FaceSummary {
+                face: s.face.clone(),
+                vertices: m.positions.len(),
+                triangles: m.triangles.len(),
+                discontinuities: s.discontinuities,
+                max_depth_error: s.error.max_relative,
+                mean_depth_error: s.error.mean_relative,
+                uncovered: s.error.uncovered,
+            })
+            .collect(),
+        bake_seconds: build_cpu,
+        rays,
+        files: Default::default(),
+    };
+    let ms: Vec<FaceMesh> = meshes.into_iter().map(|(m, _)| m).collect();
+    let written = asset::write_asset(
+        &t.out.join("asset"),
+        AssetContent {
+            captures: &faces,
+            meshes: &ms,
+            manifest,
+        },
+    )?;
+    Ok(Outcome {
+        log: format!(
+            "{} triangles, build {:.2} CPU s over {} tasks",
+            written.triangles,
+            build_cpu,
+            t.transitive.len()
+        ),
+        ..Default::default()
+    })
+}
+
+/// The camera of a validation render.
+pub fn camera_of(p: &RenderParams) -> Result<Camera> {
+    let c = &p.camera;
+    let (pos, look, up) = (
+        DVec3::from_array(c.position),
+        DVec3::from_array(c.look_at),
+        DVec3::from_array(c.up),
+    );
+    let forward = (look - pos).normalize();
+    let left = up.cross(forward).normalize();
+    Ok(Camera {
+        name: "shot".into(),
+        position: pos,
+        left,
+        up: forward.cross(left),
+        forward,
+        fov_degrees: c.fov,
+        fov_axis: FovAxis::X,
+        width: c.width,
+        height: c.height,
+        near: 1e-3,
+        far: 1e7,
+    })
+}
+
+/// The scene a validation render draws: the set or the Facade, plus the foreground.
+pub fn render_scene(t: &TaskInput, p: &RenderParams, foreground: &Scene) -> Result<Scene> {
+    Ok(match p.variant {
+        Variant::Full => t.seq.set.with_objects_of(foreground),
+        Variant::Facade => {
+            let u = t
+                .upstream
+                .iter()
+                .find(|u| u.kind == TaskKind::FacadeAsset)
+                .ok_or_else(|| Error::Internal("no Facade upstream".into()))?;
+            let a = asset::read_asset(&t.cache.output(&u.manifest.key, "asset"))?;
+            let mut s = foreground.clone();
+            s.facade = Some(FacadeInstance {
+                asset: Arc::new(a),
+                mode: p.mode,
+            });
+            s
+        }
+    })
+}
+
+fn validation_render(t: &TaskInput) -> Result<Outcome> {
+    let p: RenderParams = params(t.params)?;
+    let want = t.inputs.get("foreground");
+    let shot = t
+        .seq
+        .shots
+        .iter()
+        .find(|s| Some(&s.foreground_hash) == want)
+        .ok_or_else(|| {
+            Error::Internal("no shot of the sequence has this foreground any more".into())
+        })?;
+    let scene = render_scene(t, &p, &shot.foreground)?;
+    let prepared = Prepared::at(&scene, camera_of(&p)?);
+    let (image, stats) = render::render(
+        &prepared,
+        &RenderSettings {
+            spp: p.spp,
+            seed: p.seed,
+            threads: t.threads,
+            ..Default::default()
+        },
+    )?;
+    render::write_exr(&image, &t.out.join("image.exr"), false)?;
+    std::fs::write(
+        t.out.join("stats.json"),
+        serde_json::to_vec_pretty(&stats).unwrap(),
+    )
+    .map_err(out_err(t.out))?;
+    Ok(Outcome {
+        rays: stats.total_rays(),
+        memory_bytes: stats.bvh_memory_bytes,
+        pool_cpu_seconds: stats.cpu_seconds,
+        log: format!("{stats}"),
+    })
+}

@@ -1,0 +1,156 @@
+//! Content hashing with typed digests: a [`TaskKey`] names a task's result, a
+//! [`FileHash`] the bytes of a file, a [`ContentHash`] the meaning of parsed input (what
+//! a scene describes, not how its YAML is formatted). They can't be mixed up.
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::fmt;
+
+macro_rules! digest_type {
+    ($(#[$doc:meta])* $name:ident, $prefix:literal) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub struct $name(pub [u8; 32]);
+
+        impl $name {
+            pub fn hex(&self) -> String {
+                to_hex(&self.0)
+            }
+            pub fn parse(s: &str) -> Option<Self> {
+                from_hex(s).map($name)
+            }
+            /// The first 12 hex digits, for display.
+            pub fn short(&self) -> String {
+                self.hex()[..12].to_string()
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(&self.hex())
+            }
+        }
+
+        impl fmt::Debug for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, concat!($prefix, "({})"), self.short())
+            }
+        }
+
+        impl Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(&self.hex())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let s = String::deserialize(d)?;
+                $name::parse(&s).ok_or_else(|| serde::de::Error::custom(concat!("expected a 64-digit hex ", stringify!($name))))
+            }
+        }
+    };
+}
+
+digest_type!(
+    /// The identity of a task's result: SHA-256 of everything the task reads.
+    TaskKey,
+    "TaskKey"
+);
+digest_type!(
+    /// SHA-256 of a file's bytes.
+    FileHash,
+    "FileHash"
+);
+digest_type!(
+    /// SHA-256 of parsed content in a canonical form.
+    ContentHash,
+    "ContentHash"
+);
+
+fn to_hex(b: &[u8]) -> String {
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut s = String::with_capacity(b.len() * 2);
+    for x in b {
+        s.push(DIGITS[(x >> 4) as usize] as char);
+        s.push(DIGITS[(x & 15) as usize] as char);
+    }
+    s
+}
+
+fn from_hex(s: &str) -> Option<[u8; 32]> {
+    if s.len() != 64 {
+        return None;
+    }
+    let mut out = [0u8; 32];
+    for (i, chunk) in s.as_bytes().chunks(2).enumerate() {
+        let d = |c: u8| (c as char).to_digit(16);
+        out[i] = (d(chunk[0])? * 16 + d(chunk[1])?) as u8;
+    }
+    Some(out)
+}
+
+pub fn sha256(bytes: &[u8]) -> [u8; 32] {
+    Sha256::digest(bytes).into()
+}
+
+pub fn file_hash(bytes: &[u8]) -> FileHash {
+    FileHash(sha256(bytes))
+}
+
+/// Hashes a value through its canonical JSON (struct fields in declaration order, maps
+/// as BTreeMaps): the value is the explicit list of what goes into the digest.
+pub fn hash_json<T: Serialize>(value: &T) -> [u8; 32] {
+    sha256(&serde_json::to_vec(value).expect("hash inputs serialise"))
+}
+
+/// A streaming hasher for canonical binary forms (geometry).
+pub struct Canonical(Sha256);
+
+impl Default for Canonical {
+    fn default() -> Self {
+        Canonical(Sha256::new())
+    }
+}
+
+impl Canonical {
+    pub fn tag(&mut self, s: &str) -> &mut Self {
+        self.0.update((s.len() as u64).to_le_bytes());
+        self.0.update(s.as_bytes());
+        self
+    }
+    pub fn u64(&mut self, v: u64) -> &mut Self {
+        self.0.update(v.to_le_bytes());
+        self
+    }
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        // -0.0 and 0.0 mean the same position.
+        let v = if v == 0.0 { 0.0 } else { v };
+        self.0.update(v.to_bits().to_le_bytes());
+        self
+    }
+    pub fn f32(&mut self, v: f32) -> &mut Self {
+        self.f64(v as f64)
+    }
+    pub fn bytes(&mut self, b: &[u8]) -> &mut Self {
+        self.u64(b.len() as u64);
+        self.0.update(b);
+        self
+    }
+    pub fn finish(self) -> ContentHash {
+        ContentHash(self.0.finalize().into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hex_round_trips_and_types_print_their_kind() {
+        let k = TaskKey(sha256(b"x"));
+        assert_eq!(TaskKey::parse(&k.hex()), Some(k));
+        assert!(format!("{k:?}").starts_with("TaskKey("));
+        assert_eq!(TaskKey::parse("zz"), None);
+    }
+}

@@ -1,0 +1,436 @@
+//! The orchestrator's commands: `run`, `plan`, `task run`, `cache du|gc`. Glue between the
+//! sequence loader, the planner, the cache, the scheduler and the reporters.
+
+use crate::cache::{Cache, Lookup};
+use crate::error::{Error, FileLoc, Result};
+use crate::exec::runner::{self, Event, RunOptions, RunSummary, Status, TaskSpec};
+use crate::exec::tasks::Upstream;
+use crate::hash::TaskKey;
+use crate::plan::{self, KeyInput, Plan, TaskKind};
+use crate::report::progress::Progress;
+use crate::sequence::{self, Overrides, Sequence};
+use serde::Serialize;
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+
+/// The embedded demo sequence and its set.
+pub const DEMO_SEQUENCE: &str = include_str!("../jobs/demo/sequence.yaml");
+pub const DEMO_SET: &str = include_str!("../jobs/demo/street.yaml");
+
+/// Writes the embedded demo into `dir` (unchanged files are left alone) and returns the
+/// sequence path.
+pub fn materialise_demo(dir: &Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e))?;
+    for (name, text) in [("sequence.yaml", DEMO_SEQUENCE), ("street.yaml", DEMO_SET)] {
+        let p = dir.join(name);
+        if std::fs::read_to_string(&p).ok().as_deref() != Some(text) {
+            crate::atomic::write_bytes_atomically(&p, text.as_bytes())
+                .map_err(|e| Error::output(&p, e))?;
+        }
+    }
+    Ok(dir.join("sequence.yaml"))
+}
+
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// `run.json`: what other tools read of a run (schema in docs/orchestrator.md).
+#[derive(Serialize)]
+struct RunRecord<'a> {
+    sequence: &'a str,
+    tasks: Counts,
+    by_kind: BTreeMap<&'static str, Counts>,
+    wall_seconds: f64,
+    cache: String,
+    facades: &'a [plan::FacadeUse],
+    records: &'a [runner::TaskRecord],
+}
+
+#[derive(Serialize, Default, Clone, Copy)]
+struct Counts {
+    planned: usize,
+    run: usize,
+    cached: usize,
+    failed: usize,
+    skipped: usize,
+}
+
+impl Counts {
+    fn add(&mut self, s: Status) {
+        self.planned += 1;
+        match s {
+            Status::Run => self.run += 1,
+            Status::Cached => self.cached += 1,
+            Status::Failed => self.failed += 1,
+            Status::Skipped => self.skipped += 1,
+        }
+    }
+}
+
+pub struct RunResult {
+    pub summary: RunSummary,
+    pub report_dir: PathBuf,
+    pub failed: Vec<(String, String, Option<PathBuf>)>,
+}
+
+/// Plans and runs a loaded sequence; writes OUTPUT/run.json and OUTPUT/report/.
+pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
+    std::fs::create_dir_all(&seq.output).map_err(|e| {
+        Error::argument(
+            "--output",
+            format!(
+                "cannot create the output folder {}: {e}",
+                seq.output.display()
+            ),
+        )
+    })?;
+    let probe = seq.output.join(format!(".probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| {
+        Error::argument(
+            "--output",
+            format!(
+                "the output folder {} is not writable: {e}",
+                seq.output.display()
+            ),
+        )
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    let cache = Cache::open(&seq.cache)?;
+    let _lock = cache.lock()?;
+    let plan = plan::plan(seq);
+    let workers = if seq.run.workers == 0 {
+        cores()
+    } else {
+        seq.run.workers
+    };
+    let opts = RunOptions {
+        workers,
+        retries: seq.run.retries,
+        threads_per_task: (cores() / workers).max(1),
+    };
+    let mut bars = progress.then(|| Progress::new(plan.tasks.len(), workers));
+    let summary = runner::run_plan(seq, &plan, &cache, &opts, &mut |e: &Event| {
+        if let Some(b) = bars.as_mut() {
+            b.event(&plan, e)
+        }
+    });
+    if let Some(b) = &bars {
+        b.finish();
+    }
+
+    let mut counts = Counts::default();
+    let mut by_kind: BTreeMap<&'static str, Counts> = TaskKind::ALL
+        .iter()
+        .map(|k| (k.name(), Counts::default()))
+        .collect();
+    for r in &summary.records {
+        counts.add(r.status);
+        by_kind.get_mut(r.kind.name()).unwrap().add(r.status);
+    }
+    let record = RunRecord {
+        sequence: &seq.name,
+        tasks: counts,
+        by_kind,
+        wall_seconds: summary.wall_seconds,
+        cache: seq.cache.display().to_string(),
+        facades: &plan.facades,
+        records: &summary.records,
+    };
+    let run_json = seq.output.join("run.json");
+    crate::atomic::write_bytes_atomically(&run_json, &serde_json::to_vec_pretty(&record).unwrap())
+        .map_err(|e| Error::output(&run_json, e))?;
+
+    let report_dir = seq.output.join("report");
+    let report_task = plan.tasks.last().unwrap();
+    if let Lookup::Hit(m) = cache.get(&report_task.key) {
+        std::fs::create_dir_all(&report_dir).map_err(|e| Error::output(&report_dir, e))?;
+        for name in m.outputs.keys() {
+            let dst = report_dir.join(name);
+            let bytes =
+                std::fs::read(cache.output(&m.key, name)).map_err(|e| Error::output(&dst, e))?;
+            crate::atomic::write_bytes_atomically(&dst, &bytes)
+                .map_err(|e| Error::output(&dst, e))?;
+        }
+    }
+    let failed = summary
+        .records
+        .iter()
+        .filter(|r| r.status == Status::Failed)
+        .map(|r| {
+            (
+                r.id.clone(),
+                r.error.clone().unwrap_or_default(),
+                r.log.clone(),
+            )
+        })
+        .collect();
+    Ok(RunResult {
+        summary,
+        report_dir,
+        failed,
+    })
+}
+
+/// How a task stands before a run: cached, or to run and why.
+#[derive(Debug, Serialize)]
+pub struct PlannedTask {
+    pub id: String,
+    pub kind: TaskKind,
+    pub key: TaskKey,
+    pub status: &'static str,
+    pub why: Option<String>,
+    pub upstream: Vec<TaskKey>,
+}
+
+/// Explains a rebuild: which fields of the key's inputs differ from the last run of the
+/// same task (its spec in the cache, found by id).
+fn why(now: &KeyInput, before: Option<&KeyInput>) -> String {
+    let Some(b) = before else {
+        return "never run with this cache".into();
+    };
+    let mut out = Vec::new();
+    if now.version != b.version {
+        out.push(format!("code version {} -> {}", b.version, now.version));
+    }
+    if let (serde_json::Value::Object(x), serde_json::Value::Object(y)) = (&now.params, &b.params) {
+        for (k, v) in x {
+            if y.get(k) != Some(v) {
+                out.push(format!(
+                    "parameter `{k}` {} -> {v}",
+                    y.get(k).map_or("unset".to_string(), |p| p.to_string())
+                ));
+            }
+        }
+    }
+    for (k, v) in &now.inputs {
+        if b.inputs.get(k) != Some(v) {
+            out.push(format!(
+                "input `{k}` changed (content {} -> {})",
+                b.inputs.get(k).map_or("none".into(), |h| h.short()),
+                v.short()
+            ));
+        }
+    }
+    if now.upstream != b.upstream {
+        out.push("an upstream task changed".into());
+    }
+    if out.is_empty() {
+        "the entry is missing or was corrupt".into()
+    } else {
+        out.join("; ")
+    }
+}
+
+pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
+    let cache = if seq.cache.exists() {
+        Some(Cache::open(&seq.cache)?)
+    } else {
+        None
+    };
+    // The last spec written for each task id (what ran before), to explain rebuilds.
+    let mut last: BTreeMap<String, KeyInput> = BTreeMap::new();
+    if let Some(c) = &cache {
+        for e in std::fs::read_dir(c.root().join("specs"))
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+        {
+            if let Ok(spec) =
+                serde_json::from_slice::<TaskSpec>(&std::fs::read(e.path()).unwrap_or_default())
+                && spec.sequence == std::fs::canonicalize(&seq.path).unwrap_or_default()
+            {
+                last.insert(spec.id.clone(), spec.hash);
+            }
+        }
+    }
+    Ok(plan
+        .tasks
+        .iter()
+        .map(|t| {
+            let cached = cache
+                .as_ref()
+                .is_some_and(|c| c.entry_dir(&t.key).join("manifest.json").exists());
+            PlannedTask {
+                id: t.id.clone(),
+                kind: t.hash.kind,
+                key: t.key,
+                status: if cached { "cached" } else { "to run" },
+                why: (!cached).then(|| why(&t.hash, last.get(&t.id))),
+                upstream: t.hash.upstream.clone(),
+            }
+        })
+        .collect())
+}
+
+pub fn print_plan(seq: &Sequence, plan: &Plan, format: &str) -> Result<String> {
+    let status = plan_status(seq, plan)?;
+    let mut s = String::new();
+    use std::fmt::Write as _;
+    match format {
+        "json" => {
+            #[derive(Serialize)]
+            struct Out<'a> {
+                sequence: &'a str,
+                counts: BTreeMap<&'static str, usize>,
+                facades: &'a [plan::FacadeUse],
+                tasks: &'a [PlannedTask],
+            }
+            let counts = plan
+                .counts()
+                .into_iter()
+                .map(|(k, v)| (k.name(), v))
+                .collect();
+            s = serde_json::to_string_pretty(&Out {
+                sequence: &seq.name,
+                counts,
+                facades: &plan.facades,
+                tasks: &status,
+            })
+            .unwrap();
+        }
+        "dot" => {
+            let _ = writeln!(s, "digraph \"{}\" {{\n  rankdir=LR;", seq.name);
+            for (i, t) in status.iter().enumerate() {
+                let colour = if t.status == "cached" {
+                    "grey"
+                } else {
+                    "black"
+                };
+                let _ = writeln!(
+                    s,
+                    "  t{i} [label=\"{}\\n{}\" color={colour}];",
+                    t.id,
+                    t.key.short()
+                );
+            }
+            for (i, t) in plan.tasks.iter().enumerate() {
+                for u in &t.upstream {
+                    let _ = writeln!(s, "  t{u} -> t{i};");
+                }
+            }
+            let _ = writeln!(s, "}}");
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "sequence {} ({} tasks; cache {})",
+                seq.name,
+                plan.tasks.len(),
+                seq.cache.display()
+            );
+            for (k, n) in plan.counts() {
+                let cached = status
+                    .iter()
+                    .filter(|t| t.kind == k && t.status == "cached")
+                    .count();
+                let _ = writeln!(s, "  {:18} {n:6} ({cached} cached)", k.name());
+            }
+            let _ = writeln!(s, "facades:");
+            for f in &plan.facades {
+                let _ = writeln!(
+                    s,
+                    "  {} at ({:.3}, {:.3}, {:.3}){}: {}",
+                    f.facade,
+                    f.at[0],
+                    f.at[1],
+                    f.at[2],
+                    if f.auto { " [auto]" } else { "" },
+                    f.shots.join(", ")
+                );
+                for r in &f.reasons {
+                    let _ = writeln!(s, "    {r}");
+                }
+            }
+            let _ = writeln!(s, "tasks:");
+            for t in &status {
+                let _ = writeln!(
+                    s,
+                    "  {} {:7} {}{}",
+                    t.key.short(),
+                    t.status,
+                    t.id,
+                    t.why.as_ref().map_or(String::new(), |w| format!("  ({w})"))
+                );
+            }
+        }
+    }
+    Ok(s)
+}
+
+/// `facade task run KEY --cache DIR`.
+pub fn task_run(key: &str, cache_dir: &Path, threads: usize) -> Result<runner::TaskRecord> {
+    let key = TaskKey::parse(key).ok_or_else(|| {
+        Error::argument(
+            "KEY",
+            format!("expected a 64-digit hex task key, found `{key}`"),
+        )
+    })?;
+    let cache = Cache::open(cache_dir)?;
+    let spec: TaskSpec = cache.read_spec(&key)?;
+    let seq = sequence::load_file(
+        &spec.sequence,
+        &Overrides {
+            quality: Some(spec.quality.clone()),
+            ..Default::default()
+        },
+    )?;
+    if let Some(h) = spec.hash.inputs.get("set")
+        && *h != seq.set_hash
+    {
+        return Err(Error::input(
+            FileLoc::file_only(&seq.set_path),
+            format!(
+                "the set changed since task {} was planned; plan the sequence again",
+                spec.id
+            ),
+        ));
+    }
+    let mut upstream = Vec::new();
+    for (kind, k, params) in &spec.upstream {
+        match cache.get(k) {
+            Lookup::Hit(m) => upstream.push(Upstream {
+                kind: *kind,
+                manifest: m,
+                params: params.clone(),
+            }),
+            _ => {
+                return Err(Error::argument(
+                    "KEY",
+                    format!(
+                        "upstream task {} is not in the cache yet: run it first",
+                        k.short()
+                    ),
+                ));
+            }
+        }
+    }
+    let transitive = spec
+        .transitive
+        .iter()
+        .filter_map(|k| match cache.get(k) {
+            Lookup::Hit(m) => Some(m),
+            _ => None,
+        })
+        .collect();
+    let m = runner::run_one(&seq, &cache, &spec, upstream, transitive, threads)?;
+    Ok(runner::TaskRecord {
+        key,
+        id: spec.id,
+        kind: spec.hash.kind,
+        status: Status::Run,
+        early_cutoff: false,
+        attempts: 1,
+        wall_seconds: m.wall_seconds,
+        cpu_seconds: m.cpu_seconds,
+        error: None,
+        log: Some(cache.entry_dir(&key).join("manifest.json")),
+    })
+}
+
+/// Keys a set of sequences needs (for `cache gc`).
+pub fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
+    seqs.iter()
+        .flat_map(|s| plan::plan(s).tasks.into_iter().map(|t| t.key))
+        .collect()
+}

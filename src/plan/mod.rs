@@ -1,0 +1,472 @@
+//! The planner: a sequence -> a DAG of content-hashed tasks. Pure: it reads the loaded
+//! sequence (and the set's geometry, for Facade reuse) and does no I/O.
+//!
+//! capture tile (Facade x face x tile) -> assemble face -> mesh face -> Facade asset ->
+//! validation render (shot x frame x {full set, Facade}) -> shot metrics -> report.
+//!
+//! A task's key is the SHA-256 of one explicit struct ([`KeyInput`]): its kind and that
+//! kind's code version, its parameters, the content hashes of what it reads (the set's or
+//! a foreground's *meaning*, so comments, formatting, key order and names change nothing)
+//! and its upstream tasks' keys, sorted. A capture tile reads the set and its capture
+//! settings, so no shot can change its key; a shot's render reads that shot only.
+
+pub mod reuse;
+
+use crate::facade::rig::Face;
+use crate::hash::{ContentHash, TaskKey, hash_json};
+use crate::scene::FacadeMode;
+use crate::sequence::{FacadeChoice, FacadeDef, Sequence};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    CaptureTile,
+    AssembleFace,
+    MeshFace,
+    FacadeAsset,
+    ValidationRender,
+    ShotMetrics,
+    Report,
+}
+
+impl TaskKind {
+    pub const ALL: [TaskKind; 7] = [
+        TaskKind::CaptureTile,
+        TaskKind::AssembleFace,
+        TaskKind::MeshFace,
+        TaskKind::FacadeAsset,
+        TaskKind::ValidationRender,
+        TaskKind::ShotMetrics,
+        TaskKind::Report,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::CaptureTile => "capture_tile",
+            TaskKind::AssembleFace => "assemble_face",
+            TaskKind::MeshFace => "mesh_face",
+            TaskKind::FacadeAsset => "facade_asset",
+            TaskKind::ValidationRender => "validation_render",
+            TaskKind::ShotMetrics => "shot_metrics",
+            TaskKind::Report => "report",
+        }
+    }
+
+    /// Bump when the kind's code changes what it produces: every key of that kind (and
+    /// downstream) changes with it.
+    pub fn version(self) -> u32 {
+        1
+    }
+}
+
+/// Everything that goes into a task's key, and nothing else.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct KeyInput {
+    pub kind: TaskKind,
+    pub version: u32,
+    pub params: serde_json::Value,
+    /// Content hashes of what the task reads, by role ("set", "foreground").
+    pub inputs: BTreeMap<String, ContentHash>,
+    pub upstream: Vec<TaskKey>,
+}
+
+impl KeyInput {
+    pub fn key(&self) -> TaskKey {
+        TaskKey(hash_json(self))
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CaptureTileParams {
+    pub at: [f64; 3],
+    pub resolution: u32,
+    pub tiles: u32,
+    pub face: String,
+    pub tx: u32,
+    pub ty: u32,
+    pub spp: u32,
+    pub seed: u64,
+    pub max_depth: i32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FaceParams {
+    pub face: String,
+    pub resolution: u32,
+    pub tiles: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MeshParams {
+    pub face: String,
+    pub mesh: String,
+    pub discontinuity: crate::facade::mesh::Discontinuity,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct AssetParams {
+    pub at: [f64; 3],
+    pub resolution: u32,
+    pub tiles: u32,
+    pub spp: u32,
+    pub mesh: String,
+    pub discontinuity: crate::facade::mesh::Discontinuity,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CameraParams {
+    pub position: [f64; 3],
+    pub look_at: [f64; 3],
+    pub up: [f64; 3],
+    pub fov: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// The full set plus the foreground: the reference.
+    Full,
+    /// The Facade (upstream) plus the foreground.
+    Facade,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RenderParams {
+    pub variant: Variant,
+    pub mode: FacadeMode,
+    pub camera: CameraParams,
+    pub spp: u32,
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MetricsParams {
+    pub frames: u64,
+    pub validated: Vec<i64>,
+    pub error_budget: f64,
+    pub mode: FacadeMode,
+    /// Number of shots the Facade serves (its build cost is shared among them).
+    pub facade_shared_by: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ReportParams {
+    pub sequence: String,
+    /// Shot names and their Facades, in the order of the upstream metrics tasks.
+    pub shots: Vec<ReportShot>,
+    pub facades: Vec<FacadeUse>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ReportShot {
+    pub name: String,
+    pub facade: Option<String>,
+}
+
+/// One task of the plan.
+#[derive(Debug, Clone)]
+pub struct Task {
+    /// Readable identity, unique in a plan: `capture_tile/street/px/0,1`, `render/sh010/12/full`.
+    pub id: String,
+    pub hash: KeyInput,
+    pub key: TaskKey,
+    /// Indices of upstream tasks in [`Plan::tasks`].
+    pub upstream: Vec<usize>,
+    /// For reports: the shot or Facade this task belongs to.
+    pub shot: Option<String>,
+    pub facade: Option<String>,
+    pub frame: Option<i64>,
+}
+
+/// Which shots a Facade serves, and why.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FacadeUse {
+    pub facade: String,
+    pub at: [f64; 3],
+    pub auto: bool,
+    pub shots: Vec<String>,
+    pub reasons: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// In dependency order: every task comes after its upstream tasks.
+    pub tasks: Vec<Task>,
+    pub facades: Vec<FacadeUse>,
+}
+
+impl Plan {
+    pub fn counts(&self) -> BTreeMap<TaskKind, usize> {
+        let mut m = BTreeMap::new();
+        for t in &self.tasks {
+            *m.entry(t.hash.kind).or_default() += 1;
+        }
+        m
+    }
+}
+
+const CAPTURE_SEED: u64 = 0x0fac_ade5;
+const RENDER_SEED: u64 = 0x5eed;
+
+struct Builder {
+    tasks: Vec<Task>,
+    by_key: std::collections::HashMap<TaskKey, usize>,
+}
+
+impl Builder {
+    fn add<P: Serialize>(
+        &mut self,
+        id: String,
+        kind: TaskKind,
+        params: &P,
+        inputs: BTreeMap<String, ContentHash>,
+        upstream: Vec<usize>,
+    ) -> usize {
+        let mut keys: Vec<TaskKey> = upstream.iter().map(|&i| self.tasks[i].key).collect();
+        keys.sort();
+        let hash = KeyInput {
+            kind,
+            version: kind.version(),
+            params: serde_json::to_value(params).expect("params serialise"),
+            inputs,
+            upstream: keys,
+        };
+        let key = hash.key();
+        // The same work twice (a static camera's first and last frame) is one task.
+        if let Some(&i) = self.by_key.get(&key) {
+            return i;
+        }
+        self.tasks.push(Task {
+            id,
+            hash,
+            key,
+            upstream,
+            shot: None,
+            facade: None,
+            frame: None,
+        });
+        self.by_key.insert(key, self.tasks.len() - 1);
+        self.tasks.len() - 1
+    }
+}
+
+pub fn plan(seq: &Sequence) -> Plan {
+    let uses = reuse::assign(seq);
+    let mut b = Builder {
+        tasks: Vec::new(),
+        by_key: Default::default(),
+    };
+    let set_input = || BTreeMap::from([("set".to_string(), seq.set_hash)]);
+    let mut asset_of: BTreeMap<String, (usize, &FacadeDef)> = BTreeMap::new();
+    for (def, _) in &uses {
+        let f = def;
+        let at = f.at.to_array();
+        let mut assembled = Vec::new();
+        for face in Face::ALL {
+            let mut tiles = Vec::new();
+            for ty in 0..f.tiles {
+                for tx in 0..f.tiles {
+                    let p = CaptureTileParams {
+                        at,
+                        resolution: f.resolution,
+                        tiles: f.tiles,
+                        face: face.name().into(),
+                        tx,
+                        ty,
+                        spp: f.spp,
+                        seed: CAPTURE_SEED,
+                        max_depth: -1,
+                    };
+                    let i = b.add(
+                        format!("capture_tile/{}/{}/{tx},{ty}", f.name, face.name()),
+                        TaskKind::CaptureTile,
+                        &p,
+                        set_input(),
+                        vec![],
+                    );
+                    b.tasks[i].facade = Some(f.name.clone());
+                    tiles.push(i);
+                }
+            }
+            let p = FaceParams {
+                face: face.name().into(),
+                resolution: f.resolution,
+                tiles: f.tiles,
+            };
+            let i = b.add(
+                format!("assemble_face/{}/{}", f.name, face.name()),
+                TaskKind::AssembleFace,
+                &p,
+                BTreeMap::new(),
+                tiles,
+            );
+            b.tasks[i].facade = Some(f.name.clone());
+            assembled.push(i);
+        }
+        let mut meshes = Vec::new();
+        for face in Face::ALL {
+            // Every face's mesh reads all six faces: the default sky distance comes from
+            // the farthest depth of the whole capture.
+            let p = MeshParams {
+                face: face.name().into(),
+                mesh: f.mesh.to_string(),
+                discontinuity: f.discontinuity,
+            };
+            let i = b.add(
+                format!("mesh_face/{}/{}", f.name, face.name()),
+                TaskKind::MeshFace,
+                &p,
+                BTreeMap::new(),
+                assembled.clone(),
+            );
+            b.tasks[i].facade = Some(f.name.clone());
+            meshes.push(i);
+        }
+        let p = AssetParams {
+            at,
+            resolution: f.resolution,
+            tiles: f.tiles,
+            spp: f.spp,
+            mesh: f.mesh.to_string(),
+            discontinuity: f.discontinuity,
+        };
+        let mut up = assembled.clone();
+        up.extend(meshes);
+        let i = b.add(
+            format!("facade_asset/{}", f.name),
+            TaskKind::FacadeAsset,
+            &p,
+            BTreeMap::new(),
+            up,
+        );
+        b.tasks[i].facade = Some(f.name.clone());
+        asset_of.insert(f.name.clone(), (i, f));
+    }
+
+    let facade_of_shot: BTreeMap<&str, &str> = uses
+        .iter()
+        .flat_map(|(d, u)| u.shots.iter().map(move |s| (s.as_str(), d.name.as_str())))
+        .collect();
+    let shared_by: BTreeMap<&str, u32> = uses
+        .iter()
+        .map(|(d, u)| (d.name.as_str(), u.shots.len() as u32))
+        .collect();
+    let mut metrics = Vec::new();
+    for shot in &seq.shots {
+        let facade = facade_of_shot.get(shot.name.as_str()).copied();
+        let mut renders = Vec::new();
+        for &frame in &shot.validate.frames {
+            let k = shot.camera.at(frame);
+            let camera = CameraParams {
+                position: k.position.to_array(),
+                look_at: k.look_at.to_array(),
+                up: shot.camera.up.to_array(),
+                fov: k.fov,
+                width: shot.validate.width,
+                height: shot.validate.height,
+            };
+            let fg = ("foreground".to_string(), shot.foreground_hash);
+            let p = RenderParams {
+                variant: Variant::Full,
+                mode: FacadeMode::Visible,
+                camera: camera.clone(),
+                spp: shot.validate.spp,
+                seed: RENDER_SEED,
+            };
+            let i = b.add(
+                format!("validation_render/{}/{frame}/full", shot.name),
+                TaskKind::ValidationRender,
+                &p,
+                BTreeMap::from([("set".to_string(), seq.set_hash), fg.clone()]),
+                vec![],
+            );
+            b.tasks[i].shot = Some(shot.name.clone());
+            b.tasks[i].frame = Some(frame);
+            if !renders.contains(&i) {
+                renders.push(i);
+            }
+            if let Some(name) = facade {
+                let (asset, _) = asset_of[name];
+                let p = RenderParams {
+                    variant: Variant::Facade,
+                    mode: shot.mode,
+                    camera,
+                    spp: shot.validate.spp,
+                    seed: RENDER_SEED,
+                };
+                let i = b.add(
+                    format!("validation_render/{}/{frame}/facade", shot.name),
+                    TaskKind::ValidationRender,
+                    &p,
+                    BTreeMap::from([fg]),
+                    vec![asset],
+                );
+                b.tasks[i].shot = Some(shot.name.clone());
+                b.tasks[i].facade = Some(name.to_string());
+                b.tasks[i].frame = Some(frame);
+                if !renders.contains(&i) {
+                    renders.push(i);
+                }
+            }
+        }
+        let p = MetricsParams {
+            frames: shot.frame_count(),
+            validated: shot.validate.frames.clone(),
+            error_budget: shot.validate.error_budget,
+            mode: shot.mode,
+            facade_shared_by: facade.map_or(0, |f| shared_by[f]),
+        };
+        let mut up = renders;
+        if let Some(name) = facade {
+            up.push(asset_of[name].0);
+        }
+        let i = b.add(
+            format!("shot_metrics/{}", shot.name),
+            TaskKind::ShotMetrics,
+            &p,
+            BTreeMap::new(),
+            up,
+        );
+        b.tasks[i].shot = Some(shot.name.clone());
+        b.tasks[i].facade = facade.map(String::from);
+        metrics.push(i);
+    }
+    let facades: Vec<FacadeUse> = uses.iter().map(|(_, u)| u.clone()).collect();
+    let shots = seq
+        .shots
+        .iter()
+        .map(|s| ReportShot {
+            name: s.name.clone(),
+            facade: facade_of_shot.get(s.name.as_str()).map(|f| f.to_string()),
+        })
+        .collect();
+    let p = ReportParams {
+        sequence: seq.name.clone(),
+        shots,
+        facades: facades.clone(),
+    };
+    b.add(
+        format!("report/{}", seq.name),
+        TaskKind::Report,
+        &p,
+        BTreeMap::new(),
+        metrics,
+    );
+    Plan {
+        tasks: b.tasks,
+        facades,
+    }
+}
+
+/// Shot names in plan order that a choice refers to (for messages).
+pub fn choice_name(c: &FacadeChoice) -> &str {
+    match c {
+        FacadeChoice::Named(n) => n,
+        FacadeChoice::Auto => "auto",
+        FacadeChoice::None => "none",
+    }
+}

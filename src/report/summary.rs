@@ -1,0 +1,214 @@
+//! The sequence report: per-shot cost with and without its Facade, and the error it
+//! costs. `report.json` (schema in docs/orchestrator.md) and `report.md`.
+
+use super::metrics::ShotMetrics;
+use crate::error::{Error, Result};
+use crate::exec::tasks::{Outcome, TaskInput};
+use crate::plan::{ReportParams, TaskKind};
+use serde::Serialize;
+use std::fmt::Write as _;
+
+#[derive(Debug, Serialize)]
+pub struct ReportShotRow {
+    pub name: String,
+    pub facade: Option<String>,
+    #[serde(flatten)]
+    pub metrics: ShotMetrics,
+}
+
+#[derive(Debug, Serialize)]
+pub struct FacadeRow {
+    pub name: String,
+    pub at: [f64; 3],
+    pub auto: bool,
+    pub shots: Vec<String>,
+    pub reasons: Vec<String>,
+    pub build_cost_core_s: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Totals {
+    pub projected_cost_full_core_s: f64,
+    pub projected_cost_with_facades_core_s: f64,
+    pub savings_percent: f64,
+    pub worst_error_relmse: Option<f64>,
+    pub shots_over_budget: Vec<String>,
+    pub shots_without_savings: Vec<String>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Report {
+    pub sequence: String,
+    pub totals: Totals,
+    pub facades: Vec<FacadeRow>,
+    pub shots: Vec<ReportShotRow>,
+    /// Which figures are measured and which are projected.
+    pub notes: Vec<String>,
+}
+
+pub fn report(t: &TaskInput) -> Result<Outcome> {
+    let p: ReportParams =
+        serde_json::from_value(t.params.clone()).map_err(|e| Error::Internal(e.to_string()))?;
+    let metrics: Vec<ShotMetrics> = t
+        .upstream
+        .iter()
+        .filter(|u| u.kind == TaskKind::ShotMetrics)
+        .map(|u| {
+            let b = std::fs::read(t.cache.output(&u.manifest.key, "metrics.json"))
+                .map_err(|e| Error::output(t.out, e))?;
+            serde_json::from_slice(&b).map_err(|e| Error::Internal(e.to_string()))
+        })
+        .collect::<Result<_>>()?;
+    let shots: Vec<ReportShotRow> = p
+        .shots
+        .iter()
+        .zip(metrics)
+        .map(|(s, m)| ReportShotRow {
+            name: s.name.clone(),
+            facade: s.facade.clone(),
+            metrics: m,
+        })
+        .collect();
+    let full: f64 = shots
+        .iter()
+        .map(|s| s.metrics.projected_cost_full_core_s)
+        .sum();
+    let mut with = 0.0;
+    for s in &shots {
+        with += s
+            .metrics
+            .projected_cost_facade_core_s
+            .unwrap_or(s.metrics.projected_cost_full_core_s);
+    }
+    let facades = p
+        .facades
+        .iter()
+        .map(|f| FacadeRow {
+            name: f.facade.clone(),
+            at: f.at,
+            auto: f.auto,
+            shots: f.shots.clone(),
+            reasons: f.reasons.clone(),
+            build_cost_core_s: shots
+                .iter()
+                .find(|s| s.facade.as_deref() == Some(f.facade.as_str()))
+                .and_then(|s| s.metrics.facade_build_core_s),
+        })
+        .collect();
+    let report = Report {
+        sequence: p.sequence.clone(),
+        totals: Totals {
+            projected_cost_full_core_s: full,
+            projected_cost_with_facades_core_s: with,
+            savings_percent: 100.0 * (1.0 - with / full.max(1e-12)),
+            worst_error_relmse: shots.iter().filter_map(|s| s.metrics.error_relmse).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e)))),
+            shots_over_budget: shots.iter().filter(|s| s.metrics.within_budget == Some(false)).map(|s| s.name.clone()).collect(),
+            shots_without_savings: shots.iter().filter(|s| s.metrics.savings_percent.is_some_and(|v| v <= 0.0)).map(|s| s.name.clone()).collect(),
+        },
+        facades,
+        shots,
+        notes: vec![
+            "Measured: CPU seconds of each validation render and of every task that built a Facade (per-thread clocks), error of the Facade render against the full-set render.".into(),
+            "Projected: cost per frame (the mean of the validated frames, at validation resolution and spp) times the shot's frame count, plus the shot's share of its Facade's build.".into(),
+        ],
+    };
+    std::fs::write(
+        t.out.join("report.json"),
+        serde_json::to_vec_pretty(&report).unwrap(),
+    )
+    .map_err(|e| Error::output(t.out, e))?;
+    std::fs::write(t.out.join("report.md"), markdown(&report))
+        .map_err(|e| Error::output(t.out, e))?;
+    Ok(Outcome {
+        log: format!(
+            "{} shots, savings {:.1}%",
+            report.shots.len(),
+            report.totals.savings_percent
+        ),
+        ..Default::default()
+    })
+}
+
+fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    v.map_or("-".into(), f)
+}
+
+pub fn markdown(r: &Report) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {}\n", r.sequence);
+    let t = &r.totals;
+    let _ = writeln!(
+        s,
+        "Projected cost: {:.1} core-s with the full set, {:.1} core-s with Facades ({:.1}% saved). Worst Facade error (relMSE): {}.\n",
+        t.projected_cost_full_core_s,
+        t.projected_cost_with_facades_core_s,
+        t.savings_percent,
+        opt(t.worst_error_relmse, |e| format!("{e:.2e}"))
+    );
+    if !t.shots_without_savings.is_empty() {
+        let _ = writeln!(
+            s,
+            "**The Facade does not pay off for:** {}.\n",
+            t.shots_without_savings.join(", ")
+        );
+    }
+    if !t.shots_over_budget.is_empty() {
+        let _ = writeln!(
+            s,
+            "**Over the error budget:** {}.\n",
+            t.shots_over_budget.join(", ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "| shot | Facade | mode | frames | core-s/frame full | core-s/frame Facade | projected full | projected Facade | savings | error (relMSE) | budget |"
+    );
+    let _ = writeln!(
+        s,
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
+    for sh in &r.shots {
+        let m = &sh.metrics;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:?} | {} | {:.3} | {} | {:.1} | {} | {} | {} | {} |",
+            sh.name,
+            sh.facade.as_deref().unwrap_or("none"),
+            m.mode,
+            m.frames,
+            m.cost_per_frame_full_core_s,
+            opt(m.cost_per_frame_facade_core_s, |v| format!("{v:.3}")),
+            m.projected_cost_full_core_s,
+            opt(m.projected_cost_facade_core_s, |v| format!("{v:.1}")),
+            opt(m.savings_percent, |v| format!("{v:.1}%")),
+            opt(m.error_relmse, |v| format!("{v:.2e}")),
+            match m.within_budget {
+                Some(true) => format!("within {:.0e}", m.error_budget),
+                Some(false) => format!("**over** {:.0e}", m.error_budget),
+                None => "-".into(),
+            }
+        );
+    }
+    let _ = writeln!(s, "\n## Facades\n");
+    for f in &r.facades {
+        let _ = writeln!(
+            s,
+            "- **{}** at ({:.3}, {:.3}, {:.3}){}, build {} core-s, serves {}",
+            f.name,
+            f.at[0],
+            f.at[1],
+            f.at[2],
+            if f.auto { " (auto)" } else { "" },
+            opt(f.build_cost_core_s, |v| format!("{v:.1}")),
+            f.shots.join(", ")
+        );
+        for reason in &f.reasons {
+            let _ = writeln!(s, "  - {reason}");
+        }
+    }
+    let _ = writeln!(s);
+    for n in &r.notes {
+        let _ = writeln!(s, "_{n}_\n");
+    }
+    s
+}

@@ -1,0 +1,401 @@
+//! Sequence file -> [`Sequence`], with every check a coordinator's typo deserves.
+
+use super::yaml::{self, ConfigFile, FrameSel, Preset, SequenceFile, ShotSpec};
+use super::{
+    CameraKey, CameraPath, DEFAULT_CONFIG, FacadeChoice, FacadeDef, Sequence, Shot, Validate,
+};
+use crate::error::{Error, FileLoc, Result, from_yaml_error};
+use crate::facade::mesh::MeshMode;
+use crate::scene::yaml::SceneFile;
+use glam::DVec3;
+use serde_saphyr::Location;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Command-line settings that win over the sequence's and the config's.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub quality: Option<String>,
+    pub output: Option<PathBuf>,
+    pub cache: Option<PathBuf>,
+    pub workers: Option<usize>,
+}
+
+pub fn config() -> ConfigFile {
+    serde_saphyr::from_str(DEFAULT_CONFIG).expect("config/default.yaml is checked by a test")
+}
+
+pub fn load_file(path: &Path, overrides: &Overrides) -> Result<Sequence> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Error::input(
+            FileLoc::file_only(path),
+            format!("cannot read sequence file: {e}"),
+        )
+    })?;
+    load_str(&text, path, overrides)
+}
+
+pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequence> {
+    let mut file: SequenceFile =
+        serde_saphyr::from_str(text).map_err(|e| from_yaml_error(path, &e))?;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    let cx = Cx { path };
+    let config = config();
+
+    let (quality, at) = match (&overrides.quality, &file.quality) {
+        (Some(q), _) => (q.clone(), None),
+        (None, Some(q)) => (q.value.clone(), Some(q.referenced)),
+        (None, None) => (config.quality.clone(), None),
+    };
+    let Some(preset) = config.presets.get(&quality).cloned() else {
+        let names: Vec<&str> = config.presets.keys().map(|k| k.as_str()).collect();
+        let msg = format!(
+            "unknown quality preset `{quality}`; config/default.yaml has: {}",
+            names.join(", ")
+        );
+        return Err(match at {
+            Some(l) => Error::input(cx.loc(&l), msg),
+            None => Error::argument("--quality", msg),
+        });
+    };
+
+    let set_path = dir.join(&file.set.value);
+    if !set_path.is_file() {
+        return Err(Error::input(
+            cx.loc(&file.set.referenced),
+            format!("the set {} does not exist", set_path.display()),
+        ));
+    }
+    let set = crate::scene::load_file(&set_path)?;
+    let set_hash = set.content_hash();
+
+    let mut facades = Vec::new();
+    let mut names = HashSet::new();
+    for f in &file.facades {
+        if !names.insert(f.name.value.clone()) || f.name.value == "auto" || f.name.value == "none" {
+            return Err(Error::input(
+                cx.loc(&f.name.referenced),
+                format!(
+                    "the Facade name `{}` is taken (duplicate, or `auto`/`none`)",
+                    f.name.value
+                ),
+            ));
+        }
+        facades.push(cx.facade(f, &preset)?);
+    }
+    let a = &preset.facade;
+    let auto_facade = FacadeDef {
+        name: "auto".into(),
+        at: DVec3::ZERO,
+        resolution: a.resolution,
+        tiles: a.tiles,
+        spp: a.spp,
+        mesh: a
+            .mesh
+            .parse()
+            .map_err(|m: String| Error::Internal(format!("config/default.yaml: {m}")))?,
+        discontinuity: a.discontinuity,
+    };
+    let resolution = match &file.resolution {
+        Some(r) if r.value[0] == 0 || r.value[1] == 0 => {
+            return Err(Error::input(
+                cx.loc(&r.referenced),
+                "expected a resolution of at least 1x1",
+            ));
+        }
+        Some(r) => r.value,
+        None => preset.resolution,
+    };
+
+    let mut shots = Vec::new();
+    let mut shot_names = HashSet::new();
+    let mut slugs = HashSet::new();
+    for s in std::mem::take(&mut file.shots) {
+        if !shot_names.insert(s.name.value.clone()) {
+            return Err(Error::input(
+                cx.loc(&s.name.referenced),
+                format!("duplicate shot name `{}`", s.name.value),
+            ));
+        }
+        let at = s.name.referenced;
+        let shot = cx.shot(s, &preset, resolution, &facades)?;
+        if !slugs.insert(shot.slug.clone()) {
+            return Err(Error::input(
+                cx.loc(&at),
+                format!(
+                    "shot `{}` would share the output folder `{}` with another shot",
+                    shot.name, shot.slug
+                ),
+            ));
+        }
+        shots.push(shot);
+    }
+    if shots.is_empty() {
+        return Err(Error::input(
+            FileLoc::new(path, 1, 1),
+            "a sequence needs at least one shot under `shots:`",
+        ));
+    }
+
+    let output = overrides.output.clone().unwrap_or_else(|| {
+        file.output
+            .as_ref()
+            .map_or_else(|| PathBuf::from("facade-out"), PathBuf::from)
+    });
+    let cache = overrides.cache.clone().unwrap_or_else(|| {
+        file.cache
+            .as_ref()
+            .map_or_else(|| dir.join(".facade-cache"), |c| dir.join(c))
+    });
+    let mut run = config.run.clone();
+    if let Some(w) = overrides.workers {
+        run.workers = w;
+    }
+    Ok(Sequence {
+        path: path.to_path_buf(),
+        name: file.sequence.value.clone(),
+        set_path,
+        set: Arc::new(set),
+        set_hash,
+        quality,
+        output,
+        cache,
+        facades,
+        auto_facade,
+        shots,
+        run,
+    })
+}
+
+struct Cx<'a> {
+    path: &'a Path,
+}
+
+fn v3(v: &crate::scene::yaml::Vec3Spec) -> DVec3 {
+    DVec3::new(v[0].0, v[1].0, v[2].0)
+}
+
+impl Cx<'_> {
+    fn loc(&self, l: &Location) -> FileLoc {
+        FileLoc::new(self.path, l.line(), l.column())
+    }
+
+    fn err<T>(&self, l: &Location, m: impl Into<String>) -> Result<T> {
+        Err(Error::input(self.loc(l), m))
+    }
+
+    fn facade(&self, f: &yaml::FacadeEntry, preset: &Preset) -> Result<FacadeDef> {
+        let d = &preset.facade;
+        let mesh: MeshMode = match &f.mesh {
+            Some(m) => m
+                .value
+                .parse()
+                .or_else(|e: String| self.err(&m.referenced, e))?,
+            None => d.mesh.parse().map_err(|m: String| Error::Internal(m))?,
+        };
+        let resolution = f.resolution.as_ref().map_or(d.resolution, |r| r.value);
+        let tiles = f.tiles.as_ref().map_or(d.tiles, |t| t.value);
+        let at_res = f
+            .resolution
+            .as_ref()
+            .map_or(&f.name.referenced, |r| &r.referenced);
+        crate::facade::mesh::check_settings(
+            &crate::facade::mesh::MeshSettings {
+                mode: mesh,
+                discontinuity: d.discontinuity,
+                sky_distance: 1.0,
+            },
+            resolution,
+        )
+        .or_else(|e| self.err(at_res, e.to_string()))?;
+        if tiles == 0 || tiles > resolution {
+            return self.err(
+                f.tiles
+                    .as_ref()
+                    .map_or(&f.name.referenced, |t| &t.referenced),
+                format!("expected 1 to {resolution} tiles per face side, found {tiles}"),
+            );
+        }
+        let spp = f.spp.as_ref().map_or(d.spp, |s| s.value);
+        if spp == 0 {
+            return self.err(
+                &f.spp.as_ref().unwrap().referenced,
+                "expected at least 1 sample per pixel",
+            );
+        }
+        Ok(FacadeDef {
+            name: f.name.value.clone(),
+            at: v3(&f.at.value),
+            resolution,
+            tiles,
+            spp,
+            mesh,
+            discontinuity: f.discontinuity.unwrap_or(d.discontinuity),
+        })
+    }
+
+    fn shot(
+        &self,
+        mut s: ShotSpec,
+        preset: &Preset,
+        resolution: [u32; 2],
+        facades: &[FacadeDef],
+    ) -> Result<Shot> {
+        let [first, last] = s.frames.value;
+        if last < first {
+            return self.err(
+                &s.frames.referenced,
+                format!("the frame range ends ({last}) before it starts ({first})"),
+            );
+        }
+        let camera = self.camera(&s.camera)?;
+        // The fragment's own types are the scene file's: its resolver does the checks and
+        // its messages point into the sequence file.
+        let fragment = match s.foreground.take() {
+            Some(f) => SceneFile {
+                materials: f.value.materials,
+                objects: f.value.objects,
+                ..empty_scene_file()
+            },
+            None => empty_scene_file(),
+        };
+        let foreground = crate::scene::load::resolve_file(fragment, self.path)?;
+        let foreground_hash = foreground.content_hash();
+        let facade = match &s.facade {
+            None => FacadeChoice::Auto,
+            Some(f) if f.value == "auto" => FacadeChoice::Auto,
+            Some(f) if f.value == "none" => FacadeChoice::None,
+            Some(f) => {
+                if !facades.iter().any(|x| x.name == f.value) {
+                    let known: Vec<&str> = facades.iter().map(|x| x.name.as_str()).collect();
+                    return self.err(&f.referenced, format!("no Facade named `{}`; the sequence defines: {} (or use `auto` or `none`)", f.value, if known.is_empty() { "none".to_string() } else { known.join(", ") }));
+                }
+                FacadeChoice::Named(f.value.clone())
+            }
+        };
+        let d = &preset.validate;
+        let v = s.validate.as_ref();
+        let sel = v.and_then(|v| v.frames.as_ref());
+        let mut frames = Vec::new();
+        for f in sel.map_or(&d.frames, |f| &f.value) {
+            let n = match f {
+                FrameSel::First => first,
+                FrameSel::Middle => first + (last - first) / 2,
+                FrameSel::Last => last,
+                FrameSel::Number(n) => *n,
+            };
+            if n < first || n > last {
+                return self.err(
+                    &sel.unwrap().referenced,
+                    format!("validated frame {n} is outside the shot's frames {first}..{last}"),
+                );
+            }
+            if !frames.contains(&n) {
+                frames.push(n);
+            }
+        }
+        let scale = v
+            .and_then(|v| v.resolution_scale.as_ref())
+            .map_or(d.resolution_scale, |s| s.value.0);
+        if !(scale > 0.0 && scale <= 4.0) {
+            return self.err(
+                &v.unwrap().resolution_scale.as_ref().unwrap().referenced,
+                format!("expected a resolution scale in (0, 4], found {scale}"),
+            );
+        }
+        let spp = v.and_then(|v| v.spp.as_ref()).map_or(d.spp, |s| s.value);
+        if spp == 0 {
+            return self.err(
+                &v.unwrap().spp.as_ref().unwrap().referenced,
+                "expected at least 1 sample per pixel",
+            );
+        }
+        let budget = v
+            .and_then(|v| v.error_budget.as_ref())
+            .map_or(d.error_budget, |b| b.value.0);
+        let px = |n: u32| ((n as f64 * scale).round() as u32).max(1);
+        Ok(Shot {
+            name: s.name.value.clone(),
+            slug: super::slug(&s.name.value),
+            first,
+            last,
+            camera,
+            foreground: Arc::new(foreground),
+            foreground_hash,
+            facade,
+            mode: s.mode,
+            validate: Validate {
+                frames,
+                width: px(resolution[0]),
+                height: px(resolution[1]),
+                spp,
+                error_budget: budget,
+            },
+        })
+    }
+
+    fn camera(&self, c: &serde_saphyr::Spanned<yaml::ShotCamera>) -> Result<CameraPath> {
+        let v = &c.value;
+        let up = v.up.as_ref().map_or(DVec3::Y, v3);
+        let keys: Vec<CameraKey> = match (&v.keys, &v.position, &v.look_at, &v.fov) {
+            (Some(keys), None, None, None) => {
+                if keys.is_empty() {
+                    return self.err(&c.referenced, "`keys` needs at least one keyframe");
+                }
+                let mut out: Vec<CameraKey> = Vec::new();
+                for k in keys {
+                    if let Some(prev) = out.last()
+                        && k.value.frame <= prev.frame {
+                            return self.err(&k.referenced, format!("keyframes must have increasing frames ({} follows {})", k.value.frame, prev.frame));
+                        }
+                    out.push(CameraKey { frame: k.value.frame, position: v3(&k.value.position), look_at: v3(&k.value.look_at), fov: k.value.fov.0 });
+                }
+                out
+            }
+            (None, Some(p), Some(l), Some(f)) => vec![CameraKey { frame: 0, position: v3(p), look_at: v3(l), fov: f.0 }],
+            _ => return self.err(&c.referenced, "a shot camera needs `position`, `look_at` and `fov`, or `keys` (each with frame, position, look_at, fov)"),
+        };
+        for k in &keys {
+            if (k.look_at - k.position).length() <= 1e-12 * k.position.length().max(1.0) {
+                return self.err(
+                    &c.referenced,
+                    format!(
+                        "the camera looks at its own position {} (frame {})",
+                        k.position, k.frame
+                    ),
+                );
+            }
+            if up.cross(k.look_at - k.position).length()
+                <= 1e-9 * up.length() * (k.look_at - k.position).length()
+            {
+                return self.err(&c.referenced, "`up` is parallel to the view direction");
+            }
+            if !(k.fov > 0.0 && k.fov < 180.0) {
+                return self.err(
+                    &c.referenced,
+                    format!(
+                        "expected a field of view strictly between 0 and 180 degrees, found {}",
+                        k.fov
+                    ),
+                );
+            }
+        }
+        Ok(CameraPath { keys, up })
+    }
+}
+
+fn empty_scene_file() -> SceneFile {
+    SceneFile {
+        materials: Default::default(),
+        objects: Vec::new(),
+        cameras: Default::default(),
+        environment: None,
+        sun: None,
+        facade: None,
+    }
+}

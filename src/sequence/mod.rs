@@ -1,0 +1,177 @@
+//! Sequences: what a coordinator submits (a set, Facades, shots, quality), resolved with
+//! the layered config (config/default.yaml, embedded <- the sequence <- CLI flags) into
+//! plain values the planner expands. Loading is the only I/O here.
+
+pub mod load;
+pub mod yaml;
+
+pub use load::{Overrides, load_file, load_str};
+
+use crate::facade::mesh::{Discontinuity, MeshMode};
+use crate::hash::ContentHash;
+use crate::scene::{FacadeMode, Scene};
+use glam::DVec3;
+use std::path::PathBuf;
+use std::sync::Arc;
+pub use yaml::RunConfig;
+
+/// config/default.yaml, compiled in.
+pub const DEFAULT_CONFIG: &str = include_str!("../../config/default.yaml");
+
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    pub path: PathBuf,
+    pub name: String,
+    pub set_path: PathBuf,
+    pub set: Arc<Scene>,
+    /// What a capture reads of the set (see `Scene::content_hash`).
+    pub set_hash: ContentHash,
+    pub quality: String,
+    pub output: PathBuf,
+    pub cache: PathBuf,
+    /// Explicit Facades, in file order.
+    pub facades: Vec<FacadeDef>,
+    /// The preset's Facade settings, for Facades planned automatically.
+    pub auto_facade: FacadeDef,
+    pub shots: Vec<Shot>,
+    pub run: RunConfig,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FacadeDef {
+    pub name: String,
+    pub at: DVec3,
+    pub resolution: u32,
+    pub tiles: u32,
+    pub spp: u32,
+    pub mesh: MeshMode,
+    pub discontinuity: Discontinuity,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FacadeChoice {
+    Named(String),
+    Auto,
+    None,
+}
+
+#[derive(Debug, Clone)]
+pub struct Shot {
+    pub name: String,
+    /// File-name-safe form of the name.
+    pub slug: String,
+    pub first: i64,
+    pub last: i64,
+    pub camera: CameraPath,
+    pub foreground: Arc<Scene>,
+    pub foreground_hash: ContentHash,
+    pub facade: FacadeChoice,
+    pub mode: FacadeMode,
+    pub validate: Validate,
+}
+
+impl Shot {
+    pub fn frame_count(&self) -> u64 {
+        (self.last - self.first + 1) as u64
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Validate {
+    pub frames: Vec<i64>,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub error_budget: f64,
+}
+
+/// A camera per frame: keyframes of position, look_at and fov, linear in between and
+/// held outside (a static camera is one key).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraPath {
+    pub keys: Vec<CameraKey>,
+    pub up: DVec3,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraKey {
+    pub frame: i64,
+    pub position: DVec3,
+    pub look_at: DVec3,
+    pub fov: f64,
+}
+
+impl CameraPath {
+    pub fn at(&self, frame: i64) -> CameraKey {
+        let k = &self.keys;
+        if frame <= k[0].frame {
+            return CameraKey { frame, ..k[0] };
+        }
+        for w in k.windows(2) {
+            if frame <= w[1].frame {
+                let t = (frame - w[0].frame) as f64 / (w[1].frame - w[0].frame) as f64;
+                return CameraKey {
+                    frame,
+                    position: w[0].position.lerp(w[1].position, t),
+                    look_at: w[0].look_at.lerp(w[1].look_at, t),
+                    fov: w[0].fov + (w[1].fov - w[0].fov) * t,
+                };
+            }
+        }
+        CameraKey {
+            frame,
+            ..*k.last().unwrap()
+        }
+    }
+}
+
+/// A name made safe as a file name: letters, digits, `-`, `_` and `.` kept, anything else
+/// (path separators included) replaced by `_`; never `.` or `..`.
+pub fn slug(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() || s.chars().all(|c| c == '.') {
+        format!("_{}", s.len())
+    } else {
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slugs_never_escape_a_folder() {
+        assert_eq!(slug("sh010"), "sh010");
+        assert_eq!(slug("../../etc/passwd"), ".._.._etc_passwd");
+        assert_eq!(slug(".."), "_2");
+        assert_eq!(slug("a b/c"), "a_b_c");
+    }
+
+    #[test]
+    fn camera_paths_interpolate_and_hold() {
+        let key = |frame, x: f64, fov| CameraKey {
+            frame,
+            position: DVec3::new(x, 0.0, 0.0),
+            look_at: DVec3::new(x, 0.0, -1.0),
+            fov,
+        };
+        let p = CameraPath {
+            keys: vec![key(1, 0.0, 40.0), key(11, 10.0, 60.0)],
+            up: DVec3::Y,
+        };
+        assert_eq!(p.at(6).position.x, 5.0);
+        assert_eq!(p.at(6).fov, 50.0);
+        assert_eq!(p.at(-3).position.x, 0.0);
+        assert_eq!(p.at(20).position.x, 10.0);
+    }
+}

@@ -1,0 +1,200 @@
+//! The sequence file and the config file as written (serde types, unknown keys refused).
+
+use crate::facade::mesh::Discontinuity;
+use crate::scene::FacadeMode;
+use crate::scene::yaml::{MaterialSpec, Num, ObjectSpec, OrderedMap, Vec3Spec};
+use serde::de::{self, Deserializer, Visitor};
+use serde::{Deserialize, Serialize};
+use serde_saphyr::Spanned;
+use std::fmt;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceFile {
+    /// The sequence's name (used for the output folder's report).
+    pub sequence: Spanned<String>,
+    /// The set: a scene file, relative to the sequence file.
+    pub set: Spanned<String>,
+    /// A preset of config/default.yaml (default: its `quality`).
+    #[serde(default)]
+    pub quality: Option<Spanned<String>>,
+    /// Output folder (default ./facade-out in the current folder).
+    #[serde(default)]
+    pub output: Option<String>,
+    /// Cache folder (default .facade-cache beside the sequence file).
+    #[serde(default)]
+    pub cache: Option<String>,
+    /// Shot image size before validation's resolution_scale (default: the preset's).
+    #[serde(default)]
+    pub resolution: Option<Spanned<[u32; 2]>>,
+    #[serde(default)]
+    pub facades: Vec<FacadeEntry>,
+    pub shots: Vec<ShotSpec>,
+}
+
+/// An explicit Facade; unset keys come from the quality preset.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FacadeEntry {
+    pub name: Spanned<String>,
+    pub at: Spanned<Vec3Spec>,
+    #[serde(default)]
+    pub resolution: Option<Spanned<u32>>,
+    #[serde(default)]
+    pub tiles: Option<Spanned<u32>>,
+    #[serde(default)]
+    pub spp: Option<Spanned<u32>>,
+    #[serde(default)]
+    pub mesh: Option<Spanned<String>>,
+    #[serde(default)]
+    pub discontinuity: Option<Discontinuity>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShotSpec {
+    pub name: Spanned<String>,
+    /// First and last frame, inclusive.
+    pub frames: Spanned<[i64; 2]>,
+    pub camera: Spanned<ShotCamera>,
+    /// Scene fragment (materials and objects) standing in front of the set.
+    #[serde(default)]
+    pub foreground: Option<Spanned<ForegroundSpec>>,
+    /// A Facade's name, `auto` (default) or `none`.
+    #[serde(default)]
+    pub facade: Option<Spanned<String>>,
+    #[serde(default)]
+    pub mode: FacadeMode,
+    #[serde(default)]
+    pub validate: Option<ValidateSpec>,
+}
+
+/// A static camera (position, look_at, fov) or keyframes (`keys`) interpolated linearly.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShotCamera {
+    #[serde(default)]
+    pub position: Option<Vec3Spec>,
+    #[serde(default)]
+    pub look_at: Option<Vec3Spec>,
+    #[serde(default)]
+    pub fov: Option<Num>,
+    /// Default +Y.
+    #[serde(default)]
+    pub up: Option<Vec3Spec>,
+    #[serde(default)]
+    pub keys: Option<Vec<Spanned<CameraKey>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraKey {
+    pub frame: i64,
+    pub position: Vec3Spec,
+    pub look_at: Vec3Spec,
+    pub fov: Num,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForegroundSpec {
+    #[serde(default)]
+    pub materials: OrderedMap<MaterialSpec>,
+    #[serde(default)]
+    pub objects: Vec<ObjectSpec>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidateSpec {
+    #[serde(default)]
+    pub frames: Option<Spanned<Vec<FrameSel>>>,
+    #[serde(default)]
+    pub resolution_scale: Option<Spanned<Num>>,
+    #[serde(default)]
+    pub spp: Option<Spanned<u32>>,
+    #[serde(default)]
+    pub error_budget: Option<Spanned<Num>>,
+}
+
+/// A validated frame: `first`, `middle`, `last`, or a frame number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum FrameSel {
+    First,
+    Middle,
+    Last,
+    Number(i64),
+}
+
+impl<'de> Deserialize<'de> for FrameSel {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = FrameSel;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("`first`, `middle`, `last` or a frame number")
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<FrameSel, E> {
+                match s {
+                    "first" => Ok(FrameSel::First),
+                    "middle" => Ok(FrameSel::Middle),
+                    "last" => Ok(FrameSel::Last),
+                    other => Err(E::custom(format!(
+                        "expected `first`, `middle`, `last` or a frame number, found `{other}`"
+                    ))),
+                }
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<FrameSel, E> {
+                Ok(FrameSel::Number(v))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<FrameSel, E> {
+                Ok(FrameSel::Number(v as i64))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// config/default.yaml.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    pub quality: String,
+    pub presets: std::collections::BTreeMap<String, Preset>,
+    pub run: RunConfig,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Preset {
+    pub resolution: [u32; 2],
+    pub facade: FacadeDefaults,
+    pub validate: ValidateDefaults,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FacadeDefaults {
+    pub resolution: u32,
+    pub tiles: u32,
+    pub spp: u32,
+    pub mesh: String,
+    pub discontinuity: Discontinuity,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidateDefaults {
+    pub frames: Vec<FrameSel>,
+    pub resolution_scale: f64,
+    pub spp: u32,
+    pub error_budget: f64,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub workers: usize,
+    pub retries: u32,
+    pub parallax_pixels: f64,
+}

@@ -1,0 +1,425 @@
+//! The orchestrator: keys, plan, cache, incremental rebuilds, reuse, task run, bad input.
+
+use crate::common::*;
+use facade::exec::runner::Status;
+use facade::plan::{self, TaskKind};
+use facade::sequence::{self, Overrides};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+const SHOT_A: &str = "  - name: sh010
+    frames: [1, 10]
+    camera:
+      keys:
+        - { frame: 1, position: [0, 0, 0.2], look_at: [0, 0, -1], fov: 50 }
+        - { frame: 10, position: [0.02, 0, 0.2], look_at: [0, 0, -1], fov: 50 }
+    foreground:
+      materials: { grey: { diffuse: [0.6, 0.6, 0.6] } }
+      objects: [{ shape: sphere, subdivisions: 2, material: grey, transform: { scale: 0.1, translate: [0, 0, -0.5] } }]
+    facade: box
+    mode: lighting
+    validate: { frames: [first, last], resolution_scale: 0.1, spp: 2 }
+";
+
+const SHOT_B: &str = "  - name: sh020
+    frames: [1, 5]
+    camera: { position: [0, 0, 0.2], look_at: [0.5, 0, -1], fov: 40 }
+    foreground:
+      materials: { red: { diffuse: [0.8, 0.1, 0.1] } }
+      objects: [{ shape: cube, material: red, transform: { scale: 0.1, translate: [0.2, -0.3, -0.4] } }]
+    facade: box
+    mode: lighting
+    validate: { frames: [first], resolution_scale: 0.1, spp: 2 }
+";
+
+fn sequence_text(shots: &str) -> String {
+    format!(
+        "sequence: test\nset: set.yaml\nfacades:\n  - {{ name: box, at: [0, 0, 0], resolution: 16, tiles: 2, spp: 2, mesh: \"adaptive:0.01\" }}\nshots:\n{shots}"
+    )
+}
+
+/// A folder with the Cornell box as `set.yaml` and the sequence as `seq.yaml`.
+fn setup(name: &str, seq: &str) -> PathBuf {
+    let dir = temp_dir(name);
+    std::fs::copy(
+        repo().join("examples/cornell-box/scene.yaml"),
+        dir.join("set.yaml"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("seq.yaml"), seq).unwrap();
+    dir
+}
+
+fn load(dir: &Path, file: &str) -> sequence::Sequence {
+    sequence::load_file(
+        &dir.join(file),
+        &Overrides {
+            output: Some(dir.join("out")),
+            workers: Some(2),
+            ..Default::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}", e.report()))
+}
+
+fn keys(dir: &Path, file: &str) -> BTreeMap<String, facade::hash::TaskKey> {
+    plan::plan(&load(dir, file))
+        .tasks
+        .into_iter()
+        .map(|t| (t.id, t.key))
+        .collect()
+}
+
+/// Runs and returns the count of tasks per status, and per kind that ran.
+fn run(dir: &Path, file: &str) -> (BTreeMap<&'static str, usize>, BTreeMap<TaskKind, usize>) {
+    let seq = load(dir, file);
+    let r = facade::orchestrate::run_sequence(&seq, false).unwrap();
+    assert!(r.failed.is_empty(), "failed: {:?}", r.failed);
+    let mut by_status = BTreeMap::new();
+    let mut ran = BTreeMap::new();
+    for rec in &r.summary.records {
+        let s = match rec.status {
+            Status::Run => "run",
+            Status::Cached if rec.early_cutoff => "early",
+            Status::Cached => "cached",
+            Status::Failed => "failed",
+            Status::Skipped => "skipped",
+        };
+        *by_status.entry(s).or_insert(0) += 1;
+        if rec.status == Status::Run {
+            *ran.entry(rec.kind).or_insert(0) += 1;
+        }
+    }
+    (by_status, ran)
+}
+
+#[test]
+fn keys_depend_on_meaning_not_on_writing() {
+    let base = sequence_text(&format!("{SHOT_A}{SHOT_B}"));
+    let dir = setup("orch_keys", &base);
+    let k0 = keys(&dir, "seq.yaml");
+    // Comments, blank lines, flow vs block style and key order: no key changes.
+    let reformatted = base
+        .replace("sequence: test\n", "# a comment\nsequence: test   # trailing\n\n")
+        .replace("{ frame: 1, position: [0, 0, 0.2], look_at: [0, 0, -1], fov: 50 }", "\n            fov: 50\n            look_at: [0, 0, -1.0]\n            frame: 1\n            position: [0, 0, 0.2]");
+    std::fs::write(dir.join("reformatted.yaml"), &reformatted).unwrap();
+    assert_eq!(keys(&dir, "reformatted.yaml"), k0);
+    // The set file reformatted (comments, names) is the same set.
+    let set = std::fs::read_to_string(dir.join("set.yaml"))
+        .unwrap()
+        .replace("name: floor", "name: the-floor")
+        .replace("objects:\n", "# objects\nobjects:\n");
+    std::fs::write(dir.join("set2.yaml"), set).unwrap();
+    std::fs::write(
+        dir.join("seq-set2.yaml"),
+        base.replace("set: set.yaml", "set: set2.yaml"),
+    )
+    .unwrap();
+    assert_eq!(keys(&dir, "seq-set2.yaml"), k0);
+    // An unrelated shot (sh020 removed) leaves sh010's and the Facade's keys alone.
+    std::fs::write(dir.join("only-a.yaml"), sequence_text(SHOT_A)).unwrap();
+    let ka = keys(&dir, "only-a.yaml");
+    for (id, k) in &ka {
+        if !id.starts_with("report/") && !id.starts_with("shot_metrics/") {
+            assert_eq!(
+                Some(k),
+                k0.get(id),
+                "{id} changed when another shot was removed"
+            );
+        }
+    }
+    // A capture tile's key holds no shot data: moving a shot's camera changes only that
+    // shot's renders.
+    std::fs::write(
+        dir.join("moved.yaml"),
+        base.replace("look_at: [0.5, 0, -1]", "look_at: [0.4, 0, -1]"),
+    )
+    .unwrap();
+    let km = keys(&dir, "moved.yaml");
+    for (id, k) in &km {
+        let changed = k0.get(id) != Some(k);
+        let expected = id.starts_with("validation_render/sh020")
+            || id == "shot_metrics/sh020"
+            || id.starts_with("report/");
+        assert_eq!(changed, expected, "{id}: changed {changed}");
+    }
+}
+
+#[test]
+fn reruns_rebuild_only_what_a_change_touches() {
+    let dir = setup(
+        "orch_incremental",
+        &sequence_text(&format!("{SHOT_A}{SHOT_B}")),
+    );
+    let (first, _) = run(&dir, "seq.yaml");
+    let planned = plan::plan(&load(&dir, "seq.yaml")).tasks.len();
+    assert_eq!(first.get("run"), Some(&planned), "{first:?}");
+
+    let (noop, _) = run(&dir, "seq.yaml");
+    assert_eq!(
+        noop.get("cached"),
+        Some(&planned),
+        "a no-op rerun runs nothing: {noop:?}"
+    );
+
+    // One shot's foreground: that shot's renders, its metrics and the report.
+    let text = std::fs::read_to_string(dir.join("seq.yaml")).unwrap();
+    std::fs::write(
+        dir.join("seq.yaml"),
+        text.replace("diffuse: [0.8, 0.1, 0.1]", "diffuse: [0.7, 0.1, 0.1]"),
+    )
+    .unwrap();
+    let (_, ran) = run(&dir, "seq.yaml");
+    assert_eq!(
+        ran,
+        BTreeMap::from([
+            (TaskKind::ValidationRender, 2),
+            (TaskKind::ShotMetrics, 1),
+            (TaskKind::Report, 1)
+        ])
+    );
+
+    // Validation settings only: no capture, no meshing.
+    let text = std::fs::read_to_string(dir.join("seq.yaml")).unwrap();
+    std::fs::write(
+        dir.join("seq.yaml"),
+        text.replacen("spp: 2 }", "spp: 3 }", 1),
+    )
+    .unwrap();
+    let (_, ran) = run(&dir, "seq.yaml");
+    assert!(
+        !ran.contains_key(&TaskKind::CaptureTile)
+            && !ran.contains_key(&TaskKind::MeshFace)
+            && !ran.contains_key(&TaskKind::FacadeAsset),
+        "{ran:?}"
+    );
+    assert_eq!(
+        ran.get(&TaskKind::ValidationRender),
+        Some(&4),
+        "sh010's two frames, both variants"
+    );
+
+    // Editing the set reruns its Facade and every validation of the shots using it...
+    let set = std::fs::read_to_string(dir.join("set.yaml")).unwrap();
+    std::fs::write(
+        dir.join("set.yaml"),
+        set.replace(
+            "emission: [18.387, 13.9873, 6.75357]",
+            "emission: [18, 14, 7]",
+        ),
+    )
+    .unwrap();
+    let (_, ran) = run(&dir, "seq.yaml");
+    assert_eq!(ran.get(&TaskKind::CaptureTile), Some(&24));
+    assert_eq!(ran.get(&TaskKind::FacadeAsset), Some(&1));
+    assert_eq!(ran.get(&TaskKind::ValidationRender), Some(&6));
+}
+
+#[test]
+fn a_set_change_that_changes_no_pixel_stops_at_the_capture() {
+    let dir = setup("orch_early_cutoff", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    // An unused material changes the set's content hash but no captured byte.
+    let set = std::fs::read_to_string(dir.join("set.yaml")).unwrap();
+    std::fs::write(
+        dir.join("set.yaml"),
+        set.replace(
+            "materials:\n",
+            "materials:\n  unused: { diffuse: [0.1, 0.2, 0.3] }\n",
+        ),
+    )
+    .unwrap();
+    let (status, ran) = run(&dir, "seq.yaml");
+    assert_eq!(
+        ran.get(&TaskKind::CaptureTile),
+        Some(&24),
+        "the capture reads the set: it reruns"
+    );
+    assert!(
+        !ran.contains_key(&TaskKind::AssembleFace)
+            && !ran.contains_key(&TaskKind::MeshFace)
+            && !ran.contains_key(&TaskKind::FacadeAsset),
+        "{ran:?}"
+    );
+    assert!(
+        status.get("early").copied().unwrap_or(0) >= 13, // 6 assembled faces, 6 meshes, the asset
+        "{status:?}"
+    );
+}
+
+#[test]
+fn a_corrupt_entry_is_detected_and_rebuilt() {
+    let dir = setup("orch_corrupt", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let seq = load(&dir, "seq.yaml");
+    let p = plan::plan(&seq);
+    let t = p
+        .tasks
+        .iter()
+        .find(|t| t.hash.kind == TaskKind::AssembleFace)
+        .unwrap();
+    let face = dir
+        .join(".facade-cache/entries")
+        .join(t.key.hex())
+        .join("out/face.exr");
+    let bytes = std::fs::read(&face).unwrap();
+    std::fs::write(&face, &bytes[..bytes.len() / 2]).unwrap();
+    let (status, ran) = run(&dir, "seq.yaml");
+    assert_eq!(
+        ran,
+        BTreeMap::from([(TaskKind::AssembleFace, 1)]),
+        "only the corrupt entry is rebuilt: {status:?}"
+    );
+    assert_eq!(
+        std::fs::read(&face).unwrap(),
+        bytes,
+        "the rebuilt entry is byte-identical"
+    );
+}
+
+#[test]
+fn a_task_runs_alone_from_its_key() {
+    let dir = setup("orch_task_run", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let seq = load(&dir, "seq.yaml");
+    let p = plan::plan(&seq);
+    let t = p
+        .tasks
+        .iter()
+        .find(|t| t.id == "validation_render/sh010/10/facade")
+        .unwrap();
+    let entry = dir.join(".facade-cache/entries").join(t.key.hex());
+    let before = std::fs::read(entry.join("out/image.exr")).unwrap();
+    std::fs::remove_dir_all(&entry).unwrap();
+    let o = std::process::Command::new(facade_bin())
+        .args(["task", "run", &t.key.hex(), "--cache"])
+        .arg(dir.join(".facade-cache"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(entry.join("out/image.exr")).unwrap(),
+        before,
+        "same inputs, same bytes"
+    );
+    let o = std::process::Command::new(facade_bin())
+        .args(["task", "run", "00", "--cache"])
+        .arg(dir.join(".facade-cache"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn plan_prints_counts_keys_status_and_why() {
+    let dir = setup("orch_plan", &sequence_text(SHOT_A));
+    let plan_out = |fmt: &str| {
+        let o = std::process::Command::new(facade_bin())
+            .args(["plan", "seq.yaml", "--format", fmt])
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let text = plan_out("text");
+    assert!(
+        text.contains("capture_tile") && text.contains("    24 ") && text.contains("to run"),
+        "{text}"
+    );
+    run(&dir, "seq.yaml");
+    let text = std::fs::read_to_string(dir.join("seq.yaml")).unwrap();
+    std::fs::write(dir.join("seq.yaml"), text.replace("fov: 50 }", "fov: 55 }")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&plan_out("json")).unwrap();
+    let tasks = json["tasks"].as_array().unwrap();
+    let render = tasks
+        .iter()
+        .find(|t| t["id"] == "validation_render/sh010/1/full")
+        .unwrap();
+    assert_eq!(render["status"], "to run");
+    assert!(
+        render["why"]
+            .as_str()
+            .unwrap()
+            .contains("parameter `camera`"),
+        "{render}"
+    );
+    assert!(
+        tasks
+            .iter()
+            .filter(|t| t["kind"] == "capture_tile")
+            .all(|t| t["status"] == "cached")
+    );
+    assert!(plan_out("dot").starts_with("digraph"));
+}
+
+#[test]
+fn shots_from_one_spot_share_an_automatic_facade() {
+    let shot = |name: &str, pos: &str| {
+        format!(
+            "  - name: {name}\n    frames: [1, 3]\n    camera: {{ position: {pos}, look_at: [0, 0, -1], fov: 40 }}\n    validate: {{ resolution_scale: 0.1, spp: 1 }}\n"
+        )
+    };
+    let text = format!(
+        "sequence: t\nset: set.yaml\nshots:\n{}{}{}",
+        shot("a", "[0, 0, 0.3]"),
+        shot("b", "[0, 0, 0.3]"),
+        shot("c", "[0.5, 0.2, 0.6]")
+    );
+    let dir = setup("orch_reuse", &text);
+    let p = plan::plan(&load(&dir, "seq.yaml"));
+    assert_eq!(p.facades.len(), 2, "{:?}", p.facades);
+    assert_eq!(p.facades[0].shots, ["a", "b"]);
+    assert_eq!(p.facades[1].shots, ["c"]);
+    assert!(p.facades[0].reasons[1].contains("parallax radius"));
+}
+
+#[test]
+fn bad_sequences_are_refused_with_their_place() {
+    let dir = setup("orch_bad", "");
+    let cases = [
+        (
+            sequence_text(&format!("{SHOT_A}{SHOT_A}")),
+            "duplicate shot name `sh010`",
+        ),
+        (
+            sequence_text(&SHOT_A.replace("frames: [1, 10]", "frames: [10, 1]")),
+            "ends (1) before it starts (10)",
+        ),
+        (
+            sequence_text(&SHOT_A.replace("facade: box", "facade: boxx")),
+            "no Facade named `boxx`",
+        ),
+        (
+            sequence_text(SHOT_A).replace("sequence: test", "sequence: test\nqualty: final"),
+            "unknown field `qualty`",
+        ),
+        (
+            sequence_text(SHOT_A).replace("set: set.yaml", "set: nowhere.yaml"),
+            "does not exist",
+        ),
+        (
+            sequence_text(SHOT_A).replace("sequence: test", "sequence: test\nquality: best"),
+            "unknown quality preset `best`",
+        ),
+    ];
+    for (text, says) in cases {
+        std::fs::write(dir.join("bad.yaml"), &text).unwrap();
+        let o = std::process::Command::new(facade_bin())
+            .args(["run", "bad.yaml", "--output"])
+            .arg(dir.join("out"))
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{says}: {err}");
+        assert!(
+            err.contains("bad.yaml:") && err.contains(says),
+            "expected `{says}` with a location: {err}"
+        );
+        assert!(
+            !dir.join("out").exists(),
+            "nothing is written for bad input"
+        );
+    }
+}
