@@ -423,3 +423,95 @@ fn bad_sequences_are_refused_with_their_place() {
         );
     }
 }
+
+#[test]
+fn the_documented_job_files_plan() {
+    for f in ["minimal", "shared-facade", "animated-camera"] {
+        let p = repo().join(format!("jobs/examples/{f}.yaml"));
+        let seq = sequence::load_file(&p, &Overrides::default())
+            .unwrap_or_else(|e| panic!("{f}: {}", e.report()));
+        let plan = plan::plan(&seq);
+        assert!(plan.counts()[&TaskKind::CaptureTile] > 0, "{f}");
+    }
+    let c = facade::sequence::load::config();
+    assert!(
+        c.presets.contains_key(&c.quality),
+        "config/default.yaml's default preset exists"
+    );
+}
+
+/// kill -9 in the middle of a run loses at most the tasks in flight: the next run resumes
+/// from the cache, rebuilds nothing that was finished, and ends with every entry valid.
+#[test]
+fn a_run_killed_with_sigkill_resumes_from_the_cache() {
+    let text = sequence_text(SHOT_A).replace("spp: 2, mesh", "spp: 64, mesh");
+    let dir = setup("orch_kill", &text);
+    let mut child = std::process::Command::new(facade_bin())
+        .args(["run", "seq.yaml", "--workers", "2", "--output"])
+        .arg(dir.join("out"))
+        .current_dir(&dir)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until some tasks have finished, then kill mid-flight.
+    let entries = dir.join(".facade-cache/entries");
+    let start = std::time::Instant::now();
+    while std::fs::read_dir(&entries).map_or(0, |d| d.count()) < 4 && start.elapsed().as_secs() < 60
+    {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+    let _ = child.wait();
+    let done_before = std::fs::read_dir(&entries).unwrap().count();
+    assert!(done_before >= 4);
+    let (status, _) = run(&dir, "seq.yaml");
+    assert!(
+        status.get("cached").copied().unwrap_or(0) >= done_before,
+        "finished entries are reused: {status:?}"
+    );
+    assert_eq!(status.get("failed"), None);
+    // Every entry is whole.
+    let cache = facade::cache::Cache::open(&dir.join(".facade-cache")).unwrap();
+    for k in cache.entry_keys() {
+        assert!(
+            cache.contains_valid(&k),
+            "entry {k} is corrupt after the kill"
+        );
+    }
+}
+
+#[test]
+fn cache_du_and_gc_keep_what_sequences_need() {
+    let dir = setup("orch_gc", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
+    run(&dir, "seq.yaml");
+    std::fs::write(dir.join("only-a.yaml"), sequence_text(SHOT_A)).unwrap();
+    let o = std::process::Command::new(facade_bin())
+        .args(["cache", "gc", "only-a.yaml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // sh010 stays cached; sh020's renders and the old report are gone.
+    let (status, ran) = run(&dir, "only-a.yaml");
+    // (Its metrics and report differ from the two-shot run's: the Facade's cost is no
+    // longer shared.)
+    assert!(
+        ran.keys()
+            .all(|k| matches!(k, TaskKind::ShotMetrics | TaskKind::Report)),
+        "{ran:?} {status:?}"
+    );
+    let seq = load(&dir, "seq.yaml");
+    let cache = facade::cache::Cache::open(&seq.cache).unwrap();
+    let gone = plan::plan(&seq)
+        .tasks
+        .iter()
+        .filter(|t| t.id.starts_with("validation_render/sh020"))
+        .all(|t| !cache.entry_dir(&t.key).exists());
+    assert!(gone, "gc removes what no named sequence needs");
+    let o = std::process::Command::new(facade_bin())
+        .args(["cache", "du", "--cache", ".facade-cache"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("entries"));
+}
