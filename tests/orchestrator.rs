@@ -515,3 +515,99 @@ fn cache_du_and_gc_keep_what_sequences_need() {
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("entries"));
 }
+
+#[test]
+fn a_failing_task_is_retried_then_only_its_dependents_are_skipped() {
+    let dir = setup("orch_failure", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
+    let o = std::process::Command::new(facade_bin())
+        .args(["run", "seq.yaml", "--output"])
+        .arg(dir.join("out"))
+        .env("FACADE_INJECT_FAILURE", "validation_render/sh020")
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("failed: validation_render/sh020/1/full") && err.contains("injected failure"),
+        "{err}"
+    );
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("out/run.json")).unwrap()).unwrap();
+    let records = run["records"].as_array().unwrap();
+    let status = |id: &str| {
+        records
+            .iter()
+            .find(|r| r["id"] == id)
+            .map(|r| r["status"].as_str().unwrap().to_string())
+            .unwrap()
+    };
+    assert_eq!(status("validation_render/sh020/1/full"), "failed");
+    let attempts = records
+        .iter()
+        .find(|r| r["id"] == "validation_render/sh020/1/full")
+        .unwrap()["attempts"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(attempts, 2, "one retry (run.retries = 1)");
+    assert_eq!(status("shot_metrics/sh020"), "skipped");
+    assert_eq!(status("report/test"), "skipped");
+    assert_eq!(
+        status("shot_metrics/sh010"),
+        "run",
+        "everything else still runs"
+    );
+    assert_eq!(
+        run["tasks"]["failed"].as_u64(),
+        Some(2),
+        "both sh020 renders"
+    );
+}
+
+#[test]
+fn sequences_share_a_cache_and_a_run_holds_its_lock() {
+    let dir = setup("orch_shared_cache", &sequence_text(SHOT_A));
+    // A second sequence on another set, same cache.
+    let other = std::fs::read_to_string(dir.join("set.yaml"))
+        .unwrap()
+        .replace(
+            "emission: [18.387, 13.9873, 6.75357]",
+            "emission: [5, 5, 5]",
+        );
+    std::fs::write(dir.join("other-set.yaml"), other).unwrap();
+    std::fs::write(
+        dir.join("other.yaml"),
+        sequence_text(SHOT_B)
+            .replace("set: set.yaml", "set: other-set.yaml")
+            .replace("sequence: test", "sequence: other"),
+    )
+    .unwrap();
+    run(&dir, "seq.yaml");
+    run(&dir, "other.yaml");
+    let set = std::fs::read_to_string(dir.join("set.yaml")).unwrap();
+    std::fs::write(
+        dir.join("set.yaml"),
+        set.replace(
+            "emission: [18.387, 13.9873, 6.75357]",
+            "emission: [18, 13, 6]",
+        ),
+    )
+    .unwrap();
+    let (status, _) = run(&dir, "other.yaml");
+    assert_eq!(
+        status.get("run"),
+        None,
+        "the other set's shots stay cached: {status:?}"
+    );
+
+    let cache = facade::cache::Cache::open(&dir.join(".facade-cache")).unwrap();
+    let _held = cache.lock().unwrap();
+    let o = std::process::Command::new(facade_bin())
+        .args(["run", "seq.yaml", "--output"])
+        .arg(dir.join("out"))
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another facade run is using the cache"));
+}
