@@ -127,12 +127,13 @@ pub fn run_one(
     threads: usize,
 ) -> Result<EntryManifest> {
     // Fault injection for tests and drills: a task whose id contains this text fails.
-    if let Ok(pattern) = std::env::var("FACADE_INJECT_FAILURE") {
-        if !pattern.is_empty() && spec.id.contains(&pattern) {
-            return Err(Error::Internal(format!(
-                "injected failure (FACADE_INJECT_FAILURE={pattern})"
-            )));
-        }
+    if let Ok(pattern) = std::env::var("FACADE_INJECT_FAILURE")
+        && !pattern.is_empty()
+        && spec.id.contains(&pattern)
+    {
+        return Err(Error::Internal(format!(
+            "injected failure (FACADE_INJECT_FAILURE={pattern})"
+        )));
     }
     let refs: Vec<&EntryManifest> = upstream.iter().map(|u| &u.manifest).collect();
     let ck = content_key(&spec.hash, &refs);
