@@ -1,7 +1,7 @@
 //! Command-line interface: clap definitions, then resolution into library calls. Only
 //! this module and `main.rs` print.
 
-use crate::error::{Error, FileLoc, Result};
+use crate::error::{Error, Result};
 use crate::render::{self, Aovs, Prepared, Rect, RenderSettings};
 use crate::scene::{self, Scene};
 use clap::{Args, Parser, Subcommand};
@@ -497,6 +497,9 @@ fn run_command(args: RunArgs) -> Result<()> {
     {
         eprintln!("warning: {w}");
     }
+    for w in crate::plan::reuse::warnings(&seq, &crate::plan::plan(&seq).facades) {
+        eprintln!("warning: {w}");
+    }
     let r = crate::orchestrate::run_sequence(&seq, true)?;
     let count = |s| r.summary.records.iter().filter(|x| x.status == s).count();
     use crate::exec::runner::Status;
@@ -510,6 +513,10 @@ fn run_command(args: RunArgs) -> Result<()> {
         count(Status::Skipped),
         r.summary.wall_seconds
     );
+    if crate::exec::runner::interrupted() {
+        eprintln!("interrupted: finished tasks are in the cache; run again to resume");
+        std::process::exit(130);
+    }
     if !r.failed.is_empty() {
         for (id, err, log) in &r.failed {
             eprintln!(
@@ -532,14 +539,12 @@ fn plan_command(args: PlanArgs) -> Result<()> {
     let path = sequence_path(&args.sequence, &args.overrides)?;
     let seq = crate::sequence::load_file(&path, &overrides(&args.overrides))?;
     let plan = crate::plan::plan(&seq);
+    for w in crate::plan::reuse::warnings(&seq, &plan.facades) {
+        eprintln!("warning: {w}");
+    }
     print!(
         "{}",
         crate::orchestrate::print_plan(&seq, &plan, &args.format)?
     );
     Ok(())
-}
-
-/// For messages about the embedded scene.
-pub fn embedded_loc() -> FileLoc {
-    FileLoc::file_only(Path::new(EMBEDDED_SCENE_NAME))
 }

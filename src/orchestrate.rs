@@ -110,6 +110,9 @@ pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
         threads_per_task: (cores() / workers).max(1),
     };
     let mut bars = progress.then(|| Progress::new(plan.tasks.len(), workers));
+    if progress {
+        runner::stop_on_ctrl_c();
+    }
     let summary = runner::run_plan(seq, &plan, &cache, &opts, &mut |e: &Event| {
         if let Some(b) = bars.as_mut() {
             b.event(&plan, e)

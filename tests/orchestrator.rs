@@ -611,3 +611,30 @@ fn sequences_share_a_cache_and_a_run_holds_its_lock() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("another facade run is using the cache"));
 }
+
+#[test]
+fn a_capture_point_inside_a_closed_object_is_warned_about() {
+    // The Cornell box's large box holds the point (-0.33, -0.6, -0.28).
+    let text = sequence_text(SHOT_A).replace("at: [0, 0, 0]", "at: [-0.33, -0.6, -0.28]");
+    let dir = setup("orch_inside", &text);
+    let o = std::process::Command::new(facade_bin())
+        .args(["plan", "seq.yaml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning: the capture point of Facade `box`")
+            && err.contains("inside a closed object"),
+        "{err}"
+    );
+    // The box's centre of the room is not.
+    std::fs::write(dir.join("ok.yaml"), sequence_text(SHOT_A)).unwrap();
+    let o = std::process::Command::new(facade_bin())
+        .args(["plan", "ok.yaml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("inside a closed object"));
+}

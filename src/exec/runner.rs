@@ -103,6 +103,27 @@ pub struct RunSummary {
     pub wall_seconds: f64,
 }
 
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_sigint(_: libc::c_int) {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+    // A second Ctrl-C kills at once (the cache stays consistent either way).
+    // SAFETY: signal() is async-signal-safe.
+    unsafe { libc::signal(libc::SIGINT, libc::SIG_DFL) };
+}
+
+/// Ctrl-C stops a run cleanly: no new task starts, the running ones finish and are
+/// stored, the rest are recorded as skipped.
+pub fn stop_on_ctrl_c() {
+    INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
+    // SAFETY: installing a handler that only stores to an atomic.
+    unsafe { libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t) };
+}
+
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
+}
+
 /// The key early cutoff matches on: what the task reads, with upstream *outputs* in place
 /// of upstream keys, so a task whose upstream reran to identical bytes is not rerun.
 pub fn content_key(hash: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash {
@@ -278,6 +299,17 @@ pub fn run_plan(
             let threads = opts.threads_per_task;
             scope.spawn(move || {
                 for job in job_rx {
+                    if interrupted() {
+                        // Queued before Ctrl-C: give it back unstarted.
+                        let _ = res_tx.send(JobResult {
+                            task: job.task,
+                            worker: w,
+                            attempt: 0,
+                            wall: 0.0,
+                            result: Some(Err(Error::Internal("interrupted (Ctrl-C)".into()))),
+                        });
+                        continue;
+                    }
                     let _ = res_tx.send(JobResult {
                         task: job.task,
                         worker: w,
@@ -325,6 +357,23 @@ pub fn run_plan(
                 progressed = false;
                 for i in 0..n {
                     if !matches!(state[i], State::Waiting) {
+                        continue;
+                    }
+                    if interrupted() {
+                        state[i] = State::Skipped;
+                        records[i] = Some(record(
+                            i,
+                            Status::Skipped,
+                            false,
+                            0,
+                            None,
+                            Some("interrupted (Ctrl-C)".into()),
+                        ));
+                        on_event(&Event::Skipped {
+                            task: i,
+                            because: "Ctrl-C".into(),
+                        });
+                        progressed = true;
                         continue;
                     }
                     let ups = &plan.tasks[i].upstream;
@@ -430,6 +479,23 @@ pub fn run_plan(
                 continue;
             };
             in_flight -= 1;
+            if res.attempt == 0 {
+                let r = record(
+                    i,
+                    Status::Skipped,
+                    false,
+                    0,
+                    None,
+                    Some("interrupted (Ctrl-C)".into()),
+                );
+                on_event(&Event::Skipped {
+                    task: i,
+                    because: "Ctrl-C".into(),
+                });
+                records[i] = Some(r);
+                state[i] = State::Skipped;
+                continue;
+            }
             match result {
                 Ok(m) => {
                     let mut r = record(i, Status::Run, false, res.attempt, Some(&m), None);

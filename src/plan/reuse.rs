@@ -173,3 +173,57 @@ pub fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
     out.extend(auto.into_iter().map(|(d, u, _)| (d, u)));
     out
 }
+
+/// Whether `p` is enclosed by the set: most of 14 rays from it (the axes and the cube
+/// diagonals) first meet the back side of a surface. (Most, not all: sets overlap, like
+/// a box sunk a centimetre into the floor.) A Facade captured there would see mostly
+/// the inside of that object.
+pub fn inside_closed_object(seq: &Sequence, p: DVec3) -> bool {
+    let mut dirs = vec![
+        DVec3::X,
+        DVec3::NEG_X,
+        DVec3::Y,
+        DVec3::NEG_Y,
+        DVec3::Z,
+        DVec3::NEG_Z,
+    ];
+    for x in [-1.0, 1.0] {
+        for y in [-1.0, 1.0] {
+            for z in [-1.0, 1.0] {
+                dirs.push(DVec3::new(x, y, z).normalize());
+            }
+        }
+    }
+    let backs = dirs.iter().filter(|d| {
+        let mut best = (f64::INFINITY, false);
+        for m in &seq.set.meshes {
+            for t in &m.triangles {
+                let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                let (e1, e2) = (b - a, c - a);
+                let h = d.cross(e2);
+                let det = e1.dot(h);
+                if det.abs() < 1e-300 {
+                    continue;
+                }
+                let s = p - a;
+                let u = s.dot(h) / det;
+                let q = s.cross(e1);
+                let v = d.dot(q) / det;
+                let tt = e2.dot(q) / det;
+                if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && tt > 0.0 && tt < best.0 {
+                    best = (tt, e1.cross(e2).dot(**d) > 0.0);
+                }
+            }
+        }
+        best.0.is_finite() && best.1
+    });
+    backs.count() > dirs.len() / 2
+}
+
+/// Warnings about the planned Facades (capture points inside closed objects).
+pub fn warnings(seq: &Sequence, uses: &[FacadeUse]) -> Vec<String> {
+    uses.iter()
+        .filter(|u| inside_closed_object(seq, DVec3::from_array(u.at)))
+        .map(|u| format!("the capture point of Facade `{}` ({:.3}, {:.3}, {:.3}) is inside a closed object of the set: the Facade would see only that object's inside", u.facade, u.at[0], u.at[1], u.at[2]))
+        .collect()
+}
