@@ -392,7 +392,7 @@ pub fn run_plan(
                         ));
                         on_event(&Event::Skipped {
                             task: i,
-                            because: plan.tasks[bad].id.clone(),
+                            because: format!("upstream {} did not complete", plan.tasks[bad].id),
                         });
                         progressed = true;
                         continue;

@@ -101,11 +101,9 @@ impl Progress {
                     id(task),
                     record.error.as_deref().unwrap_or("")
                 ),
-                Event::Skipped { task, because } => eprintln!(
-                    "[{}] skip   {} (upstream {because} failed)",
-                    now(),
-                    id(task)
-                ),
+                Event::Skipped { task, because } => {
+                    eprintln!("[{}] skip   {} ({because})", now(), id(task))
+                }
             }
             return;
         }
