@@ -31,6 +31,8 @@ pub enum Command {
     /// Single tasks.
     #[command(subcommand)]
     Task(TaskCommand),
+    /// Rebuild OUTPUT/report/ from the cache (no rendering), or compare two runs.
+    Report(ReportArgs),
     /// The cache.
     #[command(subcommand)]
     Cache(CacheCommand),
@@ -121,6 +123,16 @@ pub struct PlanArgs {
     pub format: String,
     #[command(flatten)]
     pub overrides: OverrideArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The output folder of a run (it holds run.json).
+    #[arg(required_unless_present = "compare")]
+    pub output: Option<PathBuf>,
+    /// Compare the reports of two runs: cost and error deltas per shot.
+    #[arg(long, num_args = 2, value_names = ["RUN_A", "RUN_B"])]
+    pub compare: Option<Vec<PathBuf>>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -215,6 +227,27 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(args) => render_command(args),
         Command::Run(args) => run_command(args),
         Command::Plan(args) => plan_command(args),
+        Command::Report(ReportArgs {
+            compare: Some(runs),
+            ..
+        }) => {
+            print!(
+                "{}",
+                crate::orchestrate::compare_reports(&runs[0], &runs[1])?
+            );
+            Ok(())
+        }
+        Command::Report(ReportArgs {
+            output: Some(out), ..
+        }) => {
+            let dir = crate::orchestrate::rebuild_report(&out)?;
+            eprintln!("report: {}", dir.join("index.html").display());
+            Ok(())
+        }
+        Command::Report(_) => Err(Error::argument(
+            "OUTPUT",
+            "name a run's output folder, or --compare RUN_A RUN_B",
+        )),
         Command::Task(TaskCommand::Run {
             key,
             cache,

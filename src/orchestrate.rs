@@ -136,7 +136,10 @@ pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
         tasks: counts,
         by_kind,
         wall_seconds: summary.wall_seconds,
-        cache: seq.cache.display().to_string(),
+        cache: std::fs::canonicalize(&seq.cache)
+            .unwrap_or_else(|_| seq.cache.clone())
+            .display()
+            .to_string(),
         facades: &plan.facades,
         records: &summary.records,
     };
@@ -150,6 +153,9 @@ pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
         std::fs::create_dir_all(&report_dir).map_err(|e| Error::output(&report_dir, e))?;
         for name in m.outputs.keys() {
             let dst = report_dir.join(name);
+            if let Some(parent) = dst.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
+            }
             let bytes =
                 std::fs::read(cache.output(&m.key, name)).map_err(|e| Error::output(&dst, e))?;
             crate::atomic::write_bytes_atomically(&dst, &bytes)
@@ -436,4 +442,155 @@ pub fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
     seqs.iter()
         .flat_map(|s| plan::plan(s).tasks.into_iter().map(|t| t.key))
         .collect()
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let b = std::fs::read(path).map_err(|e| {
+        Error::input(
+            FileLoc::file_only(path),
+            format!("cannot read: {e} (is this a run's output folder?)"),
+        )
+    })?;
+    serde_json::from_slice(&b).map_err(|e| {
+        Error::input(
+            FileLoc::new(path, e.line() as u64, e.column() as u64),
+            format!("malformed JSON: {e}"),
+        )
+    })
+}
+
+/// `facade report OUTPUT`: runs the report task again from the cached metrics (no
+/// rendering) and copies it to OUTPUT/report/.
+pub fn rebuild_report(output: &Path) -> Result<PathBuf> {
+    let run = read_json(&output.join("run.json"))?;
+    let cache = Cache::open(Path::new(run["cache"].as_str().unwrap_or(".facade-cache")))?;
+    let _lock = cache.lock()?;
+    let record = run["records"]
+        .as_array()
+        .and_then(|r| r.iter().find(|r| r["kind"] == "report"))
+        .ok_or_else(|| {
+            Error::input(
+                FileLoc::file_only(&output.join("run.json")),
+                "the run has no report task",
+            )
+        })?;
+    let key = TaskKey::parse(record["key"].as_str().unwrap_or(""))
+        .ok_or_else(|| Error::Internal("bad report key in run.json".into()))?;
+    // Force a rebuild: move the old entry aside, then run the task alone.
+    let entry = cache.entry_dir(&key);
+    if entry.exists() {
+        let aside =
+            cache
+                .root()
+                .join("trash")
+                .join(format!("{}-report-{}", key.hex(), std::process::id()));
+        std::fs::rename(&entry, &aside).map_err(|e| Error::output(&entry, e))?;
+    }
+    drop(_lock);
+    task_run(&key.hex(), cache.root(), 0)?;
+    let m = match cache.get(&key) {
+        Lookup::Hit(m) => m,
+        _ => {
+            return Err(Error::Internal(
+                "the rebuilt report is not in the cache".into(),
+            ));
+        }
+    };
+    let dir = output.join("report");
+    for name in m.outputs.keys() {
+        let dst = dir.join(name);
+        if let Some(p) = dst.parent() {
+            std::fs::create_dir_all(p).map_err(|e| Error::output(p, e))?;
+        }
+        let bytes = std::fs::read(cache.output(&key, name)).map_err(|e| Error::output(&dst, e))?;
+        crate::atomic::write_bytes_atomically(&dst, &bytes).map_err(|e| Error::output(&dst, e))?;
+    }
+    Ok(dir)
+}
+
+/// `facade report --compare RUN_A RUN_B`: per-shot cost and error deltas.
+pub fn compare_reports(a: &Path, b: &Path) -> Result<String> {
+    let (ra, rb) = (
+        read_json(&a.join("report/report.json"))?,
+        read_json(&b.join("report/report.json"))?,
+    );
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let f = |v: &serde_json::Value| v.as_f64();
+    let d = |x: Option<f64>, y: Option<f64>, p: usize| match (x, y) {
+        (Some(x), Some(y)) => format!("{x:.p$} -> {y:.p$} ({:+.p$})", y - x),
+        (x, y) => format!(
+            "{} -> {}",
+            x.map_or("-".into(), |v| format!("{v:.p$}")),
+            y.map_or("-".into(), |v| format!("{v:.p$}"))
+        ),
+    };
+    let _ = writeln!(s, "{} vs {}", a.display(), b.display());
+    let (ta, tb) = (&ra["totals"], &rb["totals"]);
+    let _ = writeln!(
+        s,
+        "total with the full set  {} core-s",
+        d(
+            f(&ta["projected_cost_full_core_s"]),
+            f(&tb["projected_cost_full_core_s"]),
+            1
+        )
+    );
+    let _ = writeln!(
+        s,
+        "total with Facades       {} core-s",
+        d(
+            f(&ta["projected_cost_with_facades_core_s"]),
+            f(&tb["projected_cost_with_facades_core_s"]),
+            1
+        )
+    );
+    let _ = writeln!(
+        s,
+        "savings                  {} %",
+        d(f(&ta["savings_percent"]), f(&tb["savings_percent"]), 1)
+    );
+    let shots_b = rb["shots"].as_array().cloned().unwrap_or_default();
+    for sa in ra["shots"].as_array().into_iter().flatten() {
+        let name = sa["name"].as_str().unwrap_or("?");
+        match shots_b.iter().find(|x| x["name"] == sa["name"]) {
+            None => {
+                let _ = writeln!(s, "{name}: only in {}", a.display());
+            }
+            Some(sb) => {
+                let _ = writeln!(
+                    s,
+                    "{name}: cost/frame Facade {} core-s, full {} core-s, savings {} %, bias {}",
+                    d(
+                        f(&sa["cost_per_frame_facade_core_s"]),
+                        f(&sb["cost_per_frame_facade_core_s"]),
+                        3
+                    ),
+                    d(
+                        f(&sa["cost_per_frame_full_core_s"]),
+                        f(&sb["cost_per_frame_full_core_s"]),
+                        3
+                    ),
+                    d(f(&sa["savings_percent"]), f(&sb["savings_percent"]), 1),
+                    d(f(&sa["bias_relmse"]), f(&sb["bias_relmse"]), 4)
+                );
+            }
+        }
+    }
+    for sb in &shots_b {
+        if !ra["shots"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .any(|x| x["name"] == sb["name"])
+        {
+            let _ = writeln!(
+                s,
+                "{}: only in {}",
+                sb["name"].as_str().unwrap_or("?"),
+                b.display()
+            );
+        }
+    }
+    Ok(s)
 }

@@ -638,3 +638,106 @@ fn a_capture_point_inside_a_closed_object_is_warned_about() {
         .unwrap();
     assert!(!String::from_utf8_lossy(&o.stderr).contains("inside a closed object"));
 }
+
+#[test]
+fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
+    let dir = setup("orch_report", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
+    run(&dir, "seq.yaml");
+    let report = dir.join("out/report");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(report.join("report.json")).unwrap()).unwrap();
+    assert!(json["totals"]["savings_percent"].is_number());
+    assert_eq!(json["facades"][0]["name"], "box");
+    assert!(json["facades"][0]["build_cost_core_s"].as_f64().unwrap() > 0.0);
+    for shot in json["shots"].as_array().unwrap() {
+        for key in [
+            "name",
+            "facade",
+            "mode",
+            "frames",
+            "cost_per_frame_full_core_s",
+            "cost_per_frame_facade_core_s",
+            "projected_cost_full_core_s",
+            "projected_cost_facade_core_s",
+            "savings_percent",
+            "bias_relmse",
+            "noise_relmse",
+        ] {
+            assert!(shot.get(key).is_some(), "report.json shots[] lacks `{key}`");
+        }
+        assert!(shot["noise_relmse"].as_f64().unwrap() >= 0.0);
+    }
+    let noisy = json["shots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["noise_relmse"].as_f64().unwrap() > 0.0)
+        .count();
+    assert!(
+        noisy >= 1,
+        "a 2-spp render has measurable noise (half-sample buffers)"
+    );
+    assert_eq!(
+        std::fs::read_to_string(report.join("report.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        3
+    );
+
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    assert!(
+        std::path::Path::new(&chromium).exists(),
+        "headless Chromium is needed ({chromium}); `apt-get install chromium` (.ci/run does)"
+    );
+    let profile = dir.join("chromium-profile");
+    let o = std::process::Command::new(&chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("file://{}", report.join("index.html").display()))
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        dom.contains("data-images=\"ok\""),
+        "some image did not load: {}",
+        &dom[..dom.len().min(400)]
+    );
+    assert_eq!(
+        dom.matches("<tr class=\"shot\">").count(),
+        2,
+        "one table row per shot"
+    );
+    assert!(
+        dom.matches("<img ").count() >= 9,
+        "reference, Facade and heatmap per validated frame"
+    );
+
+    // Rebuilt from the cache, without rendering.
+    std::fs::remove_dir_all(&report).unwrap();
+    let o = std::process::Command::new(facade_bin())
+        .arg("report")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(report.join("index.html").is_file() && report.join("img").is_dir());
+    let o = std::process::Command::new(facade_bin())
+        .args(["report", "--compare"])
+        .arg(dir.join("out"))
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("sh010: cost/frame Facade"));
+}

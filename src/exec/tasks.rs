@@ -451,15 +451,49 @@ fn validation_render(t: &TaskInput) -> Result<Outcome> {
         })?;
     let scene = render_scene(t, &p, &shot.foreground)?;
     let prepared = Prepared::at(&scene, camera_of(&p)?);
-    let (image, stats) = render::render(
-        &prepared,
-        &RenderSettings {
-            spp: p.spp,
-            seed: p.seed,
-            threads: t.threads,
-            ..Default::default()
-        },
-    )?;
+    // Two independent half-sample renders: their mean is the image, their difference
+    // estimates its Monte Carlo noise (so the report can separate the Facade's bias).
+    let spp_a = p.spp.div_ceil(2);
+    let spp_b = p.spp - spp_a;
+    let half = |spp: u32, seed: u64| {
+        render::render(
+            &prepared,
+            &RenderSettings {
+                spp,
+                seed,
+                threads: t.threads,
+                ..Default::default()
+            },
+        )
+    };
+    let (a, mut stats) = half(spp_a, p.seed)?;
+    let mut image = render::Image {
+        window: a.window,
+        rgba: a.rgba.clone(),
+        z: a.z.clone(),
+        albedo: None,
+        normal: None,
+    };
+    if spp_b > 0 {
+        let (b, sb) = half(spp_b, p.seed ^ 0x9e37_79b9_7f4a_7c15)?;
+        let (wa, wb) = (spp_a as f32 / p.spp as f32, spp_b as f32 / p.spp as f32);
+        for (m, q) in image.rgba.iter_mut().zip(&b.rgba) {
+            for c in 0..4 {
+                m[c] = m[c] * wa + q[c] * wb;
+            }
+        }
+        write_rgbaz(&t.out.join("half_b.exr"), b.window, &b.rgba, &b.z)?;
+        stats.samples += sb.samples;
+        stats.camera_rays += sb.camera_rays;
+        stats.extension_rays += sb.extension_rays;
+        stats.shadow_rays += sb.shadow_rays;
+        stats.depth_rays += sb.depth_rays;
+        stats.wall_seconds += sb.wall_seconds;
+        stats.cpu_seconds += sb.cpu_seconds;
+        stats.nonfinite_samples_dropped += sb.nonfinite_samples_dropped;
+        stats.spp = p.spp;
+    }
+    write_rgbaz(&t.out.join("half_a.exr"), a.window, &a.rgba, &a.z)?;
     render::write_exr(&image, &t.out.join("image.exr"), false)?;
     std::fs::write(
         t.out.join("stats.json"),

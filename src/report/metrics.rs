@@ -9,7 +9,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FrameMetrics {
     pub frame: i64,
+    /// relMSE of the Facade render against the full-set render: bias and noise together.
     pub relmse: f64,
+    /// Monte Carlo noise of both renders, from their half-sample buffers.
+    pub noise_relmse: f64,
+    /// What the Facade itself costs: relmse - noise_relmse (at least 0).
+    pub bias_relmse: f64,
     /// None where the images are identical (infinite PSNR).
     pub psnr_db: Option<f64>,
     pub smape: f64,
@@ -34,8 +39,11 @@ pub struct ShotMetrics {
     pub facade_build_core_s: Option<f64>,
     pub facade_share_core_s: Option<f64>,
     pub savings_percent: Option<f64>,
-    /// Mean relMSE of the Facade render against the full-set render.
+    /// Mean relMSE of the Facade render against the full-set render (bias + noise).
     pub error_relmse: Option<f64>,
+    /// Its two parts: what the Facade costs, and the Monte Carlo noise of the renders.
+    pub bias_relmse: Option<f64>,
+    pub noise_relmse: Option<f64>,
     pub error_budget: f64,
     pub within_budget: Option<bool>,
     pub memory_full_bytes: u64,
@@ -99,6 +107,51 @@ fn read_rgba(path: &std::path::Path) -> Result<Vec<[f32; 4]>> {
     Ok((0..r.len()).map(|i| [r[i], g[i], b[i], a[i]]).collect())
 }
 
+/// The heatmaps' scale: log10 of the per-pixel relative squared error.
+pub const HEAT_LO: f32 = -4.0;
+pub const HEAT_HI: f32 = 0.0;
+
+type Halves = Option<(Vec<[f32; 4]>, Vec<[f32; 4]>)>;
+
+/// Noise of the difference of two renders, each the mean of two independent halves a, b:
+/// Var(mean) ~ (a - b)^2 / 4 per render, relative to the reference as relMSE is.
+fn noise_relmse(
+    t: &TaskInput,
+    facade: &crate::hash::TaskKey,
+    full: &crate::hash::TaskKey,
+    reference: &[[f32; 4]],
+    mask: impl Fn(usize) -> bool,
+) -> Result<f64> {
+    let halves = |k: &crate::hash::TaskKey| -> Result<Halves> {
+        let b = t.cache.output(k, "half_b.exr");
+        if !b.exists() {
+            return Ok(None);
+        }
+        Ok(Some((
+            read_rgba(&t.cache.output(k, "half_a.exr"))?,
+            read_rgba(&b)?,
+        )))
+    };
+    let (hf, hr) = (halves(facade)?, halves(full)?);
+    let var = |h: &Halves, i: usize, c: usize| {
+        h.as_ref()
+            .map_or(0.0, |(a, b)| ((a[i][c] - b[i][c]) as f64).powi(2) / 4.0)
+    };
+    let mut s = 0.0;
+    let mut n = 0usize;
+    for (i, px) in reference.iter().enumerate() {
+        if !mask(i) {
+            continue;
+        }
+        n += 1;
+        for (c, y) in px[..3].iter().enumerate() {
+            let y = *y as f64;
+            s += (var(&hf, i, c) + var(&hr, i, c)) / (y * y + 0.01);
+        }
+    }
+    Ok(s / (3 * n.max(1)) as f64)
+}
+
 pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
     let p: MetricsParams =
         serde_json::from_value(t.params.clone()).map_err(|e| Error::Internal(e.to_string()))?;
@@ -131,6 +184,8 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
             validated.push(FrameMetrics {
                 frame,
                 relmse: 0.0,
+                noise_relmse: 0.0,
+                bias_relmse: 0.0,
                 psnr_db: None,
                 smape: 0.0,
                 max_abs_error: 0.0,
@@ -144,13 +199,38 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
         let a = read_rgba(&t.cache.output(&fu.manifest.key, "image.exr"))?;
         let b = read_rgba(&t.cache.output(&full.manifest.key, "image.exr"))?;
         // Lighting mode: only the foreground counts (the Facade render is empty behind it).
-        let c = match p.mode {
-            FacadeMode::Lighting => compare(&a, &b, |i| a[i][3] >= 0.999),
-            FacadeMode::Visible => compare(&a, &b, |_| true),
+        let in_mask = |i: usize| match p.mode {
+            FacadeMode::Lighting => a[i][3] >= 0.999,
+            FacadeMode::Visible => true,
         };
+        let c = compare(&a, &b, in_mask);
+        let noise = noise_relmse(t, &fu.manifest.key, &full.manifest.key, &b, in_mask)?;
+        // Pictures: both renders at one exposure, and where they differ.
+        let (w, h) = (fp.camera.width, fp.camera.height);
+        let exp = super::images::exposure(&b);
+        super::images::write_png(
+            &t.out.join(format!("frame_{frame}_reference.png")),
+            w,
+            h,
+            &super::images::tonemap(&b, exp, true),
+        )?;
+        super::images::write_png(
+            &t.out.join(format!("frame_{frame}_facade.png")),
+            w,
+            h,
+            &super::images::tonemap(&a, exp, p.mode == FacadeMode::Visible),
+        )?;
+        super::images::write_png(
+            &t.out.join(format!("frame_{frame}_heatmap.png")),
+            w,
+            h,
+            &super::images::heatmap(&a, &b, in_mask, HEAT_LO, HEAT_HI),
+        )?;
         validated.push(FrameMetrics {
             frame,
             relmse: c.relmse,
+            noise_relmse: noise,
+            bias_relmse: (c.relmse - noise).max(0.0),
             psnr_db: c.psnr_db.is_finite().then_some(c.psnr_db),
             smape: c.smape,
             max_abs_error: c.max_abs_error,
@@ -175,6 +255,8 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
     let projected_full = per_full * p.frames as f64;
     let projected_facade = per_facade.map(|c| c * p.frames as f64 + share.unwrap_or(0.0));
     let error = has_facade.then(|| validated.iter().map(|f| f.relmse).sum::<f64>() / n);
+    let bias = has_facade.then(|| validated.iter().map(|f| f.bias_relmse).sum::<f64>() / n);
+    let noise = has_facade.then(|| validated.iter().map(|f| f.noise_relmse).sum::<f64>() / n);
     let m = ShotMetrics {
         mode: p.mode,
         frames: p.frames,
@@ -187,8 +269,11 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
         facade_share_core_s: share,
         savings_percent: projected_facade.map(|f| 100.0 * (1.0 - f / projected_full.max(1e-12))),
         error_relmse: error,
+        bias_relmse: bias,
+        noise_relmse: noise,
         error_budget: p.error_budget,
-        within_budget: error.map(|e| e <= p.error_budget),
+        // The budget is for what the Facade costs, not for the validation's own noise.
+        within_budget: bias.map(|e| e <= p.error_budget),
         memory_full_bytes: mem_full,
         memory_facade_bytes: mem_facade,
     };

@@ -31,7 +31,8 @@ pub struct Totals {
     pub projected_cost_full_core_s: f64,
     pub projected_cost_with_facades_core_s: f64,
     pub savings_percent: f64,
-    pub worst_error_relmse: Option<f64>,
+    /// The largest bias (what a Facade costs, noise removed) over the shots.
+    pub worst_bias_relmse: Option<f64>,
     pub shots_over_budget: Vec<String>,
     pub shots_without_savings: Vec<String>,
 }
@@ -101,7 +102,7 @@ pub fn report(t: &TaskInput) -> Result<Outcome> {
             projected_cost_full_core_s: full,
             projected_cost_with_facades_core_s: with,
             savings_percent: 100.0 * (1.0 - with / full.max(1e-12)),
-            worst_error_relmse: shots.iter().filter_map(|s| s.metrics.error_relmse).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e)))),
+            worst_bias_relmse: shots.iter().filter_map(|s| s.metrics.bias_relmse).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e)))),
             shots_over_budget: shots.iter().filter(|s| s.metrics.within_budget == Some(false)).map(|s| s.name.clone()).collect(),
             shots_without_savings: shots.iter().filter(|s| s.metrics.savings_percent.is_some_and(|v| v <= 0.0)).map(|s| s.name.clone()).collect(),
         },
@@ -119,6 +120,39 @@ pub fn report(t: &TaskInput) -> Result<Outcome> {
     .map_err(|e| Error::output(t.out, e))?;
     std::fs::write(t.out.join("report.md"), markdown(&report))
         .map_err(|e| Error::output(t.out, e))?;
+    std::fs::write(t.out.join("report.csv"), csv(&report)).map_err(|e| Error::output(t.out, e))?;
+    // Pictures: the metrics tasks made them; the report keeps copies beside index.html.
+    let img = t.out.join("img");
+    std::fs::create_dir_all(&img).map_err(|e| Error::output(&img, e))?;
+    let mut pictures: Vec<Vec<(i64, [String; 3])>> = Vec::new();
+    for (row, u) in report.shots.iter().zip(
+        t.upstream
+            .iter()
+            .filter(|u| u.kind == TaskKind::ShotMetrics),
+    ) {
+        let slug = crate::sequence::slug(&row.name);
+        let mut frames = Vec::new();
+        for f in &row.metrics.validated {
+            let mut names = [String::new(), String::new(), String::new()];
+            for (k, what) in ["reference", "facade", "heatmap"].iter().enumerate() {
+                let src = t
+                    .cache
+                    .output(&u.manifest.key, &format!("frame_{}_{what}.png", f.frame));
+                if src.exists() {
+                    let name = format!("{slug}_{}_{what}.png", f.frame);
+                    std::fs::copy(&src, img.join(&name)).map_err(|e| Error::output(&img, e))?;
+                    names[k] = format!("img/{name}");
+                }
+            }
+            frames.push((f.frame, names));
+        }
+        pictures.push(frames);
+    }
+    std::fs::write(
+        t.out.join("index.html"),
+        super::html::page(&report, &pictures),
+    )
+    .map_err(|e| Error::output(t.out, e))?;
     Ok(Outcome {
         log: format!(
             "{} shots, savings {:.1}%",
@@ -139,11 +173,11 @@ pub fn markdown(r: &Report) -> String {
     let t = &r.totals;
     let _ = writeln!(
         s,
-        "Projected cost: {:.1} core-s with the full set, {:.1} core-s with Facades ({:.1}% saved). Worst Facade error (relMSE): {}.\n",
+        "Projected cost: {:.1} core-s with the full set, {:.1} core-s with Facades ({:.1}% saved). Worst Facade bias (relMSE, noise removed): {}.\n",
         t.projected_cost_full_core_s,
         t.projected_cost_with_facades_core_s,
         t.savings_percent,
-        opt(t.worst_error_relmse, |e| format!("{e:.2e}"))
+        opt(t.worst_bias_relmse, |e| format!("{e:.2e}"))
     );
     if !t.shots_without_savings.is_empty() {
         let _ = writeln!(
@@ -161,17 +195,17 @@ pub fn markdown(r: &Report) -> String {
     }
     let _ = writeln!(
         s,
-        "| shot | Facade | mode | frames | core-s/frame full | core-s/frame Facade | projected full | projected Facade | savings | error (relMSE) | budget |"
+        "| shot | Facade | mode | frames | core-s/frame full | core-s/frame Facade | projected full | projected Facade | savings | bias (relMSE) | noise (relMSE) | budget |"
     );
     let _ = writeln!(
         s,
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
     );
     for sh in &r.shots {
         let m = &sh.metrics;
         let _ = writeln!(
             s,
-            "| {} | {} | {:?} | {} | {:.3} | {} | {:.1} | {} | {} | {} | {} |",
+            "| {} | {} | {:?} | {} | {:.3} | {} | {:.1} | {} | {} | {} | {} | {} |",
             sh.name,
             sh.facade.as_deref().unwrap_or("none"),
             m.mode,
@@ -181,7 +215,8 @@ pub fn markdown(r: &Report) -> String {
             m.projected_cost_full_core_s,
             opt(m.projected_cost_facade_core_s, |v| format!("{v:.1}")),
             opt(m.savings_percent, |v| format!("{v:.1}%")),
-            opt(m.error_relmse, |v| format!("{v:.2e}")),
+            opt(m.bias_relmse, |v| format!("{v:.2e}")),
+            opt(m.noise_relmse, |v| format!("{v:.2e}")),
             match m.within_budget {
                 Some(true) => format!("within {:.0e}", m.error_budget),
                 Some(false) => format!("**over** {:.0e}", m.error_budget),
@@ -209,6 +244,43 @@ pub fn markdown(r: &Report) -> String {
     let _ = writeln!(s);
     for n in &r.notes {
         let _ = writeln!(s, "_{n}_\n");
+    }
+    s
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+pub fn csv(r: &Report) -> String {
+    let mut s = String::from(
+        "shot,facade,mode,frames,cost_per_frame_full_core_s,cost_per_frame_facade_core_s,projected_cost_full_core_s,projected_cost_facade_core_s,savings_percent,bias_relmse,noise_relmse,error_relmse,error_budget,within_budget\n",
+    );
+    let o = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
+    for sh in &r.shots {
+        let m = &sh.metrics;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            csv_field(&sh.name),
+            csv_field(sh.facade.as_deref().unwrap_or("")),
+            format!("{:?}", m.mode).to_lowercase(),
+            m.frames,
+            m.cost_per_frame_full_core_s,
+            o(m.cost_per_frame_facade_core_s),
+            m.projected_cost_full_core_s,
+            o(m.projected_cost_facade_core_s),
+            o(m.savings_percent),
+            o(m.bias_relmse),
+            o(m.noise_relmse),
+            o(m.error_relmse),
+            m.error_budget,
+            m.within_budget.map_or(String::new(), |b| b.to_string())
+        );
     }
     s
 }

@@ -1,0 +1,252 @@
+//! `index.html`: one self-contained page (inline CSS, images as files beside it) that opens
+//! in any browser without a server.
+
+use super::metrics::{HEAT_HI, HEAT_LO};
+use super::summary::Report;
+use std::fmt::Write as _;
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    v.map_or("&ndash;".into(), f)
+}
+
+const CSS: &str = "body{font:14px/1.45 system-ui,sans-serif;margin:2em auto;max-width:1200px;color:#222;padding:0 1em}
+h1{margin-bottom:.2em}table{border-collapse:collapse;width:100%;margin:1em 0}
+th,td{border-bottom:1px solid #ddd;padding:4px 8px;text-align:right}th:first-child,td:first-child,td.l{text-align:left}
+th{background:#f4f4f4}.bad{color:#b00020;font-weight:600}.good{color:#1b7f3b}
+.warn{background:#fff3e0;border-left:4px solid #ef6c00;padding:.5em 1em;margin:.5em 0}
+.shot{margin:1.5em 0}.frames{display:flex;flex-wrap:wrap;gap:12px}
+figure{margin:0}figure img{display:block;image-rendering:pixelated;width:240px;border:1px solid #ccc}
+figcaption{font-size:12px;color:#555}.legend{font-size:12px;color:#555}
+.summary{display:flex;gap:2em;flex-wrap:wrap}.summary div{background:#f7f7f7;padding:.6em 1em;border-radius:6px}
+.summary b{display:block;font-size:20px}";
+
+/// The cost-against-error plot: savings (y) against the Facade's bias (x, log scale).
+fn plot(r: &Report) -> String {
+    let (w, h, m) = (560.0, 300.0, 50.0);
+    let pts: Vec<(&str, f64, f64, bool)> = r
+        .shots
+        .iter()
+        .filter_map(|s| {
+            Some((
+                s.name.as_str(),
+                s.metrics.bias_relmse?.max(1e-8).log10(),
+                s.metrics.savings_percent?,
+                s.metrics.within_budget.unwrap_or(false),
+            ))
+        })
+        .collect();
+    let (xlo, xhi) = (
+        -8.0f64.max(pts.iter().map(|p| p.1).fold(0.0, f64::min).floor() - 0.5),
+        pts.iter().map(|p| p.1).fold(-1.0, f64::max).ceil() + 0.5,
+    );
+    let (ylo, yhi) = (
+        pts.iter().map(|p| p.2).fold(0.0, f64::min).min(0.0) - 5.0,
+        100.0,
+    );
+    let x = |v: f64| m + (v - xlo) / (xhi - xlo) * (w - 2.0 * m);
+    let y = |v: f64| h - m + (ylo - v) / (yhi - ylo) * (h - 2.0 * m);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" role=\"img\" aria-label=\"savings against Facade error per shot\">"
+    );
+    let _ = write!(
+        s,
+        "<rect x=\"{m}\" y=\"{m}\" width=\"{}\" height=\"{}\" fill=\"#fafafa\" stroke=\"#bbb\"/>",
+        w - 2.0 * m,
+        h - 2.0 * m
+    );
+    let _ = write!(
+        s,
+        "<line x1=\"{m}\" x2=\"{}\" y1=\"{}\" y2=\"{}\" stroke=\"#999\" stroke-dasharray=\"4 3\"/>",
+        w - m,
+        y(0.0),
+        y(0.0)
+    );
+    let mut t = xlo.ceil();
+    while t <= xhi {
+        let _ = write!(
+            s,
+            "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>",
+            x(t),
+            h - m + 16.0
+        );
+        t += 1.0;
+    }
+    for v in [0.0, 25.0, 50.0, 75.0, 100.0] {
+        if v >= ylo {
+            let _ = write!(
+                s,
+                "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"end\">{v}%</text>",
+                m - 6.0,
+                y(v) + 4.0
+            );
+        }
+    }
+    let _ = write!(
+        s,
+        "<text x=\"{}\" y=\"{}\" font-size=\"12\" text-anchor=\"middle\">Facade bias (relMSE, log scale)</text>",
+        w / 2.0,
+        h - 12.0
+    );
+    let _ = write!(
+        s,
+        "<text x=\"14\" y=\"{}\" font-size=\"12\" text-anchor=\"middle\" transform=\"rotate(-90 14 {})\">savings</text>",
+        h / 2.0,
+        h / 2.0
+    );
+    for (name, bx, sy, ok) in &pts {
+        let c = if *ok { "#1b7f3b" } else { "#b00020" };
+        let _ = write!(
+            s,
+            "<circle cx=\"{}\" cy=\"{}\" r=\"5\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\" font-size=\"11\">{}</text>",
+            x(*bx),
+            y(*sy),
+            x(*bx) + 7.0,
+            y(*sy) - 6.0,
+            esc(name)
+        );
+    }
+    s + "</svg>"
+}
+
+fn legend() -> String {
+    let mut stops = String::new();
+    for k in 0..=8 {
+        let t = k as f32 / 8.0;
+        let [r, g, b] = super::images::ramp(t);
+        let _ = write!(
+            stops,
+            "<stop offset=\"{t}\" stop-color=\"rgb({r},{g},{b})\"/>"
+        );
+    }
+    format!(
+        "<div class=\"legend\">Heatmap: per-pixel (x - y)<sup>2</sup> / (y<sup>2</sup> + 0.01), Facade x against full set y, log scale; grey: not compared.<br><svg width=\"300\" height=\"30\"><defs><linearGradient id=\"ramp\">{stops}</linearGradient></defs><rect width=\"300\" height=\"12\" fill=\"url(#ramp)\"/><text x=\"0\" y=\"26\" font-size=\"11\">1e{HEAT_LO}</text><text x=\"300\" y=\"26\" font-size=\"11\" text-anchor=\"end\">1e{HEAT_HI}</text></svg></div>"
+    )
+}
+
+/// `pictures[i]`: per validated frame of shot i, the (reference, Facade, heatmap) files.
+pub fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
+    let t = &r.totals;
+    let mut s = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{} - facade report</title><style>{CSS}</style></head>\n<body data-images=\"pending\">\n",
+        esc(&r.sequence)
+    );
+    let _ = writeln!(
+        s,
+        "<h1>{}</h1><p>Cost of each shot with the full set and with its Facade, and the error the Facade costs.</p>",
+        esc(&r.sequence)
+    );
+    let _ = writeln!(
+        s,
+        "<div class=\"summary\"><div>full set<b>{:.1} core-s</b></div><div>with Facades<b>{:.1} core-s</b></div><div>saved<b>{:.1}%</b></div><div>worst bias<b>{}</b></div></div>",
+        t.projected_cost_full_core_s,
+        t.projected_cost_with_facades_core_s,
+        t.savings_percent,
+        opt(t.worst_bias_relmse, |v| format!("{v:.2e}"))
+    );
+    if !t.shots_without_savings.is_empty() {
+        let _ = writeln!(
+            s,
+            "<p class=\"warn\">The Facade does not pay off for: <b>{}</b>.</p>",
+            esc(&t.shots_without_savings.join(", "))
+        );
+    }
+    if !t.shots_over_budget.is_empty() {
+        let _ = writeln!(
+            s,
+            "<p class=\"warn\">Over the error budget: <b>{}</b>.</p>",
+            esc(&t.shots_over_budget.join(", "))
+        );
+    }
+    let _ = writeln!(
+        s,
+        "<h2>Shots</h2><table id=\"shots\"><thead><tr><th>shot</th><th>Facade</th><th>mode</th><th>frames</th><th>core-s/frame full</th><th>core-s/frame Facade</th><th>projected full</th><th>projected Facade</th><th>savings</th><th>bias</th><th>noise</th><th>budget</th></tr></thead><tbody>"
+    );
+    for sh in &r.shots {
+        let m = &sh.metrics;
+        let budget = match m.within_budget {
+            Some(true) => format!("<span class=\"good\">within {:.0e}</span>", m.error_budget),
+            Some(false) => format!("<span class=\"bad\">over {:.0e}</span>", m.error_budget),
+            None => "&ndash;".into(),
+        };
+        let savings = opt(m.savings_percent, |v| {
+            if v <= 0.0 {
+                format!("<span class=\"bad\">{v:.1}% (does not pay off)</span>")
+            } else {
+                format!("{v:.1}%")
+            }
+        });
+        let _ = writeln!(
+            s,
+            "<tr class=\"shot\"><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{:?}</td><td>{}</td><td>{:.3}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{savings}</td><td>{}</td><td>{}</td><td>{budget}</td></tr>",
+            esc(&sh.name),
+            esc(sh.facade.as_deref().unwrap_or("none")),
+            m.mode,
+            m.frames,
+            m.cost_per_frame_full_core_s,
+            opt(m.cost_per_frame_facade_core_s, |v| format!("{v:.3}")),
+            m.projected_cost_full_core_s,
+            opt(m.projected_cost_facade_core_s, |v| format!("{v:.1}")),
+            opt(m.bias_relmse, |v| format!("{v:.2e}")),
+            opt(m.noise_relmse, |v| format!("{v:.2e}")),
+        );
+    }
+    let _ = writeln!(s, "</tbody></table>");
+    let _ = writeln!(s, "<h2>Cost against error</h2>{}", plot(r));
+    let _ = writeln!(s, "<h2>Frames</h2>{}", legend());
+    for (sh, frames) in r.shots.iter().zip(pictures) {
+        let _ = writeln!(
+            s,
+            "<div class=\"shot\"><h3>{}</h3><div class=\"frames\">",
+            esc(&sh.name)
+        );
+        for (frame, names) in frames {
+            for (name, what) in names.iter().zip(["full set", "Facade", "difference"]) {
+                if !name.is_empty() {
+                    let _ = writeln!(
+                        s,
+                        "<figure><img src=\"{}\" alt=\"{} frame {frame} {what}\"><figcaption>frame {frame}: {what}</figcaption></figure>",
+                        esc(name),
+                        esc(&sh.name)
+                    );
+                }
+            }
+        }
+        let _ = writeln!(s, "</div></div>");
+    }
+    let _ = writeln!(
+        s,
+        "<h2>Facades</h2><table><thead><tr><th>Facade</th><th>capture point</th><th>build core-s</th><th>serves</th><th>why</th></tr></thead><tbody>"
+    );
+    for f in &r.facades {
+        let _ = writeln!(
+            s,
+            "<tr><td>{}{}</td><td>({:.3}, {:.3}, {:.3})</td><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td></tr>",
+            esc(&f.name),
+            if f.auto { " (auto)" } else { "" },
+            f.at[0],
+            f.at[1],
+            f.at[2],
+            opt(f.build_cost_core_s, |v| format!("{v:.1}")),
+            esc(&f.shots.join(", ")),
+            f.reasons
+                .iter()
+                .map(|r| esc(r))
+                .collect::<Vec<_>>()
+                .join("<br>")
+        );
+    }
+    let _ = writeln!(s, "</tbody></table>");
+    for n in &r.notes {
+        let _ = writeln!(s, "<p class=\"legend\">{}</p>", esc(n));
+    }
+    // Lets a headless browser (and the tests) tell whether every picture loaded.
+    s += "<script>window.addEventListener('load',function(){var b=0;document.querySelectorAll('img').forEach(function(i){if(!i.complete||i.naturalWidth===0)b++;});document.body.dataset.images=b?('broken:'+b):'ok';});</script>\n</body></html>\n";
+    s
+}
