@@ -48,3 +48,5 @@ run:
   # A shot reuses a Facade (facade: auto) while the parallax its camera path causes on
   # the nearest captured surface stays under this many pixels of that shot.
   parallax_pixels: 2.0
+  # Optional price of one core-hour (any currency): the report then shows money too.
+  price_per_core_hour: null

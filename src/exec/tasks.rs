@@ -187,7 +187,7 @@ fn capture_tile(t: &TaskInput) -> Result<Outcome> {
     )?;
     Ok(Outcome {
         rays: tile.stats.total_rays() + tile.corners.len() as u64,
-        memory_bytes: tile.stats.bvh_memory_bytes,
+        memory_bytes: tile.stats.bvh_memory_bytes + tile.stats.texture_memory_bytes,
         pool_cpu_seconds: tile.stats.cpu_seconds,
         log: format!("{}", tile.stats),
     })
@@ -257,6 +257,7 @@ fn dummy_stats(tile: Rect) -> render::RenderStats {
         triangles: 0,
         bvh_build_seconds: 0.0,
         bvh_memory_bytes: 0,
+        texture_memory_bytes: 0,
         warnings: vec![],
     }
 }
@@ -502,7 +503,7 @@ fn validation_render(t: &TaskInput) -> Result<Outcome> {
     .map_err(out_err(t.out))?;
     Ok(Outcome {
         rays: stats.total_rays(),
-        memory_bytes: stats.bvh_memory_bytes,
+        memory_bytes: stats.bvh_memory_bytes + stats.texture_memory_bytes,
         pool_cpu_seconds: stats.cpu_seconds,
         log: format!("{stats}"),
     })

@@ -156,6 +156,7 @@ pub struct MetricsParams {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ReportParams {
     pub sequence: String,
+    pub price_per_core_hour: Option<f64>,
     /// Shot names and their Facades, in the order of the upstream metrics tasks.
     pub shots: Vec<ReportShot>,
     pub facades: Vec<FacadeUse>,
@@ -446,6 +447,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         .collect();
     let p = ReportParams {
         sequence: seq.name.clone(),
+        price_per_core_hour: seq.run.price_per_core_hour,
         shots,
         facades: facades.clone(),
     };

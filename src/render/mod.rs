@@ -140,6 +140,19 @@ impl<'s> Prepared<'s> {
     }
 }
 
+/// Texture memory of a scene: RGB f32 texels of its environment map and Facade faces.
+fn texture_bytes(scene: &Scene) -> u64 {
+    let env = match &scene.environment {
+        Some(crate::scene::Environment::Map(m)) => m.texels.len(),
+        _ => 0,
+    };
+    let facade = scene
+        .facade
+        .as_ref()
+        .map_or(0, |f| f.asset.radiance.iter().map(|r| r.len()).sum());
+    ((env + facade) * 12) as u64
+}
+
 pub fn check_tile(tile: Rect, width: u32, height: u32) -> Result<()> {
     if tile.width == 0
         || tile.height == 0
@@ -264,6 +277,7 @@ pub fn render_with_progress(
         bvh_memory_bytes: (prepared.geometry.memory_bytes()
             + prepared.facade.as_ref().map_or(0, |f| f.memory_bytes()))
             as u64,
+        texture_memory_bytes: texture_bytes(prepared.scene),
         warnings: prepared.scene.warnings.clone(),
     };
     Ok((image, stats))

@@ -31,6 +31,8 @@ pub struct RenderStats {
     pub bvh_build_seconds: f64,
     /// Bytes of BVH nodes plus per-triangle data.
     pub bvh_memory_bytes: u64,
+    /// Bytes of textures the render holds (environment map, Facade faces).
+    pub texture_memory_bytes: u64,
     pub warnings: Vec<String>,
 }
 

@@ -144,10 +144,15 @@ pub fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
     );
     let _ = writeln!(
         s,
-        "<div class=\"summary\"><div>full set<b>{:.1} core-s</b></div><div>with Facades<b>{:.1} core-s</b></div><div>saved<b>{:.1}%</b></div><div>worst bias<b>{}</b></div></div>",
+        "<div class=\"summary\"><div>full set<b>{:.1} core-s</b></div><div>with Facades<b>{:.1} core-s</b></div><div>saved<b>{:.1}% ({:.3} core-h{})</b></div><div>worst bias<b>{}</b></div></div>",
         t.projected_cost_full_core_s,
         t.projected_cost_with_facades_core_s,
         t.savings_percent,
+        t.savings_core_hours,
+        t.savings_price.map_or(String::new(), |p| format!(
+            ", {p:.2} at {:.2}/core-h",
+            t.price_per_core_hour.unwrap_or(0.0)
+        )),
         opt(t.worst_bias_relmse, |v| format!("{v:.2e}"))
     );
     if !t.shots_without_savings.is_empty() {

@@ -31,6 +31,10 @@ pub struct Totals {
     pub projected_cost_full_core_s: f64,
     pub projected_cost_with_facades_core_s: f64,
     pub savings_percent: f64,
+    pub savings_core_hours: f64,
+    /// From `run.price_per_core_hour` in the config, when set.
+    pub price_per_core_hour: Option<f64>,
+    pub savings_price: Option<f64>,
     /// The largest bias (what a Facade costs, noise removed) over the shots.
     pub worst_bias_relmse: Option<f64>,
     pub shots_over_budget: Vec<String>,
@@ -102,6 +106,9 @@ pub fn report(t: &TaskInput) -> Result<Outcome> {
             projected_cost_full_core_s: full,
             projected_cost_with_facades_core_s: with,
             savings_percent: 100.0 * (1.0 - with / full.max(1e-12)),
+            savings_core_hours: (full - with) / 3600.0,
+            price_per_core_hour: p.price_per_core_hour,
+            savings_price: p.price_per_core_hour.map(|c| c * (full - with) / 3600.0),
             worst_bias_relmse: shots.iter().filter_map(|s| s.metrics.bias_relmse).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e)))),
             shots_over_budget: shots.iter().filter(|s| s.metrics.within_budget == Some(false)).map(|s| s.name.clone()).collect(),
             shots_without_savings: shots.iter().filter(|s| s.metrics.savings_percent.is_some_and(|v| v <= 0.0)).map(|s| s.name.clone()).collect(),

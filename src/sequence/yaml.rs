@@ -197,4 +197,6 @@ pub struct RunConfig {
     pub workers: usize,
     pub retries: u32,
     pub parallax_pixels: f64,
+    #[serde(default)]
+    pub price_per_core_hour: Option<f64>,
 }
