@@ -310,15 +310,7 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn bake_command(args: BakeArgs) -> Result<()> {
-    if args.max_depth == 0 || args.max_depth < -1 {
-        return Err(Error::argument(
-            "--max-depth",
-            format!(
-                "expected -1 (unbounded) or at least 1, found {}",
-                args.max_depth
-            ),
-        ));
-    }
+    check_max_depth(args.max_depth)?;
     if let Some(d) = args.sky_distance
         && !(d.is_finite() && d > 0.0)
     {
@@ -398,6 +390,17 @@ fn check_output_dir(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Mitsuba's max_depth: -1 (unbounded) or at least 1.
+fn check_max_depth(d: i32) -> Result<()> {
+    if d == 0 || d < -1 {
+        return Err(Error::argument(
+            "--max-depth",
+            format!("expected -1 (unbounded) or at least 1, found {d}"),
+        ));
+    }
+    Ok(())
+}
+
 fn render_command(args: RenderArgs) -> Result<()> {
     if args.spp == 0 {
         return Err(Error::argument(
@@ -405,15 +408,7 @@ fn render_command(args: RenderArgs) -> Result<()> {
             "expected at least 1 sample per pixel, found 0",
         ));
     }
-    if args.max_depth == 0 || args.max_depth < -1 {
-        return Err(Error::argument(
-            "--max-depth",
-            format!(
-                "expected -1 (unbounded) or at least 1, found {}",
-                args.max_depth
-            ),
-        ));
-    }
+    check_max_depth(args.max_depth)?;
     check_output_dir(&args.out)?;
     let scene = scene::load_file(&args.scene)?;
     let settings = RenderSettings {

@@ -72,6 +72,33 @@ pub fn write(path: &Path, window: Window, channels: Vec<OutChannel>) -> std::io:
     })
 }
 
+/// R, G, B, A and Z, all float32: the layout of captured faces and validation renders.
+pub fn write_rgbaz(
+    path: &Path,
+    window: Window,
+    rgba: &[[f32; 4]],
+    z: &[f32],
+) -> std::io::Result<()> {
+    let ch = |n: &str, k: usize| OutChannel {
+        name: n.into(),
+        samples: ChannelSamples::F32(rgba.iter().map(|p| p[k]).collect()),
+    };
+    write(
+        path,
+        window,
+        vec![
+            ch("R", 0),
+            ch("G", 1),
+            ch("B", 2),
+            ch("A", 3),
+            OutChannel {
+                name: "Z".into(),
+                samples: ChannelSamples::F32(z.to_vec()),
+            },
+        ],
+    )
+}
+
 fn to_io(e: exr::error::Error) -> std::io::Error {
     std::io::Error::other(e.to_string())
 }

@@ -63,25 +63,7 @@ fn out_err(p: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
 }
 
 fn write_rgbaz(path: &Path, window: Window, rgba: &[[f32; 4]], z: &[f32]) -> Result<()> {
-    let ch = |n: &str, k: usize| OutChannel {
-        name: n.into(),
-        samples: ChannelSamples::F32(rgba.iter().map(|p| p[k]).collect()),
-    };
-    exr_io::write(
-        path,
-        window,
-        vec![
-            ch("R", 0),
-            ch("G", 1),
-            ch("B", 2),
-            ch("A", 3),
-            OutChannel {
-                name: "Z".into(),
-                samples: ChannelSamples::F32(z.to_vec()),
-            },
-        ],
-    )
-    .map_err(out_err(path))
+    exr_io::write_rgbaz(path, window, rgba, z).map_err(out_err(path))
 }
 
 fn write_z(path: &Path, window: Window, z: &[f32]) -> Result<()> {

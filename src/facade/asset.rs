@@ -108,10 +108,6 @@ pub fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest> {
         let res = manifest.resolution;
         for c in captures {
             let p = tmp.join(face_image_name(c.face));
-            let ch = |n: &str, k: usize| OutChannel {
-                name: n.into(),
-                samples: ChannelSamples::F32(c.rgba.iter().map(|p| p[k]).collect()),
-            };
             let window = Window {
                 x: 0,
                 y: 0,
@@ -120,21 +116,7 @@ pub fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest> {
                 full_width: res,
                 full_height: res,
             };
-            exr_io::write(
-                &p,
-                window,
-                vec![
-                    ch("R", 0),
-                    ch("G", 1),
-                    ch("B", 2),
-                    ch("A", 3),
-                    OutChannel {
-                        name: "Z".into(),
-                        samples: ChannelSamples::F32(c.z.clone()),
-                    },
-                ],
-            )
-            .map_err(|e| Error::output(&p, e))?;
+            exr_io::write_rgbaz(&p, window, &c.rgba, &c.z).map_err(|e| Error::output(&p, e))?;
             let p = tmp.join(corners_name(c.face));
             let window = Window {
                 x: 0,
