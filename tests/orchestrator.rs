@@ -741,3 +741,38 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("sh010: cost/frame Facade"));
 }
+
+/// Ctrl-C: running tasks finish and are stored, nothing new starts, exit 130; the next
+/// run resumes.
+#[test]
+fn ctrl_c_stops_a_run_cleanly() {
+    let text = sequence_text(SHOT_A).replace("spp: 2, mesh", "spp: 64, mesh");
+    let dir = setup("orch_sigint", &text);
+    let child = std::process::Command::new(facade_bin())
+        .args(["run", "seq.yaml", "--workers", "2", "--output"])
+        .arg(dir.join("out"))
+        .current_dir(&dir)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let entries = dir.join(".facade-cache/entries");
+    let start = std::time::Instant::now();
+    while std::fs::read_dir(&entries).map_or(0, |d| d.count()) < 2 && start.elapsed().as_secs() < 60
+    {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("out/run.json")).unwrap()).unwrap();
+    assert!(
+        run["tasks"]["skipped"].as_u64().unwrap() > 0 && run["tasks"]["failed"].as_u64() == Some(0),
+        "{}",
+        run["tasks"]
+    );
+    let (status, _) = run(&dir, "seq.yaml");
+    assert_eq!(status.get("failed"), None);
+}

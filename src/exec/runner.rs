@@ -348,6 +348,25 @@ pub fn run_plan(
         drop(job_rx);
         drop(res_tx);
 
+        // Marks task $i skipped, records why and tells the reporter.
+        macro_rules! skip {
+            ($i:expr, $why:expr) => {{
+                let why: String = $why;
+                state[$i] = State::Skipped;
+                records[$i] = Some(record(
+                    $i,
+                    Status::Skipped,
+                    false,
+                    0,
+                    None,
+                    Some(why.clone()),
+                ));
+                on_event(&Event::Skipped {
+                    task: $i,
+                    because: why,
+                });
+            }};
+        }
         let mut in_flight = 0usize;
         loop {
             // Settle everything that can be settled without running: cache hits, early
@@ -360,19 +379,7 @@ pub fn run_plan(
                         continue;
                     }
                     if interrupted() {
-                        state[i] = State::Skipped;
-                        records[i] = Some(record(
-                            i,
-                            Status::Skipped,
-                            false,
-                            0,
-                            None,
-                            Some("interrupted (Ctrl-C)".into()),
-                        ));
-                        on_event(&Event::Skipped {
-                            task: i,
-                            because: "Ctrl-C".into(),
-                        });
+                        skip!(i, "interrupted (Ctrl-C)".to_string());
                         progressed = true;
                         continue;
                     }
@@ -381,19 +388,10 @@ pub fn run_plan(
                         .iter()
                         .find(|&&u| matches!(state[u], State::Failed | State::Skipped))
                     {
-                        state[i] = State::Skipped;
-                        records[i] = Some(record(
+                        skip!(
                             i,
-                            Status::Skipped,
-                            false,
-                            0,
-                            None,
-                            Some(format!("upstream {} did not complete", plan.tasks[bad].id)),
-                        ));
-                        on_event(&Event::Skipped {
-                            task: i,
-                            because: format!("upstream {} did not complete", plan.tasks[bad].id),
-                        });
+                            format!("upstream {} did not complete", plan.tasks[bad].id)
+                        );
                         progressed = true;
                         continue;
                     }
@@ -480,20 +478,7 @@ pub fn run_plan(
             };
             in_flight -= 1;
             if res.attempt == 0 {
-                let r = record(
-                    i,
-                    Status::Skipped,
-                    false,
-                    0,
-                    None,
-                    Some("interrupted (Ctrl-C)".into()),
-                );
-                on_event(&Event::Skipped {
-                    task: i,
-                    because: "Ctrl-C".into(),
-                });
-                records[i] = Some(r);
-                state[i] = State::Skipped;
+                skip!(i, "interrupted (Ctrl-C)".to_string());
                 continue;
             }
             match result {
