@@ -766,12 +766,13 @@ fn ctrl_c_stops_a_run_cleanly() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted"), "{err}");
-    let run: serde_json::Value =
+    let record: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("out/run.json")).unwrap()).unwrap();
     assert!(
-        run["tasks"]["skipped"].as_u64().unwrap() > 0 && run["tasks"]["failed"].as_u64() == Some(0),
+        record["tasks"]["skipped"].as_u64().unwrap() > 0
+            && record["tasks"]["failed"].as_u64() == Some(0),
         "{}",
-        run["tasks"]
+        record["tasks"]
     );
     let (status, _) = run(&dir, "seq.yaml");
     assert_eq!(status.get("failed"), None);
