@@ -58,6 +58,8 @@ pub struct Hit {
     pub t: f32,
     /// Index into [`Geometry::info`].
     pub prim: u32,
+    /// The BVH slot of the triangle (what `intersect_from` / `occluded_from` skip).
+    pub slot: u32,
     /// Hit point from barycentric interpolation of the vertices (more precise than o + t d).
     pub p: Vec3A,
     /// Conservative bound on the absolute rounding error of `p`, per axis.
@@ -116,10 +118,16 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A 
 /// BVH build quality by size: below 100k triangles the slowest preset costs milliseconds
 /// and traces faster; above, its build time grows faster than it repays.
 fn build_params(triangles: usize) -> BvhBuildParams {
-    if triangles < 100_000 {
+    let preset = if triangles < 100_000 {
         BvhBuildParams::very_slow_build()
     } else {
         BvhBuildParams::medium_build()
+    };
+    // No spatial splits: each triangle then has exactly one BVH slot, so a spawned ray can
+    // skip the triangle it leaves by comparing slots, without a lookup per candidate.
+    BvhBuildParams {
+        pre_split: false,
+        ..preset
     }
 }
 
@@ -266,15 +274,35 @@ impl Geometry {
     /// Closest hit along the ray within [tmin, tmax].
     #[inline]
     pub fn intersect(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32) -> Option<Hit> {
+        self.intersect_from(origin, dir, tmin, tmax, NO_INDEX)
+    }
+
+    /// As [`Geometry::intersect`] for a ray leaving the triangle in BVH slot `from`
+    /// ([`Hit::slot`]; NO_INDEX for none), which it can't hit:
+    /// the offset origin keeps it off the surface, but obvhs' Moller-Trumbore test has no
+    /// error bound on t, so at grazing angles it could report the triangle itself.
+    #[inline]
+    pub fn intersect_from(
+        &self,
+        origin: Vec3A,
+        dir: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        from: u32,
+    ) -> Option<Hit> {
         if self.tris.is_empty() {
             return None;
         }
         let ray = Ray::new(origin, dir, tmin, tmax);
         let mut hit = RayHit::none();
-        if !self
-            .bvh
-            .ray_traverse(ray, &mut hit, |r, id| self.tris[id].intersect(r))
-        {
+        let test = |r: &Ray, id: usize| {
+            if id == from as usize {
+                f32::INFINITY
+            } else {
+                self.tris[id].intersect(r)
+            }
+        };
+        if !self.bvh.ray_traverse(ray, &mut hit, test) {
             return None;
         }
         let slot = hit.primitive_id as usize;
@@ -289,6 +317,7 @@ impl Geometry {
         Some(Hit {
             t: hit.t,
             prim,
+            slot: slot as u32,
             p,
             p_error,
             b1,
@@ -296,17 +325,22 @@ impl Geometry {
         })
     }
 
-    /// Whether anything blocks the segment from `origin` along `dir` up to `tmax`.
-    /// Uses obvhs' any-hit early exit (`ray_traverse_miss`), not a closest-hit search.
+    /// Whether anything but the triangle in slot `from` blocks the segment from `origin` along `dir`
+    /// up to `tmax`. Uses obvhs' early exit (`ray_traverse_miss`), not a closest-hit search.
     #[inline]
-    pub fn occluded(&self, origin: Vec3A, dir: Vec3A, tmax: f32) -> bool {
+    pub fn occluded_from(&self, origin: Vec3A, dir: Vec3A, tmax: f32, from: u32) -> bool {
         if self.tris.is_empty() {
             return false;
         }
         let ray = Ray::new(origin, dir, 0.0, tmax);
-        !self
-            .bvh
-            .ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
+        let test = |r: &Ray, id: usize| {
+            if id == from as usize {
+                f32::INFINITY
+            } else {
+                self.tris[id].intersect(r)
+            }
+        };
+        !self.bvh.ray_traverse_miss(ray, test)
     }
 }
 
@@ -342,9 +376,11 @@ mod tests {
     }
 
     /// pbrt's shapes_test idea: rays spawned from random hit points on random triangles,
-    /// at every scale, never hit the triangle they leave from.
+    /// at every scale, never hit the triangle they leave from (offset origin, and the
+    /// triangle itself excluded as the renderer does).
     #[test]
     fn spawned_rays_never_hit_their_own_surface() {
+        let mut hits = 0;
         let mut rng = Rng::for_sample(1, 2, 3, 4);
         let mut r = || rng.next_f32() as f64 * 2.0 - 1.0;
         for scale in [1e-3, 1.0, 1e3, 1e5] {
@@ -366,21 +402,31 @@ mod tests {
                 };
                 let [a, b, c] = g.vertices(0);
                 let target = a * (1.0 - u - v) + b * u + c * v;
-                let from = target + n * (scale as f32);
+                // A step of the triangle's own size, in local units (world x g.scale).
+                let from = target + n * ((scale * g.scale) as f32);
                 let dir = (target - from).normalize();
+                // Barycentrics this close to an edge may miss by rounding; those aside, the
+                // ray must hit.
                 let Some(hit) = g.intersect(from, dir, 0.0, f32::INFINITY) else {
+                    assert!(
+                        u.min(v).min(1.0 - u - v) < 1e-3,
+                        "a ray aimed inside the triangle missed it"
+                    );
                     continue;
                 };
+                hits += 1;
                 for _ in 0..10 {
                     let w = Vec3A::new(r() as f32, r() as f32, r() as f32).normalize();
                     let o = offset_ray_origin(hit.p, hit.p_error, n, w);
                     assert!(
-                        g.intersect(o, w, 0.0, f32::INFINITY).is_none(),
+                        g.intersect_from(o, w, 0.0, f32::INFINITY, hit.prim)
+                            .is_none(),
                         "self-hit at scale {scale}"
                     );
                 }
             }
         }
+        assert!(hits > 1000, "only {hits} of 1200 aimed rays hit");
     }
 
     #[test]
