@@ -244,6 +244,28 @@ enum State {
     Skipped,
 }
 
+/// What a worker needs of task `i`'s finished upstream: its direct upstream entries and
+/// every transitive one (for costs).
+fn job_inputs(plan: &Plan, state: &[State], i: usize) -> (Vec<Upstream>, Vec<EntryManifest>) {
+    let done = |j: usize| match &state[j] {
+        State::Done(m) => Some((**m).clone()),
+        _ => None,
+    };
+    let upstream = plan.tasks[i]
+        .upstream
+        .iter()
+        .map(|&u| Upstream {
+            kind: plan.tasks[u].hash.kind,
+            manifest: done(u).expect("upstream is done"),
+            params: plan.tasks[u].hash.params.clone(),
+        })
+        .collect();
+    (
+        upstream,
+        transitive(plan, i).into_iter().filter_map(done).collect(),
+    )
+}
+
 struct Job {
     task: usize,
     attempt: u32,
@@ -436,22 +458,7 @@ pub fn run_plan(
                     }
                     let spec = spec_of(seq, plan, i);
                     let _ = cache.write_spec(&key, &spec);
-                    let upstream = ups
-                        .iter()
-                        .map(|&u| Upstream {
-                            kind: plan.tasks[u].hash.kind,
-                            manifest: up_manifests[ups.iter().position(|x| *x == u).unwrap()]
-                                .clone(),
-                            params: plan.tasks[u].hash.params.clone(),
-                        })
-                        .collect();
-                    let trans = transitive(plan, i)
-                        .into_iter()
-                        .filter_map(|j| match &state[j] {
-                            State::Done(m) => Some((**m).clone()),
-                            _ => None,
-                        })
-                        .collect();
+                    let (upstream, trans) = job_inputs(plan, &state, i);
                     state[i] = State::Queued;
                     in_flight += 1;
                     let _ = job_tx.send(Job {
@@ -498,25 +505,7 @@ pub fn run_plan(
                         task: i,
                         error: e.to_string(),
                     });
-                    let ups = &plan.tasks[i].upstream;
-                    let upstream = ups
-                        .iter()
-                        .map(|&u| match &state[u] {
-                            State::Done(m) => Upstream {
-                                kind: plan.tasks[u].hash.kind,
-                                manifest: (**m).clone(),
-                                params: plan.tasks[u].hash.params.clone(),
-                            },
-                            _ => unreachable!(),
-                        })
-                        .collect();
-                    let trans = transitive(plan, i)
-                        .into_iter()
-                        .filter_map(|j| match &state[j] {
-                            State::Done(m) => Some((**m).clone()),
-                            _ => None,
-                        })
-                        .collect();
+                    let (upstream, trans) = job_inputs(plan, &state, i);
                     in_flight += 1;
                     let _ = job_tx.send(Job {
                         task: i,
