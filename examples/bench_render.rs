@@ -1,6 +1,6 @@
 //! Renderer benchmark: prints medians of repeated runs.
 //!
-//!     cargo run --release --example bench_render [-- --runs N]
+//!     cargo run --release --example bench_render [-- --runs N] [--cornell-only]
 //!
 //! 1. The Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s
 //!    (compare with Mitsuba 3 on the same machine; see the README).
@@ -43,6 +43,7 @@ fn main() {
         .nth(1)
         .map(|v| v.parse().expect("--runs N"))
         .unwrap_or(5);
+    let cornell_only = std::env::args().any(|a| a == "--cornell-only");
 
     let cornell = scene::load_str(
         facade::cli::EMBEDDED_SCENE,
@@ -82,6 +83,10 @@ fn main() {
         s.total_rays() as f64 / s.samples as f64
     );
 
+    traversal_only(&prepared.geometry, runs);
+    if cornell_only {
+        return;
+    }
     let yaml = sphere_field_yaml(4, 6);
     let field = scene::load_str(&yaml, Path::new("sphere-field.yaml")).unwrap();
     let mut builds = Vec::new();
@@ -114,5 +119,54 @@ fn main() {
         tris as f64 / median(builds) / 1e6,
         mem as f64 / 1048576.0,
         median(field_rps) / 1e6
+    );
+}
+
+/// Closest-hit and shadow queries alone, on rays between random points of the set's
+/// bounding box (so the renderer's shading cost is left out): what the BVH traversal and
+/// triangle tests cost per ray, on one thread.
+fn traversal_only(g: &facade::render::geometry::Geometry, runs: usize) {
+    use facade::render::sampler::Rng;
+    use glam::Vec3A;
+    let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
+    for i in 0..g.triangle_count() as u32 {
+        for v in g.vertices(i) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    let mut rng = Rng::for_sample(0, 0, 0, 7);
+    let mut point = || lo + (hi - lo) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+    let n = 1 << 20;
+    let rays: Vec<(Vec3A, Vec3A, f32)> = (0..n)
+        .map(|_| {
+            let (a, b) = (point(), point());
+            let d = b - a;
+            (a, d.normalize(), d.length())
+        })
+        .collect();
+    let mut closest = Vec::new();
+    let mut shadow = Vec::new();
+    let mut hits = 0usize;
+    for _ in 0..runs {
+        let t = std::time::Instant::now();
+        hits = rays
+            .iter()
+            .filter(|(o, d, _)| g.intersect(*o, *d, 0.0, f32::INFINITY).is_some())
+            .count();
+        closest.push(n as f64 / t.elapsed().as_secs_f64());
+        let t = std::time::Instant::now();
+        let blocked = rays
+            .iter()
+            .filter(|(o, d, len)| g.occluded_from(*o, *d, *len, u32::MAX))
+            .count();
+        std::hint::black_box(blocked);
+        shadow.push(n as f64 / t.elapsed().as_secs_f64());
+    }
+    println!(
+        "  traversal only, 1 thread, {n} random rays in the box ({:.0}% hit): closest hit {:.2} M rays/s, shadow {:.2} M rays/s",
+        100.0 * hits as f64 / n as f64,
+        median(closest) / 1e6,
+        median(shadow) / 1e6
     );
 }

@@ -11,8 +11,7 @@ use crate::scene::Scene;
 use glam::{DVec3, Vec3A};
 use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
-use obvhs::ray::{Ray, RayHit};
-use obvhs::rt_triangle::RtTriangle;
+use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 use std::time::{Duration, Instant};
 
@@ -44,7 +43,7 @@ pub struct Geometry {
     bvh: CwBvh,
     /// Triangles by BVH slot (`bvh.primitive_indices` applied), so traversal reads them
     /// sequentially.
-    tris: Vec<RtTriangle>,
+    tris: super::traversal::Triangles,
     verts: Vec<[Vec3A; 3]>,
     pub info: Vec<PrimInfo>,
     pub build_seconds: f64,
@@ -226,11 +225,10 @@ impl Geometry {
         };
         // Traversal reads triangles by BVH slot; with spatial splits a triangle can fill
         // several slots, so everything else stays indexed by triangle.
-        let rt: Vec<RtTriangle> = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| RtTriangle::from(&tris[i as usize]))
-            .collect();
+        let rt = super::traversal::Triangles::new(bvh.primitive_indices.iter().map(|&i| {
+            let t = &tris[i as usize];
+            [t.v0, t.v1, t.v2]
+        }));
         let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
         for p in info.iter_mut() {
@@ -260,7 +258,7 @@ impl Geometry {
         use std::mem::size_of;
         self.bvh.nodes.len() * size_of::<obvhs::cwbvh::node::CwBvhNode>()
             + self.bvh.primitive_indices.len() * 4
-            + self.tris.len() * size_of::<RtTriangle>()
+            + self.tris.memory_bytes()
             + self.verts.len() * size_of::<[Vec3A; 3]>()
             + self.info.len() * size_of::<PrimInfo>()
     }
@@ -290,32 +288,19 @@ impl Geometry {
         tmax: f32,
         from: u32,
     ) -> Option<Hit> {
-        if self.tris.is_empty() {
+        if self.tris.len() == 0 {
             return None;
         }
         let ray = Ray::new(origin, dir, tmin, tmax);
-        let mut hit = RayHit::none();
-        let test = |r: &Ray, id: usize| {
-            if id == from as usize {
-                f32::INFINITY
-            } else {
-                self.tris[id].intersect(r)
-            }
-        };
-        if !self.bvh.ray_traverse(ray, &mut hit, test) {
-            return None;
-        }
-        let slot = hit.primitive_id as usize;
+        let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from)?;
+        let (t, slot, b1, b2) = (h.t, h.slot as usize, h.b1, h.b2);
         let prim = self.bvh.primitive_indices[slot];
-        let tri = &self.tris[slot];
-        let uv = tri.compute_barycentric(&ray);
-        let (b1, b2) = (uv.x, uv.y);
         let b0 = 1.0 - b1 - b2;
         let [v0, v1, v2] = self.verts[prim as usize];
         let p = v0 * b0 + v1 * b1 + v2 * b2;
         let p_error = ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs()) * gamma(7);
         Some(Hit {
-            t: hit.t,
+            t,
             prim,
             slot: slot as u32,
             p,
@@ -329,18 +314,11 @@ impl Geometry {
     /// up to `tmax`. Uses obvhs' early exit (`ray_traverse_miss`), not a closest-hit search.
     #[inline]
     pub fn occluded_from(&self, origin: Vec3A, dir: Vec3A, tmax: f32, from: u32) -> bool {
-        if self.tris.is_empty() {
+        if self.tris.len() == 0 {
             return false;
         }
         let ray = Ray::new(origin, dir, 0.0, tmax);
-        let test = |r: &Ray, id: usize| {
-            if id == from as usize {
-                f32::INFINITY
-            } else {
-                self.tris[id].intersect(r)
-            }
-        };
-        !self.bvh.ray_traverse_miss(ray, test)
+        super::traversal::occluded(&self.bvh, &self.tris, &ray, from)
     }
 }
 

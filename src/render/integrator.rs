@@ -16,7 +16,9 @@ use crate::scene::Material;
 use glam::Vec3A;
 use std::f32::consts::{FRAC_1_PI, PI};
 
-/// Depth from which Russian roulette may end a path (Mitsuba's default rr_depth).
+/// Depth from which Russian roulette may end a path (Mitsuba's default rr_depth). As in
+/// Mitsuba 3's `path`, the depth counts surfaces already scattered from, and roulette
+/// applies once it reaches this: after the fifth bounce's direction is sampled.
 const RR_DEPTH: u32 = 5;
 
 pub struct SceneView<'a> {
@@ -209,7 +211,7 @@ pub fn trace(
         }
         beta *= albedo;
 
-        if depth > RR_DEPTH {
+        if depth >= RR_DEPTH {
             let q = beta.max_element().min(0.95);
             if rng.next_f32() >= q {
                 break;

@@ -12,6 +12,7 @@ pub mod integrator;
 pub mod lights;
 pub mod sampler;
 pub mod stats;
+mod traversal;
 
 use crate::error::{Error, Result};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
