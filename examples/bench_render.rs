@@ -1,6 +1,6 @@
 //! Renderer benchmark: prints medians of repeated runs.
 //!
-//!     cargo run --release --example bench_render [-- --runs N] [--cornell-only]
+//!     cargo run --release --example bench_render [-- --runs N] [--spp N] [--cornell-only]
 //!
 //! 1. The Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s
 //!    (compare with Mitsuba 3 on the same machine; see the README).
@@ -44,6 +44,12 @@ fn main() {
         .map(|v| v.parse().expect("--runs N"))
         .unwrap_or(5);
     let cornell_only = std::env::args().any(|a| a == "--cornell-only");
+    // Fewer samples for instruction counting under callgrind; 64 is the benchmark.
+    let spp: u32 = std::env::args()
+        .skip_while(|a| a != "--spp")
+        .nth(1)
+        .map(|v| v.parse().expect("--spp N"))
+        .unwrap_or(64);
 
     let cornell = scene::load_str(
         facade::cli::EMBEDDED_SCENE,
@@ -52,7 +58,7 @@ fn main() {
     .unwrap();
     let prepared = Prepared::new(&cornell, None).unwrap();
     let settings = RenderSettings {
-        spp: 64,
+        spp,
         max_depth: -1,
         ..Default::default()
     };
@@ -73,7 +79,7 @@ fn main() {
     let wall = median(all.iter().map(|s| s.wall_seconds).collect());
     let s = &all[0];
     println!(
-        "cornell-box 256x256 64spp max_depth=-1, {} threads, median of {runs}:",
+        "cornell-box 256x256 {spp}spp max_depth=-1, {} threads, median of {runs}:",
         s.threads
     );
     println!(

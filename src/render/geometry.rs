@@ -11,7 +11,6 @@ use crate::scene::Scene;
 use glam::{DVec3, Vec3A};
 use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
-use obvhs::ray::Ray;
 use obvhs::triangle::Triangle;
 use std::time::{Duration, Instant};
 
@@ -291,7 +290,7 @@ impl Geometry {
         if self.tris.len() == 0 {
             return None;
         }
-        let ray = Ray::new(origin, dir, tmin, tmax);
+        let ray = super::traversal::ray(origin, dir, tmin, tmax);
         let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from)?;
         let (t, slot, b1, b2) = (h.t, h.slot as usize, h.b1, h.b2);
         let prim = self.bvh.primitive_indices[slot];
@@ -317,7 +316,7 @@ impl Geometry {
         if self.tris.len() == 0 {
             return false;
         }
-        let ray = Ray::new(origin, dir, 0.0, tmax);
+        let ray = super::traversal::ray(origin, dir, 0.0, tmax);
         super::traversal::occluded(&self.bvh, &self.tris, &ray, from)
     }
 }

@@ -1,24 +1,129 @@
 //! Ray queries over an obvhs CWBVH: closest hit, and an early-exit occlusion test (the
-//! semantics of obvhs' `ray_traverse` and `ray_traverse_miss`), run through obvhs' own
-//! `traverse!` loop with two kernels of ours plugged in.
+//! semantics of obvhs' `ray_traverse` and `ray_traverse_miss`). The BVH, its node
+//! layout and child order are obvhs'; the traversal loop is obvhs' `traverse!` loop
+//! (Ylitie et al. 2017's ordered traversal) written out here with our kernels in it.
 //!
-//! Why not call obvhs' functions directly: profiling the Cornell box showed half the
-//! render time in them, most of it converting each node's 8-bit child boxes to floats
-//! four at a time, looping over the hit children bit by bit, and testing triangles one
-//! at a time through a closure. Here, with AVX2, all eight children of a node are tested
-//! at once and their hit bits gathered without a branch, and the triangles of a node's
-//! hit leaves (consecutive BVH slots) are tested eight at a time from a
-//! structure-of-arrays copy. Node layout, child order and the stack are obvhs'.
+//! Why not call obvhs' functions: profiling the Cornell box put half the render time in
+//! them: per-byte decoding of each node's child boxes four at a time, a bit-by-bit loop
+//! over hit children, one triangle per closure call, and a 32-entry stack zeroed for
+//! every ray. Here, with AVX2, all eight children of a node are tested at once and their
+//! hit bits gathered without a branch, the triangles of a node's hit leaves (consecutive
+//! BVH slots) are tested eight at a time from a structure-of-arrays copy, and the stack
+//! is left uninitialised (only pushed entries are read) with the loop state in registers.
 //!
 //! The triangle test is Moller-Trumbore in obvhs' `RtTriangle` form (same edges and
 //! normal, so the same barycentrics); the hit's barycentrics come out of it, so the caller
 //! doesn't recompute them. Without AVX2 (a build for an older CPU) the same arithmetic
 //! runs one lane at a time and nodes go through obvhs' own SSE test.
 
-use glam::{UVec2, Vec3A};
+use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::node::CwBvhNode;
 use obvhs::ray::Ray;
+
+/// A ray for the queries below; `inv_direction` as obvhs' `Ray::new` makes it (components
+/// within f32::EPSILON of zero get +-1/EPSILON, so boxes never see inf * 0), in one
+/// vector division instead of three scalar ones.
+#[inline(always)]
+pub fn ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
+    let tiny = direction.abs().cmple(Vec3A::splat(f32::EPSILON));
+    let inv_direction = Vec3A::select(
+        tiny,
+        Vec3A::splat(1.0 / f32::EPSILON).copysign(direction),
+        Vec3A::ONE / direction,
+    );
+    Ray {
+        origin,
+        direction,
+        inv_direction,
+        tmin,
+        tmax,
+    }
+}
+
+/// obvhs' ray octant code (`ray_get_octant_inv4`): a byte per child slot, 4/2/1 for
+/// x/y/z not negative; it mirrors child slots so near children come first.
+#[inline(always)]
+fn octant_inv4(direction: Vec3A) -> u32 {
+    const OCTANT: [u32; 8] = {
+        let mut t = [0u32; 8];
+        let mut m = 0;
+        while m < 8 {
+            let x = if m & 1 == 0 { 4 } else { 0 };
+            let y = if m & 2 == 0 { 2 } else { 0 };
+            let z = if m & 4 == 0 { 1 } else { 0 };
+            t[m] = (x | y | z) * 0x01010101;
+            m += 1;
+        }
+        t
+    };
+    OCTANT[direction.cmplt(Vec3A::ZERO).bitmask() as usize]
+}
+
+/// What a visit to a node's triangles decided.
+enum Visit {
+    /// Go on, with this (possibly shortened) end of the ray.
+    Continue(f32),
+    Stop,
+}
+
+/// Walks the nodes the ray [ray.tmin, tmax] enters, nearest children first, and hands
+/// each node's hit-leaf triangles to `triangles(base_slot, mask, tmax)`: the slots
+/// `base_slot + i` for the set bits i of `mask`.
+///
+/// A group is (base index, bits): for nodes, the child base and the hit inner children
+/// in bits 24..32 (by priority) over the node's inner-child mask in bits 0..8; for
+/// triangles, the first slot and one bit per triangle.
+#[inline(always)]
+fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> Visit) {
+    const STACK: usize = 32;
+    if bvh.nodes.is_empty() {
+        return;
+    }
+    let oct_inv4 = octant_inv4(ray.direction);
+    let mut tmax = ray.tmax;
+    // Only entries below `depth` are ever read, and each was written by a push first.
+    let mut stack = [std::mem::MaybeUninit::<(u32, u32)>::uninit(); STACK];
+    let mut depth = 0usize;
+    let mut nodes: (u32, u32) = (0, 0x8000_0000);
+    loop {
+        let mut tris: (u32, u32) = (0, 0);
+        if nodes.1 & 0xff00_0000 != 0 {
+            let hits = nodes.1;
+            let child_bit = 31 - hits.leading_zeros();
+            nodes.1 &= !(1 << child_bit);
+            if nodes.1 & 0xff00_0000 != 0 {
+                // A BVH8 deep enough to overflow would be degenerate; obvhs clamps the
+                // same way.
+                stack[depth.min(STACK - 1)].write(nodes);
+                depth = (depth + 1).min(STACK);
+            }
+            let slot = (child_bit - 24) ^ (oct_inv4 & 0xff);
+            let inner_before = (hits & !(u32::MAX << slot)).count_ones();
+            let node = &bvh.nodes[(nodes.0 + inner_before) as usize];
+            let hitmask = node_hits(node, ray, tmax, oct_inv4);
+            nodes = (
+                node.child_base_idx,
+                (hitmask & 0xff00_0000) | node.imask as u32,
+            );
+            tris = (node.primitive_base_idx, hitmask & 0x00ff_ffff);
+        }
+        if tris.1 != 0 {
+            match triangles(tris.0, tris.1, tmax) {
+                Visit::Continue(t) => tmax = t,
+                Visit::Stop => return,
+            }
+        }
+        if nodes.1 & 0xff00_0000 == 0 {
+            if depth == 0 {
+                return;
+            }
+            depth -= 1;
+            // SAFETY: entries below the old depth were written by the push above.
+            nodes = unsafe { stack[depth].assume_init() };
+        }
+    }
+}
 
 /// Which children of `node` the ray segment [ray.tmin, tmax] enters, as obvhs' traversal
 /// wants them: bits 24..32 for inner children (by traversal priority), the leaves'
@@ -105,11 +210,20 @@ unsafe fn node_hits_avx2(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) 
         );
         let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_leave));
 
-        // Each child contributes child_bits << bit_index (bytes of two u64s, see obvhs'
-        // CwBvhNode::get_child_and_index_bits); empty slots have no bits.
-        let (child_bits, bit_index) = node.get_child_and_index_bits(oct_inv4);
-        let bits = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(child_bits as i64));
-        let index = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bit_index as i64));
+        // Each child contributes child_bits << bit_index, decoded from its meta byte as
+        // obvhs' CwBvhNode::get_child_and_index_bits does: inner children (meta 24..32)
+        // put one bit at 24 + their slot mirrored by the ray octant, leaves their
+        // unary triangle count at their triangle offset; empty slots (meta 0) nothing.
+        let meta =
+            _mm256_cvtepu8_epi32(_mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i));
+        let inner_bits = _mm256_set1_epi32(0b11000);
+        let inner = _mm256_cmpeq_epi32(_mm256_and_si256(meta, inner_bits), inner_bits);
+        let octant = _mm256_set1_epi32((oct_inv4 & 0xff) as i32);
+        let index = _mm256_and_si256(
+            _mm256_xor_si256(meta, _mm256_and_si256(inner, octant)),
+            _mm256_set1_epi32(0b11111),
+        );
+        let bits = _mm256_and_si256(_mm256_srli_epi32::<5>(meta), _mm256_set1_epi32(0b111));
         let mask = _mm256_and_si256(_mm256_sllv_epi32(bits, index), entered);
         let m = _mm_or_si128(
             _mm256_castsi256_si128(mask),
@@ -121,12 +235,14 @@ unsafe fn node_hits_avx2(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) 
     }
 }
 
-/// Triangles by BVH slot, one array per coordinate, padded so that eight slots can be
-/// loaded from any slot.
+/// Triangles by BVH slot in one allocation of twelve arrays (v0, e1 = v0 - v1,
+/// e2 = v2 - v0, ng = e1 x e2; x, y, z of each) at a fixed stride: one base pointer and
+/// one stride reach all twelve, which keeps the 8-wide test out of register spills.
+/// Each array is padded so that eight slots can be loaded from any slot.
 #[derive(Default)]
 pub struct Triangles {
-    /// v0, e1 = v0 - v1, e2 = v2 - v0, ng = e1 x e2; x, y, z of each.
-    lanes: [Vec<f32>; 12],
+    data: Vec<f32>,
+    stride: usize,
     len: usize,
 }
 
@@ -136,20 +252,18 @@ impl Triangles {
     /// `by_slot[i]` = the vertices of the triangle in BVH slot i.
     pub fn new(by_slot: impl ExactSizeIterator<Item = [Vec3A; 3]>) -> Triangles {
         let len = by_slot.len();
-        let mut lanes: [Vec<f32>; 12] = std::array::from_fn(|_| Vec::with_capacity(len + LANES));
-        for [a, b, c] in by_slot {
+        let stride = len + LANES;
+        let mut data = vec![0f32; 12 * stride];
+        for (i, [a, b, c]) in by_slot.enumerate() {
             let (e1, e2) = (a - b, c - a);
             let ng = e1.cross(e2);
             for (k, v) in [a, e1, e2, ng].into_iter().enumerate() {
                 for axis in 0..3 {
-                    lanes[k * 3 + axis].push(v[axis]);
+                    data[(k * 3 + axis) * stride + i] = v[axis];
                 }
             }
         }
-        for l in lanes.iter_mut() {
-            l.resize(len + LANES, 0.0);
-        }
-        Triangles { lanes, len }
+        Triangles { data, stride, len }
     }
 
     pub fn len(&self) -> usize {
@@ -157,7 +271,21 @@ impl Triangles {
     }
 
     pub fn memory_bytes(&self) -> usize {
-        self.lanes.iter().map(|l| l.len() * 4).sum()
+        self.data.len() * 4
+    }
+
+    /// Coordinate `k` (0..12, see the struct) of the triangle in `slot`.
+    #[inline(always)]
+    #[cfg_attr(
+        all(
+            target_arch = "x86_64",
+            target_feature = "avx2",
+            target_feature = "fma"
+        ),
+        allow(dead_code)
+    )]
+    fn get(&self, k: usize, slot: usize) -> f32 {
+        self.data[k * self.stride + slot]
     }
 }
 
@@ -220,7 +348,9 @@ fn test_window(
     // SAFETY: every array holds len + LANES floats and start < len, so eight floats from
     // `start` are in bounds; the cfg guarantees AVX2 and FMA.
     unsafe {
-        let ld = |k: usize| _mm256_loadu_ps(tris.lanes[k].as_ptr().add(start));
+        let base = tris.data.as_ptr().add(start);
+        let stride = tris.stride;
+        let ld = |k: usize| _mm256_loadu_ps(base.add(k * stride));
         let (ox, oy, oz) = (
             _mm256_set1_ps(ray.origin.x),
             _mm256_set1_ps(ray.origin.y),
@@ -276,28 +406,24 @@ fn test_window(
         if valid_bits == 0 {
             return None;
         }
-        // The nearest valid lane (on equal t the lowest slot).
-        let tv = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, valid);
-        let m = _mm256_min_ps(tv, _mm256_permute2f128_ps::<1>(tv, tv));
-        let m = _mm_min_ps(
-            _mm256_castps256_ps128(m),
-            _mm_permute_ps::<0b01_00_11_10>(_mm256_castps256_ps128(m)),
-        );
-        let m = _mm_min_ps(m, _mm_permute_ps::<0b10_11_00_01>(m));
-        let t_min = _mm_cvtss_f32(m);
-        let at_min = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(tv, _mm256_set1_ps(t_min)))
-            as u32
-            & valid_bits;
-        let lane = at_min.trailing_zeros() as usize;
-        let mut ua = [0f32; 8];
-        let mut va = [0f32; 8];
-        _mm256_storeu_ps(ua.as_mut_ptr(), u);
-        _mm256_storeu_ps(va.as_mut_ptr(), v);
+        // The nearest valid lane (on equal t the lowest slot); usually there is one.
+        let lane = if valid_bits & (valid_bits - 1) == 0 {
+            valid_bits.trailing_zeros()
+        } else {
+            let tv = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, valid);
+            let m = _mm256_min_ps(tv, _mm256_permute2f128_ps::<1>(tv, tv));
+            let m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
+            let m = _mm256_min_ps(m, _mm256_permute_ps::<0b10_11_00_01>(m));
+            let at_min = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(tv, m)) as u32;
+            (at_min & valid_bits).trailing_zeros()
+        };
+        let index = _mm256_set1_epi32(lane as i32);
+        let pick = |x: __m256| _mm256_cvtss_f32(_mm256_permutevar8x32_ps(x, index));
         Some(TriangleHit {
-            slot: (start + lane) as u32,
-            t: t_min,
-            b1: ua[lane],
-            b2: va[lane],
+            slot: (start as u32) + lane,
+            t: pick(t),
+            b1: pick(u),
+            b2: pick(v),
         })
     }
 }
@@ -321,7 +447,7 @@ fn test_window(
     while bits != 0 {
         let i = start + bits.trailing_zeros() as usize;
         bits &= bits - 1;
-        let l = |k: usize| tris.lanes[k][i];
+        let l = |k: usize| tris.get(k, i);
         let v3 = |k: usize| Vec3A::new(l(k), l(k + 1), l(k + 2));
         let (v0, e1, e2, ng) = (v3(0), v3(3), v3(6), v3(9));
         let c = v0 - ray.origin;
@@ -351,33 +477,19 @@ fn test_window(
 /// `skip`.
 #[inline]
 pub fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Option<TriangleHit> {
-    if bvh.nodes.is_empty() {
-        return None;
-    }
-    let mut tmax = ray.tmax;
     let mut best: Option<TriangleHit> = None;
-    let mut state = bvh.new_traversal(ray.direction);
-    let mut node;
-    obvhs::traverse!(
-        bvh,
-        node,
-        state,
-        node_hits(node, ray, tmax, state.oct_inv4),
-        {
-            // The loop hands out a node's triangles one at a time; take the whole group
-            // (the one handed out plus those still pending) and end its loop.
-            let base = state.primitive_group.x;
-            let mut group = state.primitive_group.y | 1 << (state.primitive_id - base);
-            state.primitive_group.y = 0;
-            if skip.wrapping_sub(base) < 32 {
-                group &= !(1 << (skip - base));
-            }
-            if let Some(h) = test_group(tris, ray, tmax, base, group, false) {
-                tmax = h.t;
-                best = Some(h);
-            }
+    traverse(bvh, ray, |base, mut group, tmax| {
+        if skip.wrapping_sub(base) < 32 {
+            group &= !(1 << (skip - base));
         }
-    );
+        match test_group(tris, ray, tmax, base, group, false) {
+            Some(h) => {
+                best = Some(h);
+                Visit::Continue(h.t)
+            }
+            None => Visit::Continue(tmax),
+        }
+    });
     best
 }
 
@@ -385,32 +497,18 @@ pub fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Optio
 /// [ray.tmin, ray.tmax]. Stops at the first blocker found.
 #[inline]
 pub fn occluded(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> bool {
-    if bvh.nodes.is_empty() {
-        return false;
-    }
-    let mut state = bvh.new_traversal(ray.direction);
-    let mut node;
     let mut blocked = false;
-    'search: {
-        obvhs::traverse!(
-            bvh,
-            node,
-            state,
-            node_hits(node, ray, ray.tmax, state.oct_inv4),
-            {
-                let base = state.primitive_group.x;
-                let mut group = state.primitive_group.y | 1 << (state.primitive_id - base);
-                state.primitive_group.y = 0;
-                if skip.wrapping_sub(base) < 32 {
-                    group &= !(1 << (skip - base));
-                }
-                if test_group(tris, ray, ray.tmax, base, group, true).is_some() {
-                    blocked = true;
-                    break 'search;
-                }
-            }
-        );
-    }
+    traverse(bvh, ray, |base, mut group, tmax| {
+        if skip.wrapping_sub(base) < 32 {
+            group &= !(1 << (skip - base));
+        }
+        if test_group(tris, ray, tmax, base, group, true).is_some() {
+            blocked = true;
+            Visit::Stop
+        } else {
+            Visit::Continue(tmax)
+        }
+    });
     blocked
 }
 
