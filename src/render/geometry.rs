@@ -73,6 +73,7 @@ const fn gamma(n: i32) -> f32 {
     (n as f32 * e) / (1.0 - n as f32 * e)
 }
 
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
 #[inline]
 fn next_float_up(v: f32) -> f32 {
     if v.is_infinite() && v > 0.0 {
@@ -83,6 +84,7 @@ fn next_float_up(v: f32) -> f32 {
     f32::from_bits(if v >= 0.0 { bits + 1 } else { bits - 1 })
 }
 
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
 #[inline]
 fn next_float_down(v: f32) -> f32 {
     if v.is_infinite() && v < 0.0 {
@@ -102,7 +104,51 @@ pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A 
     if w.dot(n) < 0.0 {
         offset = -offset;
     }
-    let mut po = p + offset;
+    round_away(p + offset, offset)
+}
+
+/// Each coordinate of `po` moved one float further in the direction of the same
+/// coordinate of `offset` (none where it is 0): pbrt-v4's NextFloatUp/Down after
+/// OffsetRayOrigin, so rounding in `p + offset` can't undo the offset.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn round_away(po: Vec3A, offset: Vec3A) -> Vec3A {
+    use std::arch::x86_64::*;
+    // Branchless: the offset's sign is random from bounce to bounce, and branching on it
+    // per axis was the renderer's most mispredicted code.
+    // SAFETY: SSE2 is part of x86_64.
+    unsafe {
+        let bits = _mm_castps_si128(po.into());
+        let off: __m128 = offset.into();
+        let zero = _mm_setzero_ps();
+        let up = _mm_castps_si128(_mm_cmpgt_ps(off, zero));
+        let down = _mm_castps_si128(_mm_cmplt_ps(off, zero));
+        // Away from zero (+1 on the bits) when the value's sign matches the direction,
+        // towards it (-1) otherwise; from +-0 to the smallest subnormal of the direction.
+        let negative = _mm_cmplt_epi32(bits, _mm_setzero_si128());
+        let step = _mm_or_si128(_mm_xor_si128(negative, down), _mm_set1_epi32(1));
+        let moved = _mm_add_epi32(bits, step);
+        let is_zero = _mm_cmpeq_epi32(
+            _mm_and_si128(bits, _mm_set1_epi32(i32::MAX)),
+            _mm_setzero_si128(),
+        );
+        let from_zero = _mm_or_si128(
+            _mm_and_si128(down, _mm_set1_epi32(i32::MIN)),
+            _mm_set1_epi32(1),
+        );
+        let moved = _mm_or_si128(
+            _mm_and_si128(is_zero, from_zero),
+            _mm_andnot_si128(is_zero, moved),
+        );
+        let any = _mm_or_si128(up, down);
+        let out = _mm_or_si128(_mm_and_si128(any, moved), _mm_andnot_si128(any, bits));
+        Vec3A::from(_mm_castsi128_ps(out))
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+#[inline]
+fn round_away(mut po: Vec3A, offset: Vec3A) -> Vec3A {
     for i in 0..3 {
         if offset[i] > 0.0 {
             po[i] = next_float_up(po[i]);
@@ -404,6 +450,43 @@ mod tests {
             }
         }
         assert!(hits > 1000, "only {hits} of 1200 aimed rays hit");
+    }
+
+    #[test]
+    fn rounding_away_steps_one_float_in_the_offsets_direction() {
+        let values = [
+            0.0f32,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-40,
+            -1e-40,
+            f32::MIN_POSITIVE,
+            3.5e6,
+            -7.25e-3,
+            f32::MAX / 2.0,
+        ];
+        for &v in &values {
+            for &o in &[1.0f32, -1.0, 0.0, -0.0] {
+                let got = round_away(Vec3A::splat(v), Vec3A::new(o, -o, 0.0));
+                let want = |o: f32| {
+                    if o > 0.0 {
+                        next_float_up(v)
+                    } else if o < 0.0 {
+                        next_float_down(v)
+                    } else {
+                        v
+                    }
+                };
+                for (axis, o) in [o, -o, 0.0].into_iter().enumerate() {
+                    assert_eq!(
+                        got[axis].to_bits(),
+                        want(o).to_bits(),
+                        "value {v:e}, offset {o}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -11,10 +11,10 @@
 
 use super::geometry::{Geometry, NO_INDEX, offset_ray_origin};
 use super::lights::{Lights, basis};
-use super::sampler::Rng;
+use super::sampler::{Rng, sin_cos_turns};
 use crate::scene::Material;
 use glam::Vec3A;
-use std::f32::consts::{FRAC_1_PI, PI};
+use std::f32::consts::FRAC_1_PI;
 
 /// Depth from which Russian roulette may end a path (Mitsuba's default rr_depth). As in
 /// Mitsuba 3's `path`, the depth counts surfaces already scattered from, and roulette
@@ -201,10 +201,10 @@ pub fn trace(
         // Cosine-weighted hemisphere sample: f cos / pdf = albedo.
         let (u1, u2) = (rng.next_f32(), rng.next_f32());
         let r = u1.sqrt();
-        let phi = 2.0 * PI * u2;
+        let (sin_phi, cos_phi) = sin_cos_turns(u2);
         let z = (1.0 - u1).max(0.0).sqrt();
         let (t, b) = basis(ns);
-        let wi = (t * (r * phi.cos()) + b * (r * phi.sin()) + ns * z).normalize();
+        let wi = (t * (r * cos_phi) + b * (r * sin_phi) + ns * z).normalize();
         bsdf_pdf = z * FRAC_1_PI;
         if bsdf_pdf <= 0.0 {
             break;

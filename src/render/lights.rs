@@ -5,6 +5,7 @@
 
 use super::distribution::{Distribution1D, Distribution2D};
 use super::geometry::{Geometry, NO_INDEX};
+use super::sampler::sin_cos_turns;
 use crate::scene::{Environment, Scene};
 use glam::{Mat3A, Vec3, Vec3A};
 use std::f32::consts::PI;
@@ -306,8 +307,8 @@ impl Lights {
             EnvLight::Constant(c) => {
                 let z = 1.0 - 2.0 * u1;
                 let r = (1.0 - z * z).max(0.0).sqrt();
-                let phi = 2.0 * PI * u2;
-                let wi = Vec3A::new(r * phi.cos(), r * phi.sin(), z);
+                let (sin_phi, cos_phi) = sin_cos_turns(u2);
+                let wi = Vec3A::new(r * cos_phi, r * sin_phi, z);
                 Some(LightSample {
                     wi,
                     dist: f32::INFINITY,
@@ -340,9 +341,8 @@ impl Lights {
         let one_minus_cos = u1 * s.one_minus_cos_max;
         let cos_theta = 1.0 - one_minus_cos;
         let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
-        let phi = 2.0 * PI * u2;
-        let wi = (s.dir * cos_theta
-            + (s.tangent * phi.cos() + s.bitangent * phi.sin()) * sin_theta)
+        let (sin_phi, cos_phi) = sin_cos_turns(u2);
+        let wi = (s.dir * cos_theta + (s.tangent * cos_phi + s.bitangent * sin_phi) * sin_theta)
             .normalize();
         LightSample {
             wi,

@@ -235,14 +235,13 @@ unsafe fn node_hits_avx2(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) 
     }
 }
 
-/// Triangles by BVH slot in one allocation of twelve arrays (v0, e1 = v0 - v1,
-/// e2 = v2 - v0, ng = e1 x e2; x, y, z of each) at a fixed stride: one base pointer and
-/// one stride reach all twelve, which keeps the 8-wide test out of register spills.
-/// Each array is padded so that eight slots can be loaded from any slot.
+/// Triangles by BVH slot, in blocks of eight consecutive slots; a block holds twelve
+/// arrays of eight floats (v0, e1 = v0 - v1, e2 = v2 - v0, ng = e1 x e2; x, y, z of
+/// each), so every coordinate of a block is at a constant offset and one pointer reaches
+/// them all (a stride kept in a register made the 8-wide test spill).
 #[derive(Default)]
 pub struct Triangles {
-    data: Vec<f32>,
-    stride: usize,
+    blocks: Vec<[[f32; LANES]; 12]>,
     len: usize,
 }
 
@@ -252,18 +251,17 @@ impl Triangles {
     /// `by_slot[i]` = the vertices of the triangle in BVH slot i.
     pub fn new(by_slot: impl ExactSizeIterator<Item = [Vec3A; 3]>) -> Triangles {
         let len = by_slot.len();
-        let stride = len + LANES;
-        let mut data = vec![0f32; 12 * stride];
+        let mut blocks = vec![[[0f32; LANES]; 12]; len.div_ceil(LANES)];
         for (i, [a, b, c]) in by_slot.enumerate() {
             let (e1, e2) = (a - b, c - a);
             let ng = e1.cross(e2);
             for (k, v) in [a, e1, e2, ng].into_iter().enumerate() {
                 for axis in 0..3 {
-                    data[(k * 3 + axis) * stride + i] = v[axis];
+                    blocks[i / LANES][k * 3 + axis][i % LANES] = v[axis];
                 }
             }
         }
-        Triangles { data, stride, len }
+        Triangles { blocks, len }
     }
 
     pub fn len(&self) -> usize {
@@ -271,21 +269,7 @@ impl Triangles {
     }
 
     pub fn memory_bytes(&self) -> usize {
-        self.data.len() * 4
-    }
-
-    /// Coordinate `k` (0..12, see the struct) of the triangle in `slot`.
-    #[inline(always)]
-    #[cfg_attr(
-        all(
-            target_arch = "x86_64",
-            target_feature = "avx2",
-            target_feature = "fma"
-        ),
-        allow(dead_code)
-    )]
-    fn get(&self, k: usize, slot: usize) -> f32 {
-        self.data[k * self.stride + slot]
+        self.blocks.len() * std::mem::size_of::<[[f32; LANES]; 12]>()
     }
 }
 
@@ -308,49 +292,52 @@ fn test_group(
     ray: &Ray,
     tmax: f32,
     base: u32,
-    mut mask: u32,
+    mask: u32,
     stop_at_any: bool,
 ) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     let mut limit = tmax;
-    while mask != 0 {
-        let first = mask.trailing_zeros();
-        let window = (mask >> first) & 0xff;
-        mask &= !(0xffu32 << first);
-        if let Some(h) = test_window(tris, ray, limit, (base + first) as usize, window) {
+    // The group's slots, re-based on the block holding `base`.
+    let mut lanes = (mask as u64) << (base as usize % LANES);
+    let mut block = base as usize / LANES;
+    while lanes != 0 {
+        let in_block = (lanes & 0xff) as u32;
+        if in_block != 0
+            && let Some(h) = test_block(tris, ray, limit, block, in_block)
+        {
             limit = h.t;
             best = Some(h);
             if stop_at_any {
                 break;
             }
         }
+        lanes >>= LANES;
+        block += 1;
     }
     best
 }
 
-/// The nearest hit in [ray.tmin, tmax] among slots `start + i`, i the set bits of the
-/// 8-bit `lanes`.
+/// The nearest hit in [ray.tmin, tmax] among the slots of `block` whose bits are set in
+/// the 8-bit `lanes`.
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
     target_feature = "fma"
 ))]
 #[inline(always)]
-fn test_window(
+fn test_block(
     tris: &Triangles,
     ray: &Ray,
     tmax: f32,
-    start: usize,
+    block: usize,
     lanes: u32,
 ) -> Option<TriangleHit> {
     use std::arch::x86_64::*;
-    debug_assert!(start < tris.len());
-    // SAFETY: every array holds len + LANES floats and start < len, so eight floats from
-    // `start` are in bounds; the cfg guarantees AVX2 and FMA.
+    let b = &tris.blocks[block];
+    // SAFETY: the cfg guarantees AVX2 and FMA; loads read whole arrays of the block.
     unsafe {
-        let base = tris.data.as_ptr().add(start);
-        let stride = tris.stride;
-        let ld = |k: usize| _mm256_loadu_ps(base.add(k * stride));
+        let ld = |k: usize| _mm256_loadu_ps(b[k].as_ptr());
+        let start = block * LANES;
         let (ox, oy, oz) = (
             _mm256_set1_ps(ray.origin.x),
             _mm256_set1_ps(ray.origin.y),
@@ -435,19 +422,20 @@ fn test_window(
     target_feature = "fma"
 )))]
 #[inline(always)]
-fn test_window(
+fn test_block(
     tris: &Triangles,
     ray: &Ray,
     tmax: f32,
-    start: usize,
+    block: usize,
     lanes: u32,
 ) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     let mut bits = lanes;
     while bits != 0 {
-        let i = start + bits.trailing_zeros() as usize;
+        let lane = bits.trailing_zeros() as usize;
+        let i = block * LANES + lane;
         bits &= bits - 1;
-        let l = |k: usize| tris.get(k, i);
+        let l = |k: usize| tris.blocks[block][k][lane];
         let v3 = |k: usize| Vec3A::new(l(k), l(k + 1), l(k + 2));
         let (v0, e1, e2, ng) = (v3(0), v3(3), v3(6), v3(9));
         let c = v0 - ray.origin;
