@@ -77,13 +77,15 @@ fn main() {
     let sps = median(all.iter().map(|s| s.samples_per_second()).collect());
     let rps = median(all.iter().map(|s| s.rays_per_second()).collect());
     let wall = median(all.iter().map(|s| s.wall_seconds).collect());
+    // Below the thread count when threads wait (load imbalance, or a busy machine).
+    let busy = median(all.iter().map(|s| s.cpu_seconds / s.wall_seconds).collect());
     let s = &all[0];
     println!(
         "cornell-box 256x256 {spp}spp max_depth=-1, {} threads, median of {runs}:",
         s.threads
     );
     println!(
-        "  wall {wall:.3} s, {:.3} M samples/s, {:.2} M rays/s ({:.2} rays/sample)",
+        "  wall {wall:.3} s (busy threads {busy:.2}), {:.3} M samples/s, {:.2} M rays/s ({:.2} rays/sample)",
         sps / 1e6,
         rps / 1e6,
         s.total_rays() as f64 / s.samples as f64

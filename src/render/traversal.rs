@@ -60,6 +60,36 @@ fn octant_inv4(direction: Vec3A) -> u32 {
     OCTANT[direction.cmplt(Vec3A::ZERO).bitmask() as usize]
 }
 
+/// Byte offsets in a CwBvhNode of the child planes a ray meets first and last on each
+/// axis (x near, x far, y near, ...): the min planes unless the ray runs backwards. Chosen
+/// once per ray, so the node test has no branch on the direction.
+struct Planes([usize; 6]);
+
+impl Planes {
+    #[inline(always)]
+    fn new(d: Vec3A) -> Planes {
+        use std::mem::offset_of;
+        let pick =
+            |negative: bool, lo: usize, hi: usize| if negative { (hi, lo) } else { (lo, hi) };
+        let (nx, fx) = pick(
+            d.x < 0.0,
+            offset_of!(CwBvhNode, child_min_x),
+            offset_of!(CwBvhNode, child_max_x),
+        );
+        let (ny, fy) = pick(
+            d.y < 0.0,
+            offset_of!(CwBvhNode, child_min_y),
+            offset_of!(CwBvhNode, child_max_y),
+        );
+        let (nz, fz) = pick(
+            d.z < 0.0,
+            offset_of!(CwBvhNode, child_min_z),
+            offset_of!(CwBvhNode, child_max_z),
+        );
+        Planes([nx, fx, ny, fy, nz, fz])
+    }
+}
+
 /// What a visit to a node's triangles decided.
 enum Visit {
     /// Go on, with this (possibly shortened) end of the ray.
@@ -81,6 +111,7 @@ fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
         return;
     }
     let oct_inv4 = octant_inv4(ray.direction);
+    let planes = Planes::new(ray.direction);
     let mut tmax = ray.tmax;
     // Only entries below `depth` are ever read, and each was written by a push first.
     let mut stack = [std::mem::MaybeUninit::<(u32, u32)>::uninit(); STACK];
@@ -101,7 +132,7 @@ fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
             let slot = (child_bit - 24) ^ (oct_inv4 & 0xff);
             let inner_before = (hits & !(u32::MAX << slot)).count_ones();
             let node = &bvh.nodes[(nodes.0 + inner_before) as usize];
-            let hitmask = node_hits(node, ray, tmax, oct_inv4);
+            let hitmask = node_hits(node, ray, &planes, tmax, oct_inv4);
             nodes = (
                 node.child_base_idx,
                 (hitmask & 0xff00_0000) | node.imask as u32,
@@ -129,7 +160,7 @@ fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
 /// wants them: bits 24..32 for inner children (by traversal priority), the leaves'
 /// triangles in bits 0..24.
 #[inline(always)]
-fn node_hits(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) -> u32 {
+fn node_hits(node: &CwBvhNode, ray: &Ray, planes: &Planes, tmax: f32, oct_inv4: u32) -> u32 {
     #[cfg(all(
         target_arch = "x86_64",
         target_feature = "avx2",
@@ -138,7 +169,7 @@ fn node_hits(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) -> u32 {
     {
         // SAFETY: the cfg guarantees the instructions exist; loads read the node's own
         // 8-byte arrays.
-        unsafe { node_hits_avx2(node, ray, tmax, oct_inv4) }
+        unsafe { node_hits_avx2(node, ray, planes, tmax, oct_inv4) }
     }
     #[cfg(not(all(
         target_arch = "x86_64",
@@ -146,6 +177,7 @@ fn node_hits(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) -> u32 {
         target_feature = "fma"
     )))]
     {
+        let _ = planes;
         let clipped = Ray { tmax, ..*ray };
         node.intersect_ray(&clipped, oct_inv4)
     }
@@ -157,49 +189,36 @@ fn node_hits(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) -> u32 {
     target_feature = "fma"
 ))]
 #[inline(always)]
-unsafe fn node_hits_avx2(node: &CwBvhNode, ray: &Ray, tmax: f32, oct_inv4: u32) -> u32 {
+unsafe fn node_hits_avx2(
+    node: &CwBvhNode,
+    ray: &Ray,
+    planes: &Planes,
+    tmax: f32,
+    oct_inv4: u32,
+) -> u32 {
     use std::arch::x86_64::*;
     // Children's boxes are 8-bit offsets on a grid of power-of-two spacing from node.p:
     // transform the ray into grid units once instead of decoding every box.
     let scale = node.compute_extent() * ray.inv_direction;
     let offset = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
     unsafe {
-        let load = |q: &[u8; 8]| {
+        let bytes = node as *const CwBvhNode as *const u8;
+        let load = |at: usize| {
             _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
-                q.as_ptr() as *const __m128i
+                bytes.add(at) as *const __m128i
             )))
         };
-        // The near plane of each slab is the min plane unless the ray runs backwards.
-        let slab = |lo: &[u8; 8], hi: &[u8; 8], negative: bool, s: f32, o: f32| {
-            let (near, far) = if negative { (hi, lo) } else { (lo, hi) };
+        let slab = |near: usize, far: usize, s: f32, o: f32| {
             let (s, o) = (_mm256_set1_ps(s), _mm256_set1_ps(o));
             (
                 _mm256_fmadd_ps(load(near), s, o),
                 _mm256_fmadd_ps(load(far), s, o),
             )
         };
-        let d = ray.direction;
-        let (nx, fx) = slab(
-            &node.child_min_x,
-            &node.child_max_x,
-            d.x < 0.0,
-            scale.x,
-            offset.x,
-        );
-        let (ny, fy) = slab(
-            &node.child_min_y,
-            &node.child_max_y,
-            d.y < 0.0,
-            scale.y,
-            offset.y,
-        );
-        let (nz, fz) = slab(
-            &node.child_min_z,
-            &node.child_max_z,
-            d.z < 0.0,
-            scale.z,
-            offset.z,
-        );
+        let [near_x, far_x, near_y, far_y, near_z, far_z] = planes.0;
+        let (nx, fx) = slab(near_x, far_x, scale.x, offset.x);
+        let (ny, fy) = slab(near_y, far_y, scale.y, offset.y);
+        let (nz, fz) = slab(near_z, far_z, scale.z, offset.z);
         let t_enter = _mm256_max_ps(
             _mm256_max_ps(nx, ny),
             _mm256_max_ps(nz, _mm256_set1_ps(ray.tmin)),
