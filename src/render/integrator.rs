@@ -87,6 +87,26 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     }
 }
 
+/// A direction about unit `n` with density cos / pi (solid angle), and that density.
+#[inline]
+fn cosine_hemisphere(n: Vec3A, u1: f32, u2: f32) -> (Vec3A, f32) {
+    let r = u1.sqrt();
+    let (sin_phi, cos_phi) = sin_cos_turns(u2);
+    let z = (1.0 - u1).max(0.0).sqrt();
+    let (t, b) = basis(n);
+    // Unit to a few float roundings already (an orthonormal frame, r^2 + z^2 = 1,
+    // sin^2 + cos^2 = 1 to rounding): normalising cost 1-2% of the render.
+    (t * (r * cos_phi) + b * (r * sin_phi) + n * z, z * FRAC_1_PI)
+}
+
+/// The power-heuristic weight of a light sample divided by its pdf, p / (p^2 + q^2): one
+/// division, and finite however small or large p is.
+#[inline]
+fn weight_over_pdf(p: f32, q: f32) -> f32 {
+    let d = p * p + q * q;
+    if d.is_finite() { p / d } else { 1.0 / p }
+}
+
 pub fn trace(
     view: &SceneView,
     rng: &mut Rng,
@@ -192,20 +212,14 @@ pub fn trace(
                 rays.shadow += 1;
                 if !g.occluded_from(o, ls.wi, t_max, hit.slot) {
                     let f_cos = albedo * (cos * FRAC_1_PI);
-                    let w = power_heuristic(ls.pdf, cos * FRAC_1_PI);
-                    radiance += beta * f_cos * ls.li * (w / ls.pdf);
+                    radiance += beta * f_cos * ls.li * weight_over_pdf(ls.pdf, cos * FRAC_1_PI);
                 }
             }
         }
 
         // Cosine-weighted hemisphere sample: f cos / pdf = albedo.
-        let (u1, u2) = (rng.next_f32(), rng.next_f32());
-        let r = u1.sqrt();
-        let (sin_phi, cos_phi) = sin_cos_turns(u2);
-        let z = (1.0 - u1).max(0.0).sqrt();
-        let (t, b) = basis(ns);
-        let wi = (t * (r * cos_phi) + b * (r * sin_phi) + ns * z).normalize();
-        bsdf_pdf = z * FRAC_1_PI;
+        let (wi, pdf) = cosine_hemisphere(ns, rng.next_f32(), rng.next_f32());
+        bsdf_pdf = pdf;
         if bsdf_pdf <= 0.0 {
             break;
         }
@@ -231,4 +245,38 @@ pub fn trace(
     }
     first.radiance = radiance;
     first
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Unit directions (no normalising), in n's hemisphere, with E[cos] = 2/3 as the
+    /// density cos / pi gives, about normals of every orientation.
+    #[test]
+    fn cosine_hemisphere_samples_are_unit_and_cosine_distributed() {
+        let mut rng = Rng::for_sample(1, 1, 1, 1);
+        for n in [
+            Vec3A::Z,
+            -Vec3A::Z,
+            Vec3A::X,
+            Vec3A::new(0.3, -0.5, 0.8).normalize(),
+            Vec3A::new(-1e-4, 1.0, 1e-4).normalize(),
+        ] {
+            let count = 200_000;
+            let mut mean_cos = 0f64;
+            for _ in 0..count {
+                let (w, pdf) = cosine_hemisphere(n, rng.next_f32(), rng.next_f32());
+                assert!((w.length() - 1.0).abs() < 1e-6, "|w| = {}", w.length());
+                let cos = w.dot(n);
+                assert!(cos >= -1e-6 && (pdf - cos.max(0.0) * FRAC_1_PI).abs() < 1e-6);
+                mean_cos += cos as f64;
+            }
+            mean_cos /= count as f64;
+            assert!(
+                (mean_cos - 2.0 / 3.0).abs() < 3e-3,
+                "E[cos] {mean_cos} about {n}"
+            );
+        }
+    }
 }

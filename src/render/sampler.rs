@@ -50,9 +50,10 @@ impl Rng {
 }
 
 /// (sin, cos) of the angle 2 pi u, for u in [0, 1): the azimuth of a sampled direction.
-/// Reduced to an eighth of a turn and evaluated by Taylor polynomials (absolute error
-/// below 1e-6), with no call: libm's sincosf was 3.5% of the Cornell box's render time,
-/// and a direction only needs to be a unit vector to float precision after normalising.
+/// Reduced to an eighth of a turn and evaluated by Taylor polynomials whose truncation
+/// error (< 1e-10) is below f32 rounding, so the result is as accurate as libm's and
+/// sin^2 + cos^2 = 1 to rounding (callers rely on that to skip normalising), with no
+/// call: libm's sincosf was 3.5% of the Cornell box's render time.
 #[inline]
 pub fn sin_cos_turns(u: f32) -> (f32, f32) {
     let quarter = (u * 4.0).round();
@@ -61,8 +62,12 @@ pub fn sin_cos_turns(u: f32) -> (f32, f32) {
     let s = r
         * (1.0
             + r2 * (-1.0 / 6.0
-                + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
-    let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0))));
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0 + r2 * (-1.0 / 39_916_800.0))))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
     match quarter as i32 & 3 {
         0 => (s, c),
         1 => (c, -s),
@@ -113,7 +118,7 @@ mod tests {
 
     #[test]
     fn sin_cos_turns_matches_libm() {
-        let mut worst = 0f64;
+        let (mut worst, mut worst_norm) = (0f64, 0f64);
         for k in 0..=1_000_000u32 {
             let u = (k as f32 / 1_000_000.0).min(1.0 - f32::EPSILON);
             let (s, c) = sin_cos_turns(u);
