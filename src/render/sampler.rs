@@ -126,7 +126,10 @@ mod tests {
             worst = worst
                 .max((s as f64 - a.sin()).abs())
                 .max((c as f64 - a.cos()).abs());
+            worst_norm = worst_norm.max(((s as f64).hypot(c as f64) - 1.0).abs());
         }
-        assert!(worst < 1e-6, "worst error {worst}");
+        // A few f32 roundings (an ulp at 1 is 1.2e-7).
+        assert!(worst < 2.5e-7, "worst error {worst}");
+        assert!(worst_norm < 2.5e-7, "worst |(sin, cos)| - 1: {worst_norm}");
     }
 }
