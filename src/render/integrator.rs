@@ -198,12 +198,17 @@ pub fn trace(
         let albedo = view.albedo[info.material as usize];
         let ns = if front { n } else { -n };
 
+        // Both rays leaving here go to the side of `ns` (the light sample is used only
+        // above the surface, the hemisphere sample is about `ns`), so one offset origin
+        // serves both.
+        let leave = offset_ray_origin(hit.p, hit.p_error, ns, ns);
+
         // Next-event estimation.
         let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
         if let Some(ls) = lights.sample(g, view.facade, hit.p, u) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
-                let o = offset_ray_origin(hit.p, hit.p_error, ns, ls.wi);
+                let o = leave;
                 let t_max = if ls.dist.is_finite() {
                     ls.dist * (1.0 - 1e-4)
                 } else {
@@ -237,7 +242,7 @@ pub fn trace(
         }
         prev_p = hit.p;
         leaving = hit.slot;
-        origin = offset_ray_origin(hit.p, hit.p_error, ns, wi);
+        origin = leave;
         dir = wi;
         tmin = 0.0;
         tmax = f32::INFINITY;

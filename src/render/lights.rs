@@ -13,7 +13,8 @@ use std::f32::consts::PI;
 pub struct AreaLights {
     prims: Vec<u32>,
     emission: Vec<Vec3A>,
-    area: Vec<f32>,
+    /// Probability per unit area of a point on light k: pmf(k) / area(k).
+    area_density: Vec<f32>,
     dist: Distribution1D,
 }
 
@@ -107,11 +108,13 @@ impl Lights {
                     .zip(&area)
                     .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
                     .collect();
+                let dist = Distribution1D::new(power);
+                let area_density = (0..prims.len()).map(|k| dist.pmf(k) / area[k]).collect();
                 AreaLights {
                     prims,
                     emission,
-                    area,
-                    dist: Distribution1D::new(power),
+                    area_density,
+                    dist,
                 }
             })
         };
@@ -276,7 +279,7 @@ impl Lights {
         u1: f32,
         u2: f32,
     ) -> Option<LightSample> {
-        let (k, pmf, _) = a.dist.sample_discrete(u0);
+        let (k, _, _) = a.dist.sample_discrete(u0);
         let prim = a.prims[k];
         let [v0, v1, v2] = g.vertices(prim);
         let su = u1.sqrt();
@@ -293,7 +296,7 @@ impl Lights {
         if cos_light <= 0.0 {
             return None;
         }
-        let pdf = self.select_pdf * pmf / a.area[k] * d2 / cos_light;
+        let pdf = self.select_pdf * a.area_density[k] * d2 / cos_light;
         Some(LightSample {
             wi,
             dist,
@@ -364,7 +367,7 @@ impl Lights {
         if cos_light <= 0.0 {
             return 0.0;
         }
-        self.select_pdf * a.dist.pmf(k) / a.area[k] * d2 / cos_light
+        self.select_pdf * a.area_density[k] * d2 / cos_light
     }
 
     /// Emitted radiance of light `light` (index in the light list).
