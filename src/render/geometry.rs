@@ -322,7 +322,7 @@ impl Geometry {
 
     /// As [`Geometry::intersect`] for a ray leaving the triangle in BVH slot `from`
     /// ([`Hit::slot`]; NO_INDEX for none), which it can't hit:
-    /// the offset origin keeps it off the surface, but obvhs' Moller-Trumbore test has no
+    /// the offset origin keeps it off the surface, but the Moller-Trumbore test has no
     /// error bound on t, so at grazing angles it could report the triangle itself.
     #[inline]
     pub fn intersect_from(
@@ -356,7 +356,8 @@ impl Geometry {
     }
 
     /// Whether anything but the triangle in slot `from` blocks the segment from `origin` along `dir`
-    /// up to `tmax`. Uses obvhs' early exit (`ray_traverse_miss`), not a closest-hit search.
+    /// up to `tmax`. Stops at the first blocker (the semantics of obvhs' `ray_traverse_miss`),
+    /// not a closest-hit search.
     #[inline]
     pub fn occluded_from(&self, origin: Vec3A, dir: Vec3A, tmax: f32, from: u32) -> bool {
         if self.tris.len() == 0 {
