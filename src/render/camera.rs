@@ -10,8 +10,9 @@ pub struct CameraRays {
     forward: Vec3A,
     tan_x: f32,
     tan_y: f32,
-    width: f32,
-    height: f32,
+    /// 2 / width and 2 / height: film position to [-1, 1] without a division per ray.
+    two_over_width: f32,
+    two_over_height: f32,
     near: f32,
     far: f32,
     world_per_local: f32,
@@ -38,8 +39,8 @@ impl CameraRays {
             forward: Vec3A::from(c.forward.as_vec3()),
             tan_x: tan_x as f32,
             tan_y: tan_y as f32,
-            width: w as f32,
-            height: h as f32,
+            two_over_width: (2.0 / w) as f32,
+            two_over_height: (2.0 / h) as f32,
             near: (c.near * scale) as f32,
             far: (c.far * scale) as f32,
             world_per_local: (1.0 / scale) as f32,
@@ -51,11 +52,15 @@ impl CameraRays {
     /// along the view axis.
     #[inline]
     pub fn ray(&self, x: f32, y: f32) -> (Vec3A, f32, f32) {
-        let sx = (2.0 * x / self.width - 1.0) * self.tan_x;
-        let sy = (1.0 - 2.0 * y / self.height) * self.tan_y;
-        let d = (self.forward - self.left * sx + self.up * sy).normalize();
-        let cos = d.dot(self.forward);
-        (d, self.near / cos, self.far / cos)
+        let sx = (x * self.two_over_width - 1.0) * self.tan_x;
+        let sy = (1.0 - y * self.two_over_height) * self.tan_y;
+        let v = self.forward - self.left * sx + self.up * sy;
+        // |v| / (v . forward) = 1 / cos(angle to the view axis): one division for both
+        // clip distances and one for the unit direction.
+        let len = v.length();
+        let d = v * (1.0 / len);
+        let per_axis = len / v.dot(self.forward);
+        (d, self.near * per_axis, self.far * per_axis)
     }
 
     /// World distance along the view axis of a point at local `t` along unit direction `d`.
