@@ -68,12 +68,18 @@ pub fn sin_cos_turns(u: f32) -> (f32, f32) {
         + r2 * (-0.5
             + r2 * (1.0 / 24.0
                 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
-    match quarter as i32 & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // Rotate by the quarter turn without branching on it (it is random, and a match
+    // compiled to a jump table mispredicted three times in four): quarters 1 and 3 swap
+    // sin and cos, sin is negative in quarters 2 and 3, cos in 1 and 2.
+    let q = quarter as i32 as u32 & 3;
+    let swap = 0u32.wrapping_sub(q & 1);
+    let (sb, cb) = (s.to_bits(), c.to_bits());
+    let sin = (sb & !swap) | (cb & swap);
+    let cos = (cb & !swap) | (sb & swap);
+    (
+        f32::from_bits(sin ^ ((q & 2) << 30)),
+        f32::from_bits(cos ^ (((q + 1) & 2) << 30)),
+    )
 }
 
 #[cfg(test)]
