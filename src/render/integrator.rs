@@ -178,7 +178,7 @@ pub fn trace(
             let w = if bsdf_pdf.is_infinite() {
                 1.0
             } else {
-                power_heuristic(bsdf_pdf, lights.area_pdf(g, info.light, prev_p, hit.p))
+                power_heuristic(bsdf_pdf, lights.area_pdf(info.light, prev_p, hit.p))
             };
             radiance += beta * le * w;
         }
@@ -205,7 +205,7 @@ pub fn trace(
 
         // Next-event estimation.
         let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-        if let Some(ls) = lights.sample(g, view.facade, hit.p, u) {
+        if let Some(ls) = lights.sample(view.facade, hit.p, u) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
                 let o = leave;

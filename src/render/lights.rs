@@ -11,11 +11,17 @@ use glam::{Mat3A, Vec3, Vec3A};
 use std::f32::consts::PI;
 
 pub struct AreaLights {
-    prims: Vec<u32>,
-    emission: Vec<Vec3A>,
-    /// Probability per unit area of a point on light k: pmf(k) / area(k).
-    area_density: Vec<f32>,
+    /// By light index, what sampling and evaluating a light reads, in one place.
+    tris: Vec<LightTriangle>,
     dist: Distribution1D,
+}
+
+struct LightTriangle {
+    vertices: [Vec3A; 3],
+    normal: Vec3A,
+    emission: Vec3A,
+    /// Probability per unit area of a point on this light: pmf / area.
+    density: f32,
 }
 
 pub enum EnvLight {
@@ -109,13 +115,17 @@ impl Lights {
                     .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
                     .collect();
                 let dist = Distribution1D::new(power);
-                let area_density = (0..prims.len()).map(|k| dist.pmf(k) / area[k]).collect();
-                AreaLights {
-                    prims,
-                    emission,
-                    area_density,
-                    dist,
-                }
+                let tris = prims
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &prim)| LightTriangle {
+                        vertices: geometry.vertices(prim),
+                        normal: geometry.info[prim as usize].normal,
+                        emission: emission[k],
+                        density: dist.pmf(k) / area[k],
+                    })
+                    .collect();
+                AreaLights { tris, dist }
             })
         };
         let env = scene.environment.as_ref().and_then(|e| match e {
@@ -204,13 +214,7 @@ impl Lights {
     /// Samples a light as seen from `p` with three uniforms. `facade` is the Facade's
     /// geometry when the scene has one.
     #[inline]
-    pub fn sample(
-        &self,
-        geometry: &Geometry,
-        facade: Option<&Geometry>,
-        p: Vec3A,
-        u: [f32; 3],
-    ) -> Option<LightSample> {
+    pub fn sample(&self, facade: Option<&Geometry>, p: Vec3A, u: [f32; 3]) -> Option<LightSample> {
         if self.strategies == 0 {
             return None;
         }
@@ -219,7 +223,7 @@ impl Lights {
         let u_rest = (scaled - k as f32).min(1.0 - f32::EPSILON);
         if let Some(a) = &self.area {
             if k == 0 {
-                return self.sample_area(a, geometry, p, u_rest, u[1], u[2]);
+                return self.sample_area(a, p, u_rest, u[1], u[2]);
             }
             k -= 1;
         }
@@ -273,15 +277,14 @@ impl Lights {
     fn sample_area(
         &self,
         a: &AreaLights,
-        g: &Geometry,
         p: Vec3A,
         u0: f32,
         u1: f32,
         u2: f32,
     ) -> Option<LightSample> {
         let (k, _, _) = a.dist.sample_discrete(u0);
-        let prim = a.prims[k];
-        let [v0, v1, v2] = g.vertices(prim);
+        let light = &a.tris[k];
+        let [v0, v1, v2] = light.vertices;
         let su = u1.sqrt();
         let (b0, b1) = (1.0 - su, u2 * su);
         let q = v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1);
@@ -292,15 +295,15 @@ impl Lights {
         }
         let dist = d2.sqrt();
         let wi = d / dist;
-        let cos_light = -wi.dot(g.info[prim as usize].normal);
+        let cos_light = -wi.dot(light.normal);
         if cos_light <= 0.0 {
             return None;
         }
-        let pdf = self.select_pdf * a.area_density[k] * d2 / cos_light;
+        let pdf = self.select_pdf * light.density * d2 / cos_light;
         Some(LightSample {
             wi,
             dist,
-            li: a.emission[k],
+            li: light.emission,
             pdf,
         })
     }
@@ -358,16 +361,17 @@ impl Lights {
     /// Solid-angle pdf with which `sample` would have chosen the point `q` on area-light
     /// triangle `light` (its index in the light list), seen from `p`.
     #[inline]
-    pub fn area_pdf(&self, g: &Geometry, light: u32, p: Vec3A, q: Vec3A) -> f32 {
+    pub fn area_pdf(&self, light: u32, p: Vec3A, q: Vec3A) -> f32 {
         let Some(a) = &self.area else { return 0.0 };
         let k = light as usize;
         let d = q - p;
         let d2 = d.length_squared();
-        let cos_light = -(d / d2.sqrt()).dot(g.info[a.prims[k] as usize].normal);
+        let light = &a.tris[k];
+        let cos_light = -(d / d2.sqrt()).dot(light.normal);
         if cos_light <= 0.0 {
             return 0.0;
         }
-        self.select_pdf * a.area_density[k] * d2 / cos_light
+        self.select_pdf * light.density * d2 / cos_light
     }
 
     /// Emitted radiance of light `light` (index in the light list).
@@ -375,7 +379,7 @@ impl Lights {
     pub fn area_emission(&self, light: u32) -> Vec3A {
         self.area
             .as_ref()
-            .map_or(Vec3A::ZERO, |a| a.emission[light as usize])
+            .map_or(Vec3A::ZERO, |a| a.tris[light as usize].emission)
     }
 
     /// Radiance of the environment in direction `d`, and the pdf of sampling it.
