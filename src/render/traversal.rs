@@ -302,18 +302,22 @@ pub struct TriangleHit {
     pub b2: f32,
 }
 
-/// Tests the triangles in slots `base + i` for the set bits i of `mask` (i < 32);
-/// returns the nearest hit in [ray.tmin, tmax], or None. `stop_at_any`: return the first
-/// hit found (its t need not be the nearest).
+/// Tests the triangles in slots `base + i` for the set bits i of `mask` (i < 32), except
+/// the one in slot `skip`; returns the nearest hit in [ray.tmin, tmax], or None.
+/// `stop_at_any`: return the first hit found (its t need not be the nearest).
 #[inline(always)]
 fn test_group(
     tris: &Triangles,
     ray: &Ray,
     tmax: f32,
     base: u32,
-    mask: u32,
+    mut mask: u32,
+    skip: u32,
     stop_at_any: bool,
 ) -> Option<TriangleHit> {
+    if skip.wrapping_sub(base) < 32 {
+        mask &= !(1 << (skip - base));
+    }
     let mut best: Option<TriangleHit> = None;
     let mut limit = tmax;
     // The group's slots, re-based on the block holding `base`.
@@ -485,11 +489,8 @@ fn test_block(
 #[inline]
 pub fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
-    traverse(bvh, ray, |base, mut group, tmax| {
-        if skip.wrapping_sub(base) < 32 {
-            group &= !(1 << (skip - base));
-        }
-        match test_group(tris, ray, tmax, base, group, false) {
+    traverse(bvh, ray, |base, group, tmax| {
+        match test_group(tris, ray, tmax, base, group, skip, false) {
             Some(h) => {
                 best = Some(h);
                 Visit::Continue(h.t)
@@ -505,11 +506,8 @@ pub fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Optio
 #[inline]
 pub fn occluded(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> bool {
     let mut blocked = false;
-    traverse(bvh, ray, |base, mut group, tmax| {
-        if skip.wrapping_sub(base) < 32 {
-            group &= !(1 << (skip - base));
-        }
-        if test_group(tris, ray, tmax, base, group, true).is_some() {
+    traverse(bvh, ray, |base, group, tmax| {
+        if test_group(tris, ray, tmax, base, group, skip, true).is_some() {
             blocked = true;
             Visit::Stop
         } else {
