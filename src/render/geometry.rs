@@ -333,9 +333,6 @@ impl Geometry {
         tmax: f32,
         from: u32,
     ) -> Option<Hit> {
-        if self.tris.len() == 0 {
-            return None;
-        }
         let ray = super::traversal::ray(origin, dir, tmin, tmax);
         let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from)?;
         let (t, slot, b1, b2) = (h.t, h.slot as usize, h.b1, h.b2);
@@ -360,9 +357,6 @@ impl Geometry {
     /// not a closest-hit search.
     #[inline]
     pub fn occluded_from(&self, origin: Vec3A, dir: Vec3A, tmax: f32, from: u32) -> bool {
-        if self.tris.len() == 0 {
-            return false;
-        }
         let ray = super::traversal::ray(origin, dir, 0.0, tmax);
         super::traversal::occluded(&self.bvh, &self.tris, &ray, from)
     }

@@ -208,14 +208,13 @@ pub fn trace(
         if let Some(ls) = lights.sample(view.facade, hit.p, u) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
-                let o = leave;
                 let t_max = if ls.dist.is_finite() {
                     ls.dist * (1.0 - 1e-4)
                 } else {
                     f32::INFINITY
                 };
                 rays.shadow += 1;
-                if !g.occluded_from(o, ls.wi, t_max, hit.slot) {
+                if !g.occluded_from(leave, ls.wi, t_max, hit.slot) {
                     let f_cos = albedo * (cos * FRAC_1_PI);
                     radiance += beta * f_cos * ls.li * weight_over_pdf(ls.pdf, cos * FRAC_1_PI);
                 }

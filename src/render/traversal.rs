@@ -261,7 +261,6 @@ unsafe fn node_hits_avx2(
 #[derive(Default)]
 pub struct Triangles {
     blocks: Vec<[[f32; LANES]; 12]>,
-    len: usize,
 }
 
 const LANES: usize = 8;
@@ -280,11 +279,7 @@ impl Triangles {
                 }
             }
         }
-        Triangles { blocks, len }
-    }
-
-    pub fn len(&self) -> usize {
-        self.len
+        Triangles { blocks }
     }
 
     pub fn memory_bytes(&self) -> usize {
