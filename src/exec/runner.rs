@@ -422,32 +422,30 @@ pub fn run_plan(
                     }
                     progressed = true;
                     let key = plan.tasks[i].key;
-                    match cache.get(&key) {
-                        Lookup::Hit(m) => {
-                            let r = record(i, Status::Cached, false, 0, Some(&m), None);
-                            on_event(&Event::Cached {
-                                task: i,
-                                record: r.clone(),
-                            });
-                            records[i] = Some(r);
-                            state[i] = State::Done(Box::new(m));
-                            continue;
+                    // Reused as is, or (early cutoff) from an entry whose inputs had the
+                    // same content under another key.
+                    let cached = match cache.get(&key) {
+                        Lookup::Hit(m) => Some((m, false)),
+                        lookup => {
+                            if let Lookup::Corrupt(why) = lookup {
+                                on_event(&Event::Corrupt { task: i, why });
+                            }
+                            let up_manifests: Vec<&EntryManifest> = ups
+                                .iter()
+                                .map(|&u| match &state[u] {
+                                    State::Done(m) => m.as_ref(),
+                                    _ => unreachable!(),
+                                })
+                                .collect();
+                            let ck = content_key(&plan.tasks[i].hash, &up_manifests);
+                            cache
+                                .by_content(&ck)
+                                .and_then(|prev| cache.alias(&prev, &key, &plan.tasks[i].id).ok())
+                                .map(|m| (m, true))
                         }
-                        Lookup::Corrupt(why) => on_event(&Event::Corrupt { task: i, why }),
-                        Lookup::Miss => {}
-                    }
-                    let up_manifests: Vec<&EntryManifest> = ups
-                        .iter()
-                        .map(|&u| match &state[u] {
-                            State::Done(m) => m.as_ref(),
-                            _ => unreachable!(),
-                        })
-                        .collect();
-                    let ck = content_key(&plan.tasks[i].hash, &up_manifests);
-                    if let Some(prev) = cache.by_content(&ck)
-                        && let Ok(m) = cache.alias(&prev, &key, &plan.tasks[i].id)
-                    {
-                        let r = record(i, Status::Cached, true, 0, Some(&m), None);
+                    };
+                    if let Some((m, early_cutoff)) = cached {
+                        let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
                         on_event(&Event::Cached {
                             task: i,
                             record: r.clone(),
