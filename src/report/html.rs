@@ -187,19 +187,15 @@ pub fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
                 format!("{v:.1}%")
             }
         });
+        let [full, facade, projected_full, projected_facade, bias, noise] =
+            super::summary::shot_figures(m, "&ndash;");
         let _ = writeln!(
             s,
-            "<tr class=\"shot\"><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{:?}</td><td>{}</td><td>{:.3}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{savings}</td><td>{}</td><td>{}</td><td>{budget}</td></tr>",
+            "<tr class=\"shot\"><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{:?}</td><td>{}</td><td>{full}</td><td>{facade}</td><td>{projected_full}</td><td>{projected_facade}</td><td>{savings}</td><td>{bias}</td><td>{noise}</td><td>{budget}</td></tr>",
             esc(&sh.name),
             esc(sh.facade.as_deref().unwrap_or("none")),
             m.mode,
             m.frames,
-            m.cost_per_frame_full_core_s,
-            opt(m.cost_per_frame_facade_core_s, |v| format!("{v:.3}")),
-            m.projected_cost_full_core_s,
-            opt(m.projected_cost_facade_core_s, |v| format!("{v:.1}")),
-            opt(m.bias_relmse, |v| format!("{v:.2e}")),
-            opt(m.noise_relmse, |v| format!("{v:.2e}")),
         );
     }
     let _ = writeln!(s, "</tbody></table>");

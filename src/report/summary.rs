@@ -174,6 +174,20 @@ fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.map_or("-".into(), f)
 }
 
+/// A shot's figures as every report shows them, `missing` for an absent one: cost per
+/// frame full and with the Facade, projected cost full and with it, bias, noise.
+pub(super) fn shot_figures(m: &ShotMetrics, missing: &str) -> [String; 6] {
+    let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or(missing.to_string(), f);
+    [
+        format!("{:.3}", m.cost_per_frame_full_core_s),
+        opt(m.cost_per_frame_facade_core_s, &|v| format!("{v:.3}")),
+        format!("{:.1}", m.projected_cost_full_core_s),
+        opt(m.projected_cost_facade_core_s, &|v| format!("{v:.1}")),
+        opt(m.bias_relmse, &|v| format!("{v:.2e}")),
+        opt(m.noise_relmse, &|v| format!("{v:.2e}")),
+    ]
+}
+
 pub fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# {}\n", r.sequence);
@@ -210,20 +224,15 @@ pub fn markdown(r: &Report) -> String {
     );
     for sh in &r.shots {
         let m = &sh.metrics;
+        let [full, facade, projected_full, projected_facade, bias, noise] = shot_figures(m, "-");
         let _ = writeln!(
             s,
-            "| {} | {} | {:?} | {} | {:.3} | {} | {:.1} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {:?} | {} | {full} | {facade} | {projected_full} | {projected_facade} | {} | {bias} | {noise} | {} |",
             sh.name,
             sh.facade.as_deref().unwrap_or("none"),
             m.mode,
             m.frames,
-            m.cost_per_frame_full_core_s,
-            opt(m.cost_per_frame_facade_core_s, |v| format!("{v:.3}")),
-            m.projected_cost_full_core_s,
-            opt(m.projected_cost_facade_core_s, |v| format!("{v:.1}")),
             opt(m.savings_percent, |v| format!("{v:.1}%")),
-            opt(m.bias_relmse, |v| format!("{v:.2e}")),
-            opt(m.noise_relmse, |v| format!("{v:.2e}")),
             match m.within_budget {
                 Some(true) => format!("within {:.0e}", m.error_budget),
                 Some(false) => format!("**over** {:.0e}", m.error_budget),
