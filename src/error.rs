@@ -1,5 +1,13 @@
-//! Typed errors. Every error a user can cause by writing a bad file carries a [`FileLoc`]
-//! and maps to exit code 2; failures of the machine (a full disk, a worker crash) map to 1.
+//! The error vocabulary every layer shares: a place in a user's file ([`FileLoc`]), an
+//! input that is wrong there ([`InputError`]), an operation on a path that the system
+//! refused ([`IoError`]), and who is at fault ([`Culprit`]), which decides the exit code.
+//!
+//! Each subsystem has its own error enum built from these and from the errors of the
+//! layers below it, with the source chained (`scene`, `render`, `asset`, `facade`,
+//! `sequence`, `cache`, `exec`, `commands`). Only `cli` knows about flags: it maps a
+//! setting that failed its check to the flag that set it.
+//!
+//! `Error` below is the older catch-all, being replaced layer by layer.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -37,6 +45,110 @@ impl fmt::Display for FileLoc {
             (0, _) => write!(f, "{}", self.file.display()),
             (l, 0) => write!(f, "{}:{}", self.file.display(), l),
             (l, c) => write!(f, "{}:{}:{}", self.file.display(), l, c),
+        }
+    }
+}
+
+/// A user's input is wrong at a known place: exit code 2.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{loc}: {message}")]
+pub struct InputError {
+    pub loc: FileLoc,
+    pub message: String,
+    /// An excerpt of the source with a caret under the offending column.
+    pub snippet: Option<String>,
+}
+
+impl InputError {
+    pub fn new(loc: FileLoc, message: impl Into<String>) -> Self {
+        InputError {
+            loc,
+            message: message.into(),
+            snippet: None,
+        }
+    }
+
+    /// The full text for a terminal: the one-line message, then the snippet if any.
+    pub fn report(&self) -> String {
+        match &self.snippet {
+            Some(s) => format!("error: {self}\n{s}"),
+            None => format!("error: {self}"),
+        }
+    }
+}
+
+/// What was being done to a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IoOp {
+    Read,
+    Write,
+    Create,
+    Rename,
+    Remove,
+    List,
+    Lock,
+}
+
+impl fmt::Display for IoOp {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            IoOp::Read => "read",
+            IoOp::Write => "write",
+            IoOp::Create => "create",
+            IoOp::Rename => "rename",
+            IoOp::Remove => "remove",
+            IoOp::List => "list",
+            IoOp::Lock => "lock",
+        })
+    }
+}
+
+/// The system refused an operation on a path: exit code 1 (the machine's fault, unless
+/// the path is an input the user named, which its layer reports as an [`InputError`]).
+#[derive(Debug, thiserror::Error)]
+#[error("cannot {op} {}: {source}", path.display())]
+pub struct IoError {
+    pub op: IoOp,
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl IoError {
+    pub fn new(op: IoOp, path: &Path, source: std::io::Error) -> Self {
+        IoError {
+            op,
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// `.io(IoOp::Read, path)?` on any `std::io::Result`.
+pub trait IoContext<T> {
+    fn io(self, op: IoOp, path: &Path) -> std::result::Result<T, IoError>;
+}
+
+impl<T> IoContext<T> for std::io::Result<T> {
+    fn io(self, op: IoOp, path: &Path) -> std::result::Result<T, IoError> {
+        self.map_err(|e| IoError::new(op, path, e))
+    }
+}
+
+/// Who is at fault for an error, which decides the exit code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Culprit {
+    /// The input: a malformed or inconsistent file, a missing input, a bad flag (exit 2).
+    Input,
+    /// The machine or the program: I/O on outputs, a crashed task, a bug (exit 1).
+    Machine,
+}
+
+impl Culprit {
+    pub fn exit_code(self) -> i32 {
+        match self {
+            Culprit::Input => exit_code::BAD_INPUT,
+            Culprit::Machine => exit_code::FAILURE,
         }
     }
 }
@@ -119,10 +231,26 @@ impl Error {
     }
 }
 
+impl From<InputError> for Error {
+    fn from(e: InputError) -> Self {
+        Error::Input {
+            loc: e.loc,
+            message: e.message,
+            snippet: e.snippet,
+        }
+    }
+}
+
+impl From<IoError> for Error {
+    fn from(e: IoError) -> Self {
+        Error::Internal(e.to_string())
+    }
+}
+
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// Turns a serde-saphyr error into an [`Error::Input`] that names `file`.
-pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> Error {
+/// Turns a serde-saphyr error into an [`InputError`] that names `file`.
+pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> InputError {
     let (line, column) = err
         .location()
         .map(|l| (l.line(), l.column()))
@@ -134,7 +262,7 @@ pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> Error {
         err.render_with_options(serde_saphyr::render_options! { source_name: Some(&name) });
     // The first rendered line repeats the message; keep only the excerpt below it.
     let snippet: String = rendered.lines().skip(1).collect::<Vec<_>>().join("\n");
-    Error::Input {
+    InputError {
         loc: FileLoc::new(file, line, column),
         message,
         snippet: (!snippet.trim().is_empty()).then_some(snippet),

@@ -1,0 +1,398 @@
+//! The settings a user chooses, one type per concept, checked once where they are parsed
+//! (a flag, a sequence key, a task's parameters) and trusted everywhere after.
+//!
+//! Nothing here knows how a setting was written: a failed check is a [`SettingError`]
+//! naming the [`Setting`], and the caller says where it came from (`cli` names the flag,
+//! the sequence loader points at the YAML key).
+
+use glam::DVec3;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::fmt;
+use std::num::NonZeroU32;
+
+/// Samples per pixel: at least one, by construction.
+pub type Spp = NonZeroU32;
+
+/// Which setting a check refers to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setting {
+    CapturePoint,
+    Resolution,
+    Tiles,
+    Spp,
+    MaxDepth,
+    Mesh,
+    SkyDistance,
+}
+
+impl Setting {
+    /// The name a person reads in a message ("face resolution").
+    pub fn describe(self) -> &'static str {
+        match self {
+            Setting::CapturePoint => "capture point",
+            Setting::Resolution => "face resolution",
+            Setting::Tiles => "tiles per face side",
+            Setting::Spp => "samples per pixel",
+            Setting::MaxDepth => "max depth",
+            Setting::Mesh => "mesh",
+            Setting::SkyDistance => "sky distance",
+        }
+    }
+}
+
+/// A setting's value is not allowed; `message` says what was expected and what was found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct SettingError {
+    pub setting: Setting,
+    pub message: String,
+}
+
+impl SettingError {
+    pub fn new(setting: Setting, message: impl Into<String>) -> Self {
+        SettingError {
+            setting,
+            message: message.into(),
+        }
+    }
+}
+
+/// Path length with Mitsuba's meaning of `max_depth`: the number of path segments, so 1
+/// shows emitters only and 2 adds direct light. Written -1 for unbounded (as Mitsuba).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum MaxDepth {
+    #[default]
+    Unbounded,
+    Segments(NonZeroU32),
+}
+
+impl MaxDepth {
+    /// From Mitsuba's integer: -1 or at least 1.
+    pub fn from_mitsuba(d: i64) -> Result<MaxDepth, SettingError> {
+        match d {
+            -1 => Ok(MaxDepth::Unbounded),
+            d if d >= 1 && d <= u32::MAX as i64 => Ok(MaxDepth::Segments(
+                NonZeroU32::new(d as u32).expect("d >= 1"),
+            )),
+            d => Err(SettingError::new(
+                Setting::MaxDepth,
+                format!("expected -1 (unbounded) or at least 1, found {d}"),
+            )),
+        }
+    }
+
+    /// Mitsuba's integer: -1 for unbounded.
+    pub fn to_mitsuba(self) -> i64 {
+        match self {
+            MaxDepth::Unbounded => -1,
+            MaxDepth::Segments(n) => n.get() as i64,
+        }
+    }
+
+    /// Whether a path that has `segments` segments may add another.
+    #[inline]
+    pub fn allows_more_than(self, segments: u32) -> bool {
+        match self {
+            MaxDepth::Unbounded => true,
+            MaxDepth::Segments(n) => segments < n.get(),
+        }
+    }
+}
+
+impl fmt::Display for MaxDepth {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.to_mitsuba())
+    }
+}
+
+impl std::str::FromStr for MaxDepth {
+    type Err = SettingError;
+    fn from_str(s: &str) -> Result<Self, SettingError> {
+        let d: i64 = s.trim().parse().map_err(|_| {
+            SettingError::new(
+                Setting::MaxDepth,
+                format!("expected -1 (unbounded) or at least 1, found `{s}`"),
+            )
+        })?;
+        MaxDepth::from_mitsuba(d)
+    }
+}
+
+impl Serialize for MaxDepth {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_i64(self.to_mitsuba())
+    }
+}
+
+impl<'de> Deserialize<'de> for MaxDepth {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        MaxDepth::from_mitsuba(i64::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
+/// How a face is meshed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MeshMode {
+    /// G x G cells per face side (the production method).
+    Uniform { grid: u32 },
+    /// A quadtree refined where the mesh misses the captured depth by more than this
+    /// relative tolerance.
+    Adaptive { tolerance: f64 },
+}
+
+impl std::str::FromStr for MeshMode {
+    type Err = SettingError;
+    fn from_str(s: &str) -> Result<Self, SettingError> {
+        let bad = || {
+            SettingError::new(
+                Setting::Mesh,
+                format!(
+                    "expected `uniform:G` (G cells per face side) or `adaptive:TOL` (relative depth tolerance, e.g. 0.01), found `{s}`"
+                ),
+            )
+        };
+        match s.split_once(':') {
+            Some(("uniform", g)) => g
+                .parse::<u32>()
+                .ok()
+                .filter(|g| *g > 0)
+                .map(|grid| MeshMode::Uniform { grid })
+                .ok_or_else(bad),
+            Some(("adaptive", t)) => t
+                .parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite() && *t > 0.0)
+                .map(|tolerance| MeshMode::Adaptive { tolerance })
+                .ok_or_else(bad),
+            _ => Err(bad()),
+        }
+    }
+}
+
+impl fmt::Display for MeshMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MeshMode::Uniform { grid } => write!(f, "uniform:{grid}"),
+            MeshMode::Adaptive { tolerance } => write!(f, "adaptive:{tolerance}"),
+        }
+    }
+}
+
+// Written as in a sequence file (`uniform:32`), so manifests and task specs read back.
+impl Serialize for MeshMode {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for MeshMode {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+/// What meshing does with a triangle that spans a depth jump.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Discontinuity {
+    /// Keep it: a stretched rubber sheet.
+    Keep,
+    /// Remove it: a hole.
+    Cut,
+}
+
+impl fmt::Display for Discontinuity {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Discontinuity::Keep => "keep",
+            Discontinuity::Cut => "cut",
+        })
+    }
+}
+
+/// What a capture renders: shared by every tile of one Facade.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CaptureSettings {
+    /// The capture point (world units).
+    #[serde(with = "dvec3")]
+    pub at: DVec3,
+    /// Pixels per face side.
+    pub resolution: u32,
+    /// Tiles per face side (each face is T x T tiles, the unit of farm work).
+    pub tiles: u32,
+    pub spp: Spp,
+    pub seed: u64,
+    pub max_depth: MaxDepth,
+}
+
+impl CaptureSettings {
+    pub fn check(&self) -> Result<(), SettingError> {
+        if !self.at.is_finite() {
+            return Err(SettingError::new(
+                Setting::CapturePoint,
+                format!("expected a finite capture point, found {}", self.at),
+            ));
+        }
+        if self.resolution == 0 {
+            return Err(SettingError::new(
+                Setting::Resolution,
+                "expected a face resolution of at least 1 pixel",
+            ));
+        }
+        if self.tiles == 0 || self.tiles > self.resolution {
+            return Err(SettingError::new(
+                Setting::Tiles,
+                format!(
+                    "expected 1 to {} tiles per face side (the face resolution), found {}",
+                    self.resolution, self.tiles
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How each captured face becomes a mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeshSettings {
+    pub mode: MeshMode,
+    pub discontinuity: Discontinuity,
+}
+
+impl MeshSettings {
+    /// Checks the mode against the face resolution it will mesh.
+    pub fn check(&self, resolution: u32) -> Result<(), SettingError> {
+        match self.mode {
+            MeshMode::Uniform { grid } if grid == 0 || !resolution.is_multiple_of(grid) => {
+                Err(SettingError::new(
+                    Setting::Mesh,
+                    format!(
+                        "uniform:{grid} needs a grid that divides the face resolution {resolution} (vertices sit on pixel corners)"
+                    ),
+                ))
+            }
+            MeshMode::Adaptive { .. } if !resolution.is_power_of_two() => {
+                Err(SettingError::new(
+                    Setting::Resolution,
+                    format!(
+                        "adaptive meshing needs a power-of-two face resolution (found {resolution}) so that quadtree cells halve exactly"
+                    ),
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Everything that decides a Facade's content: how it is captured and how it is meshed.
+/// The planner, `facade bake` and the asset's manifest all hold this one value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FacadeSettings {
+    pub capture: CaptureSettings,
+    pub mesh: MeshSettings,
+}
+
+impl FacadeSettings {
+    pub fn check(&self) -> Result<(), SettingError> {
+        self.capture.check()?;
+        self.mesh.check(self.capture.resolution)
+    }
+}
+
+/// Checks an explicit sky distance (where sky vertices go).
+pub fn check_sky_distance(d: f64) -> Result<f64, SettingError> {
+    if d.is_finite() && d > 0.0 {
+        Ok(d)
+    } else {
+        Err(SettingError::new(
+            Setting::SkyDistance,
+            format!("expected a finite positive distance, found {d}"),
+        ))
+    }
+}
+
+/// `DVec3` as `[x, y, z]` in manifests and task parameters.
+mod dvec3 {
+    use glam::DVec3;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &DVec3, s: S) -> Result<S::Ok, S::Error> {
+        v.to_array().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DVec3, D::Error> {
+        Ok(DVec3::from_array(<[f64; 3]>::deserialize(d)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn max_depth_reads_mitsubas_integers_and_nothing_else() {
+        assert_eq!(MaxDepth::from_mitsuba(-1), Ok(MaxDepth::Unbounded));
+        assert_eq!(MaxDepth::from_mitsuba(2).unwrap().to_mitsuba(), 2);
+        for bad in [0, -2, i64::MIN, u32::MAX as i64 + 1] {
+            assert_eq!(
+                MaxDepth::from_mitsuba(bad).unwrap_err().setting,
+                Setting::MaxDepth
+            );
+        }
+        assert!(MaxDepth::Unbounded.allows_more_than(u32::MAX - 1));
+        let two = MaxDepth::from_mitsuba(2).unwrap();
+        assert!(two.allows_more_than(1) && !two.allows_more_than(2));
+        let json = serde_json::to_string(&two).unwrap();
+        assert_eq!(json, "2");
+        assert_eq!(serde_json::from_str::<MaxDepth>("-1").unwrap(), MaxDepth::Unbounded);
+        assert!(serde_json::from_str::<MaxDepth>("0").is_err());
+    }
+
+    #[test]
+    fn mesh_modes_round_trip_through_their_written_form() {
+        for s in ["uniform:32", "adaptive:0.01"] {
+            let m: MeshMode = s.parse().unwrap();
+            assert_eq!(m.to_string(), s);
+            let json = serde_json::to_string(&m).unwrap();
+            assert_eq!(serde_json::from_str::<MeshMode>(&json).unwrap(), m);
+        }
+        for bad in ["uniform:0", "adaptive:-1", "adaptive:nan", "grid:4", ""] {
+            assert!(bad.parse::<MeshMode>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn facade_settings_name_the_setting_that_is_wrong() {
+        let ok = FacadeSettings {
+            capture: CaptureSettings {
+                at: DVec3::ZERO,
+                resolution: 24,
+                tiles: 2,
+                spp: Spp::new(4).unwrap(),
+                seed: 0,
+                max_depth: MaxDepth::Unbounded,
+            },
+            mesh: MeshSettings {
+                mode: MeshMode::Uniform { grid: 8 },
+                discontinuity: Discontinuity::Keep,
+            },
+        };
+        assert_eq!(ok.check(), Ok(()));
+        let mut adaptive = ok;
+        adaptive.mesh.mode = MeshMode::Adaptive { tolerance: 0.01 };
+        assert_eq!(adaptive.check().unwrap_err().setting, Setting::Resolution);
+        let mut tiles = ok;
+        tiles.capture.tiles = 25;
+        assert_eq!(tiles.check().unwrap_err().setting, Setting::Tiles);
+        let mut grid = ok;
+        grid.mesh.mode = MeshMode::Uniform { grid: 7 };
+        assert_eq!(grid.check().unwrap_err().setting, Setting::Mesh);
+        let mut at = ok;
+        at.capture.at = DVec3::new(f64::NAN, 0.0, 0.0);
+        assert_eq!(at.check().unwrap_err().setting, Setting::CapturePoint);
+    }
+}
