@@ -1,26 +1,13 @@
 //! The `facade` binary: exit codes, messages, and that a failed command writes nothing.
 
 use crate::common::*;
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn facade(args: &[&str], dir: &Path) -> Output {
-    Command::new(facade_bin())
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 #[test]
 fn render_writes_the_image_and_its_stats() {
     let dir = temp_dir("cli_render");
-    let scene = repo().join("examples/cornell-box/scene.yaml");
-    let o = facade(
+    let scene = cornell_yaml();
+    let o = facade_ok(
+        &dir,
         &[
             "render",
             scene.to_str().unwrap(),
@@ -32,13 +19,11 @@ fn render_writes_the_image_and_its_stats() {
             "--aov",
             "albedo,normal",
         ],
-        &dir,
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("M samples/s"),
+        o.stderr.contains("M samples/s"),
         "--stats prints throughput: {}",
-        stderr(&o)
+        o.stderr
     );
     let img = facade::exr_io::read(&dir.join("cb.exr")).unwrap();
     let mut names: Vec<&str> = img.channels.iter().map(|(n, _)| n.as_str()).collect();
@@ -54,8 +39,7 @@ fn render_writes_the_image_and_its_stats() {
     // 4.9 from the camera along the view axis.
     let z = img.channel("Z").unwrap()[60 * 256 + 160];
     assert!((z - 4.9).abs() < 1e-4, "depth {z}");
-    let stats: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("cb.stats.json")).unwrap()).unwrap();
+    let stats = read_json(&dir.join("cb.stats.json"));
     assert_eq!(stats["samples"], 256 * 256 * 2);
     assert!(stats["shadow_rays"].as_u64().unwrap() > 0);
     assert!(stats["bvh_memory_bytes"].as_u64().unwrap() > 0);
@@ -71,31 +55,23 @@ fn render_writes_the_image_and_its_stats() {
 #[test]
 fn a_tile_on_the_command_line_is_an_exr_placed_in_the_full_frame() {
     let dir = temp_dir("cli_tile");
-    let scene = repo().join("examples/cornell-box/scene.yaml");
+    let scene = cornell_yaml();
     let s = scene.to_str().unwrap();
-    assert!(
-        facade(&["render", s, "--spp", "1", "--out", "full.exr"], &dir)
-            .status
-            .success()
-    );
-    assert!(
-        facade(
-            &[
-                "render",
-                s,
-                "--spp",
-                "1",
-                "--out",
-                "tile.exr",
-                "--tile",
-                "10,20,30,40",
-                "--threads",
-                "1"
-            ],
-            &dir
-        )
-        .status
-        .success()
+    facade_ok(&dir, &["render", s, "--spp", "1", "--out", "full.exr"]);
+    facade_ok(
+        &dir,
+        &[
+            "render",
+            s,
+            "--spp",
+            "1",
+            "--out",
+            "tile.exr",
+            "--tile",
+            "10,20,30,40",
+            "--threads",
+            "1",
+        ],
     );
     let full = facade::exr_io::read(&dir.join("full.exr")).unwrap();
     let tile = facade::exr_io::read(&dir.join("tile.exr")).unwrap();
@@ -115,20 +91,16 @@ fn a_tile_on_the_command_line_is_an_exr_placed_in_the_full_frame() {
 fn bad_input_exits_2_names_the_place_and_writes_nothing() {
     let dir = temp_dir("cli_bad");
     std::fs::write(dir.join("bad.yaml"), "cameras:\n  main: { position: [0, 0, 3], look_at: [0, 0, 0], fov: 40, resolution: [8, 8], colour: red }\n").unwrap();
-    let o = facade(
-        &["render", "bad.yaml", "--spp", "4", "--out", "out.exr"],
+    let o = facade_exits(
         &dir,
+        &["render", "bad.yaml", "--spp", "4", "--out", "out.exr"],
+        2,
     );
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("bad.yaml:2:"), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("unknown field `colour`"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(o.stderr.contains("bad.yaml:2:"), "{}", o.stderr);
+    assert!(o.stderr.contains("unknown field `colour`"), "{}", o.stderr);
     assert!(!dir.join("out.exr").exists() && !dir.join("out.stats.json").exists());
 
-    let scene = repo().join("examples/cornell-box/scene.yaml");
+    let scene = cornell_yaml();
     let s = scene.to_str().unwrap();
     for (args, says) in [
         (vec!["render", s, "--spp", "0", "--out", "o.exr"], "--spp"),
@@ -179,12 +151,11 @@ fn bad_input_exits_2_names_the_place_and_writes_nothing() {
             "does not exist",
         ),
     ] {
-        let o = facade(&args, &dir);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let o = facade_exits(&dir, &args, 2);
         assert!(
-            stderr(&o).contains(says),
+            o.stderr.contains(says),
             "{args:?} should say `{says}`: {}",
-            stderr(&o)
+            o.stderr
         );
         assert!(!dir.join("o.exr").exists());
     }
@@ -194,9 +165,8 @@ fn bad_input_exits_2_names_the_place_and_writes_nothing() {
 fn the_embedded_demo_needs_nothing_but_the_binary() {
     // From an empty folder: the main job's sequence and set are compiled in.
     let dir = temp_dir("cli_demo");
-    let o = facade(&["plan", "--format", "json"], &dir);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let plan: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let o = facade_ok(&dir, &["plan", "--format", "json"]);
+    let plan: serde_json::Value = serde_json::from_str(&o.stdout).unwrap();
     assert_eq!(plan["sequence"], "night-street");
     let facades = plan["facades"].as_array().unwrap();
     assert!(
@@ -211,9 +181,10 @@ fn the_embedded_demo_needs_nothing_but_the_binary() {
 #[test]
 fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
     let dir = temp_dir("cli_bake");
-    let scene = repo().join("examples/cornell-box/scene.yaml");
+    let scene = cornell_yaml();
     let s = scene.to_str().unwrap();
-    let o = facade(
+    facade_ok(
+        &dir,
         &[
             "bake",
             s,
@@ -232,11 +203,8 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
             "--out",
             "asset",
         ],
-        &dir,
     );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let manifest: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("asset/manifest.json")).unwrap()).unwrap();
+    let manifest = read_json(&dir.join("asset/manifest.json"));
     assert_eq!(
         manifest["capture_point"],
         serde_json::json!([0.0, -0.5, 0.0])
@@ -252,11 +220,10 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
         "materials:\n  m: { diffuse: [0.5, 0.5, 0.5] }\nobjects:\n  - { shape: sphere, material: m, transform: { scale: 0.1, translate: [0, -0.5, 0] } }\nfacade: { asset: asset, mode: visible }\ncameras:\n  c: { position: [0, -0.5, 0.5], look_at: [0, -0.5, 0], fov: 60, resolution: [16, 16] }\n",
     )
     .unwrap();
-    let o = facade(
-        &["render", "lit.yaml", "--spp", "4", "--out", "lit.exr"],
+    facade_ok(
         &dir,
+        &["render", "lit.yaml", "--spp", "4", "--out", "lit.exr"],
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     let img = facade::exr_io::read(&dir.join("lit.exr")).unwrap();
     assert!(
         img.channel("A").unwrap().iter().all(|a| *a == 1.0),
@@ -294,25 +261,24 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
                 full.extend_from_slice(pair);
             }
         }
-        let o = facade(&full, &dir);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let o = facade_exits(&dir, &full, 2);
         assert!(
-            stderr(&o).contains(says),
+            o.stderr.contains(says),
             "{args:?} should say `{says}`: {}",
-            stderr(&o)
+            o.stderr
         );
         assert!(!dir.join("bad").exists(), "nothing is written on bad input");
     }
     // A scene naming a corrupt asset is bad input too, at the line of `asset:`.
     std::fs::write(dir.join("asset/facade.obj"), "tampered").unwrap();
-    let o = facade(
-        &["render", "lit.yaml", "--spp", "1", "--out", "x.exr"],
+    let o = facade_exits(
         &dir,
+        &["render", "lit.yaml", "--spp", "1", "--out", "x.exr"],
+        2,
     );
-    assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("lit.yaml:5:18") && stderr(&o).contains("SHA-256"),
+        o.stderr.contains("lit.yaml:5:18") && o.stderr.contains("SHA-256"),
         "{}",
-        stderr(&o)
+        o.stderr
     );
 }

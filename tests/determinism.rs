@@ -138,25 +138,20 @@ fn seeds_change_the_noise_and_nothing_else() {
 #[test]
 fn the_same_command_writes_the_same_bytes() {
     let dir = temp_dir("same_bytes");
+    let scene = cornell_yaml();
     let run = |threads: &str, out: &str| {
-        let st = std::process::Command::new(facade_bin())
-            .args([
+        facade_ok(
+            &dir,
+            &[
                 "render",
-                "examples/cornell-box/scene.yaml",
+                scene.to_str().unwrap(),
                 "--spp",
                 "2",
                 "--threads",
                 threads,
                 "--out",
-            ])
-            .arg(dir.join(out))
-            .current_dir(repo())
-            .output()
-            .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
+                out,
+            ],
         );
         std::fs::read(dir.join(out)).unwrap()
     };

@@ -320,16 +320,17 @@ fn the_usd_file_passes_usd_validation() {
         threads: 0,
     };
     bake::bake(&cornell(), &s, &dir.join("asset"), &|_, _, _| {}).unwrap();
-    let out = std::process::Command::new("python3")
-        .arg(repo().join("tests/tools/validate_usd.py"))
-        .arg(dir.join("asset/facade.usda"))
-        .output()
-        .expect("python3 is needed for the USD check");
+    // (Needs python3 and `pip install usd-core`, which tests/setup.sh installs.)
+    let out = Ran::of(
+        std::process::Command::new("python3")
+            .arg(repo().join("tests/tools/validate_usd.py"))
+            .arg(dir.join("asset/facade.usda")),
+    );
     assert!(
-        out.status.success(),
-        "USD validation failed (needs `pip install usd-core`, which .ci/run does):\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+        out.code == Some(0) && out.stdout.contains(": valid ("),
+        "USD validation failed:\n{}{}",
+        out.stdout,
+        out.stderr
     );
 }
 

@@ -5,7 +5,8 @@ use facade::exec::runner::Status;
 use facade::plan::{self, TaskKind};
 use facade::sequence::{self, Overrides};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+use std::time::{Duration, Instant};
 
 const SHOT_A: &str = "  - name: sh010
     frames: [1, 10]
@@ -36,18 +37,6 @@ fn sequence_text(shots: &str) -> String {
     format!(
         "sequence: test\nset: set.yaml\nfacades:\n  - {{ name: box, at: [0, 0, 0], resolution: 16, tiles: 2, spp: 2, mesh: \"adaptive:0.01\" }}\nshots:\n{shots}"
     )
-}
-
-/// A folder with the Cornell box as `set.yaml` and the sequence as `seq.yaml`.
-fn setup(name: &str, seq: &str) -> PathBuf {
-    let dir = temp_dir(name);
-    std::fs::copy(
-        repo().join("examples/cornell-box/scene.yaml"),
-        dir.join("set.yaml"),
-    )
-    .unwrap();
-    std::fs::write(dir.join("seq.yaml"), seq).unwrap();
-    dir
 }
 
 fn load(dir: &Path, file: &str) -> sequence::Sequence {
@@ -96,7 +85,7 @@ fn run(dir: &Path, file: &str) -> (BTreeMap<&'static str, usize>, BTreeMap<TaskK
 #[test]
 fn keys_depend_on_meaning_not_on_writing() {
     let base = sequence_text(&format!("{SHOT_A}{SHOT_B}"));
-    let dir = setup("orch_keys", &base);
+    let dir = sequence_dir("orch_keys", &base);
     let k0 = keys(&dir, "seq.yaml");
     // Comments, blank lines, flow vs block style and key order: no key changes.
     let reformatted = base
@@ -147,7 +136,7 @@ fn keys_depend_on_meaning_not_on_writing() {
 
 #[test]
 fn reruns_rebuild_only_what_a_change_touches() {
-    let dir = setup(
+    let dir = sequence_dir(
         "orch_incremental",
         &sequence_text(&format!("{SHOT_A}{SHOT_B}")),
     );
@@ -217,7 +206,7 @@ fn reruns_rebuild_only_what_a_change_touches() {
 
 #[test]
 fn a_set_change_that_changes_no_pixel_stops_at_the_capture() {
-    let dir = setup("orch_early_cutoff", &sequence_text(SHOT_A));
+    let dir = sequence_dir("orch_early_cutoff", &sequence_text(SHOT_A));
     run(&dir, "seq.yaml");
     // An unused material changes the set's content hash but no captured byte.
     let set = std::fs::read_to_string(dir.join("set.yaml")).unwrap();
@@ -249,7 +238,7 @@ fn a_set_change_that_changes_no_pixel_stops_at_the_capture() {
 
 #[test]
 fn a_corrupt_entry_is_detected_and_rebuilt() {
-    let dir = setup("orch_corrupt", &sequence_text(SHOT_A));
+    let dir = sequence_dir("orch_corrupt", &sequence_text(SHOT_A));
     run(&dir, "seq.yaml");
     let seq = load(&dir, "seq.yaml");
     let p = plan::plan(&seq);
@@ -279,7 +268,7 @@ fn a_corrupt_entry_is_detected_and_rebuilt() {
 
 #[test]
 fn a_task_runs_alone_from_its_key() {
-    let dir = setup("orch_task_run", &sequence_text(SHOT_A));
+    let dir = sequence_dir("orch_task_run", &sequence_text(SHOT_A));
     run(&dir, "seq.yaml");
     let seq = load(&dir, "seq.yaml");
     let p = plan::plan(&seq);
@@ -291,37 +280,23 @@ fn a_task_runs_alone_from_its_key() {
     let entry = dir.join(".facade-cache/entries").join(t.key.hex());
     let before = std::fs::read(entry.join("out/image.exr")).unwrap();
     std::fs::remove_dir_all(&entry).unwrap();
-    let o = std::process::Command::new(facade_bin())
-        .args(["task", "run", &t.key.hex(), "--cache"])
-        .arg(dir.join(".facade-cache"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    facade_ok(
+        &dir,
+        &["task", "run", &t.key.hex(), "--cache", ".facade-cache"],
+    );
     assert_eq!(
         std::fs::read(entry.join("out/image.exr")).unwrap(),
         before,
         "same inputs, same bytes"
     );
-    let o = std::process::Command::new(facade_bin())
-        .args(["task", "run", "00", "--cache"])
-        .arg(dir.join(".facade-cache"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+    let o = facade_exits(&dir, &["task", "run", "00", "--cache", ".facade-cache"], 2);
+    assert!(o.stderr.contains("KEY"), "{}", o.stderr);
 }
 
 #[test]
 fn plan_prints_counts_keys_status_and_why() {
-    let dir = setup("orch_plan", &sequence_text(SHOT_A));
-    let plan_out = |fmt: &str| {
-        let o = std::process::Command::new(facade_bin())
-            .args(["plan", "seq.yaml", "--format", fmt])
-            .current_dir(&dir)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        String::from_utf8(o.stdout).unwrap()
-    };
+    let dir = sequence_dir("orch_plan", &sequence_text(SHOT_A));
+    let plan_out = |fmt: &str| facade_ok(&dir, &["plan", "seq.yaml", "--format", fmt]).stdout;
     let text = plan_out("text");
     assert!(
         text.contains("capture_tile") && text.contains("    24 ") && text.contains("to run"),
@@ -366,7 +341,7 @@ fn shots_from_one_spot_share_an_automatic_facade() {
         shot("b", "[0, 0, 0.3]"),
         shot("c", "[0.5, 0.2, 0.6]")
     );
-    let dir = setup("orch_reuse", &text);
+    let dir = sequence_dir("orch_reuse", &text);
     let p = plan::plan(&load(&dir, "seq.yaml"));
     assert_eq!(p.facades.len(), 2, "{:?}", p.facades);
     assert_eq!(p.facades[0].shots, ["a", "b"]);
@@ -376,7 +351,7 @@ fn shots_from_one_spot_share_an_automatic_facade() {
 
 #[test]
 fn bad_sequences_are_refused_with_their_place() {
-    let dir = setup("orch_bad", "");
+    let dir = sequence_dir("orch_bad", "");
     let cases = [
         (
             sequence_text(&format!("{SHOT_A}{SHOT_A}")),
@@ -405,14 +380,7 @@ fn bad_sequences_are_refused_with_their_place() {
     ];
     for (text, says) in cases {
         std::fs::write(dir.join("bad.yaml"), &text).unwrap();
-        let o = std::process::Command::new(facade_bin())
-            .args(["run", "bad.yaml", "--output"])
-            .arg(dir.join("out"))
-            .current_dir(&dir)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{says}: {err}");
+        let err = facade_exits(&dir, &["run", "bad.yaml", "--output", "out"], 2).stderr;
         assert!(
             err.contains("bad.yaml:") && err.contains(says),
             "expected `{says}` with a location: {err}"
@@ -445,24 +413,20 @@ fn the_documented_job_files_plan() {
 #[test]
 fn a_run_killed_with_sigkill_resumes_from_the_cache() {
     let text = sequence_text(SHOT_A).replace("spp: 2, mesh", "spp: 64, mesh");
-    let dir = setup("orch_kill", &text);
-    let mut child = std::process::Command::new(facade_bin())
-        .args(["run", "seq.yaml", "--workers", "2", "--output"])
-        .arg(dir.join("out"))
-        .current_dir(&dir)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let dir = sequence_dir("orch_kill", &text);
+    let mut child = spawn_facade(
+        &dir,
+        &["run", "seq.yaml", "--workers", "2", "--output", "out"],
+    );
     // Wait until some tasks have finished, then kill mid-flight.
-    let entries = dir.join(".facade-cache/entries");
-    let start = std::time::Instant::now();
-    while std::fs::read_dir(&entries).map_or(0, |d| d.count()) < 4 && start.elapsed().as_secs() < 60
-    {
-        std::thread::sleep(std::time::Duration::from_millis(20));
+    let cache = dir.join(".facade-cache");
+    let start = Instant::now();
+    while cache_entries(&cache) < 4 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
     }
     unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
     let _ = child.wait();
-    let done_before = std::fs::read_dir(&entries).unwrap().count();
+    let done_before = cache_entries(&cache);
     assert!(done_before >= 4);
     let (status, _) = run(&dir, "seq.yaml");
     assert!(
@@ -482,15 +446,10 @@ fn a_run_killed_with_sigkill_resumes_from_the_cache() {
 
 #[test]
 fn cache_du_and_gc_keep_what_sequences_need() {
-    let dir = setup("orch_gc", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
+    let dir = sequence_dir("orch_gc", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
     run(&dir, "seq.yaml");
     std::fs::write(dir.join("only-a.yaml"), sequence_text(SHOT_A)).unwrap();
-    let o = std::process::Command::new(facade_bin())
-        .args(["cache", "gc", "only-a.yaml"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    facade_ok(&dir, &["cache", "gc", "only-a.yaml"]);
     // sh010 stays cached; sh020's renders and the old report are gone.
     let (status, ran) = run(&dir, "only-a.yaml");
     // (Its metrics and report differ from the two-shot run's: the Facade's cost is no
@@ -508,48 +467,34 @@ fn cache_du_and_gc_keep_what_sequences_need() {
         .filter(|t| t.id.starts_with("validation_render/sh020"))
         .all(|t| !cache.entry_dir(&t.key).exists());
     assert!(gone, "gc removes what no named sequence needs");
-    let o = std::process::Command::new(facade_bin())
-        .args(["cache", "du", "--cache", ".facade-cache"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(String::from_utf8_lossy(&o.stdout).contains("entries"));
+    let du = Ran::of(&mut facade_command(
+        &dir,
+        &["cache", "du", "--cache", ".facade-cache"],
+    ));
+    assert!(du.stdout.contains("entries"));
 }
 
 #[test]
 fn a_failing_task_is_retried_then_only_its_dependents_are_skipped() {
-    let dir = setup("orch_failure", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
-    let o = std::process::Command::new(facade_bin())
-        .args(["run", "seq.yaml", "--output"])
-        .arg(dir.join("out"))
-        .env("FACADE_INJECT_FAILURE", "validation_render/sh020")
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    let dir = sequence_dir("orch_failure", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
+    let err = Ran::of(
+        facade_command(&dir, &["run", "seq.yaml", "--output", "out"])
+            .env("FACADE_INJECT_FAILURE", "validation_render/sh020"),
+    )
+    .exits(1)
+    .stderr;
     assert!(
         err.contains("failed: validation_render/sh020/1/full") && err.contains("injected failure"),
         "{err}"
     );
-    let run: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("out/run.json")).unwrap()).unwrap();
-    let records = run["records"].as_array().unwrap();
-    let status = |id: &str| {
-        records
-            .iter()
-            .find(|r| r["id"] == id)
-            .map(|r| r["status"].as_str().unwrap().to_string())
-            .unwrap()
-    };
+    let run = run_record(&dir.join("out"));
+    let status = |id: &str| task_record(&run, id)["status"].clone();
     assert_eq!(status("validation_render/sh020/1/full"), "failed");
-    let attempts = records
-        .iter()
-        .find(|r| r["id"] == "validation_render/sh020/1/full")
-        .unwrap()["attempts"]
-        .as_u64()
-        .unwrap();
-    assert_eq!(attempts, 2, "one retry (run.retries = 1)");
+    assert_eq!(
+        task_record(&run, "validation_render/sh020/1/full")["attempts"],
+        2,
+        "one retry (run.retries = 1)"
+    );
     assert_eq!(status("shot_metrics/sh020"), "skipped");
     assert_eq!(status("report/test"), "skipped");
     assert_eq!(
@@ -566,7 +511,7 @@ fn a_failing_task_is_retried_then_only_its_dependents_are_skipped() {
 
 #[test]
 fn sequences_share_a_cache_and_a_run_holds_its_lock() {
-    let dir = setup("orch_shared_cache", &sequence_text(SHOT_A));
+    let dir = sequence_dir("orch_shared_cache", &sequence_text(SHOT_A));
     // A second sequence on another set, same cache.
     let other = std::fs::read_to_string(dir.join("set.yaml"))
         .unwrap()
@@ -602,28 +547,20 @@ fn sequences_share_a_cache_and_a_run_holds_its_lock() {
 
     let cache = facade::cache::Cache::open(&dir.join(".facade-cache")).unwrap();
     let _held = cache.lock().unwrap();
-    let o = std::process::Command::new(facade_bin())
-        .args(["run", "seq.yaml", "--output"])
-        .arg(dir.join("out"))
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("another facade run is using the cache"));
+    let o = facade_exits(&dir, &["run", "seq.yaml", "--output", "out"], 2);
+    assert!(
+        o.stderr.contains("another facade run is using the cache"),
+        "{}",
+        o.stderr
+    );
 }
 
 #[test]
 fn a_capture_point_inside_a_closed_object_is_warned_about() {
     // The Cornell box's large box holds the point (-0.33, -0.6, -0.28).
     let text = sequence_text(SHOT_A).replace("at: [0, 0, 0]", "at: [-0.33, -0.6, -0.28]");
-    let dir = setup("orch_inside", &text);
-    let o = std::process::Command::new(facade_bin())
-        .args(["plan", "seq.yaml"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let dir = sequence_dir("orch_inside", &text);
+    let err = facade_ok(&dir, &["plan", "seq.yaml"]).stderr;
     assert!(
         err.contains("warning: the capture point of Facade `box`")
             && err.contains("inside a closed object"),
@@ -631,21 +568,16 @@ fn a_capture_point_inside_a_closed_object_is_warned_about() {
     );
     // The box's centre of the room is not.
     std::fs::write(dir.join("ok.yaml"), sequence_text(SHOT_A)).unwrap();
-    let o = std::process::Command::new(facade_bin())
-        .args(["plan", "ok.yaml"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(!String::from_utf8_lossy(&o.stderr).contains("inside a closed object"));
+    let ok = Ran::of(&mut facade_command(&dir, &["plan", "ok.yaml"]));
+    assert!(!ok.stderr.contains("inside a closed object"));
 }
 
 #[test]
 fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
-    let dir = setup("orch_report", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
+    let dir = sequence_dir("orch_report", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
     run(&dir, "seq.yaml");
     let report = dir.join("out/report");
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(report.join("report.json")).unwrap()).unwrap();
+    let json = read_json(&report.join("report.json"));
     assert!(json["totals"]["savings_percent"].is_number());
     assert_eq!(json["facades"][0]["name"], "box");
     assert!(json["facades"][0]["build_cost_core_s"].as_f64().unwrap() > 0.0);
@@ -691,24 +623,24 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
         "headless Chromium is needed ({chromium}); `apt-get install chromium` (.ci/run does)"
     );
     let profile = dir.join("chromium-profile");
-    let o = std::process::Command::new(&chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--virtual-time-budget=10000",
-            "--dump-dom",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("file://{}", report.join("index.html").display()))
-        .output()
-        .unwrap();
-    let dom = String::from_utf8_lossy(&o.stdout);
+    let o = Ran::of(
+        std::process::Command::new(&chromium)
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--virtual-time-budget=10000",
+                "--dump-dom",
+            ])
+            .arg(format!("--user-data-dir={}", profile.display()))
+            .arg(format!("file://{}", report.join("index.html").display())),
+    );
+    let dom = o.stdout;
     assert!(
         dom.contains("data-images=\"ok\""),
         "some image did not load: {}",
@@ -726,20 +658,13 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
 
     // Rebuilt from the cache, without rendering.
     std::fs::remove_dir_all(&report).unwrap();
-    let o = std::process::Command::new(facade_bin())
-        .arg("report")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    facade_ok(&dir, &["report", "out"]);
     assert!(report.join("index.html").is_file() && report.join("img").is_dir());
-    let o = std::process::Command::new(facade_bin())
-        .args(["report", "--compare"])
-        .arg(dir.join("out"))
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
-    assert!(String::from_utf8_lossy(&o.stdout).contains("sh010: cost/frame Facade"));
+    let compare = Ran::of(&mut facade_command(
+        &dir,
+        &["report", "--compare", "out", "out"],
+    ));
+    assert!(compare.stdout.contains("sh010: cost/frame Facade"));
 }
 
 /// Ctrl-C: running tasks finish and are stored, nothing new starts, exit 130; the next
@@ -747,27 +672,20 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
 #[test]
 fn ctrl_c_stops_a_run_cleanly() {
     let text = sequence_text(SHOT_A).replace("spp: 2, mesh", "spp: 64, mesh");
-    let dir = setup("orch_sigint", &text);
-    let child = std::process::Command::new(facade_bin())
-        .args(["run", "seq.yaml", "--workers", "2", "--output"])
-        .arg(dir.join("out"))
-        .current_dir(&dir)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let entries = dir.join(".facade-cache/entries");
-    let start = std::time::Instant::now();
-    while std::fs::read_dir(&entries).map_or(0, |d| d.count()) < 2 && start.elapsed().as_secs() < 60
-    {
-        std::thread::sleep(std::time::Duration::from_millis(20));
+    let dir = sequence_dir("orch_sigint", &text);
+    let child = spawn_facade(
+        &dir,
+        &["run", "seq.yaml", "--workers", "2", "--output", "out"],
+    );
+    let cache = dir.join(".facade-cache");
+    let start = Instant::now();
+    while cache_entries(&cache) < 2 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
     }
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    assert!(err.contains("interrupted"), "{err}");
-    let record: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("out/run.json")).unwrap()).unwrap();
+    let out = Ran::from_output("facade run".into(), child.wait_with_output().unwrap()).exits(130);
+    assert!(out.stderr.contains("interrupted"), "{}", out.stderr);
+    let record = run_record(&dir.join("out"));
     assert!(
         record["tasks"]["skipped"].as_u64().unwrap() > 0
             && record["tasks"]["failed"].as_u64() == Some(0),
