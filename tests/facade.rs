@@ -411,14 +411,41 @@ fn a_facade_lights_the_foreground_like_the_set() {
             ..Default::default()
         },
     );
+    // Alpha is coverage. In lighting mode the Facade is not seen: the only thing camera
+    // rays hit is the sphere, whose outline is a disc of radius r / sqrt(d^2 - r^2) on the
+    // image plane (r = 0.2, d = 3.9), the image plane spanning tan(6 deg) per half-frame.
+    let (r, d, half_tan) = (0.2f64, 3.9f64, 6f64.to_radians().tan());
+    let radius = r / (d * d - r * r).sqrt() / half_tan * 32.0;
+    let mut covered = 0.0;
+    for (i, p) in a.rgba.iter().enumerate() {
+        let (x, y) = ((i % 64) as f64, (i / 64) as f64);
+        covered += p[3] as f64;
+        match disc_coverage(x, y, 32.0, radius) {
+            Coverage::Inside => assert_eq!(p[3], 1.0, "pixel ({x}, {y}) is inside the sphere"),
+            Coverage::Outside => assert_eq!(
+                *p, [0.0; 4],
+                "pixel ({x}, {y}) sees only the Facade, which lighting mode does not show"
+            ),
+            // 256 samples: a binomial fraction's standard deviation is at most 0.031.
+            Coverage::Partial(want) => assert!(
+                (p[3] as f64 - want).abs() < 0.15,
+                "pixel ({x}, {y}) on the outline: alpha {} for coverage {want:.3}",
+                p[3]
+            ),
+        }
+    }
+    let area = std::f64::consts::PI * radius * radius;
+    assert!(
+        (covered - area).abs() < 0.005 * area,
+        "alpha sums to {covered:.1} pixels, the sphere covers {area:.1}"
+    );
+    // The whole set fills the frame: coverage 1 everywhere.
+    assert!(
+        b.rgba.iter().all(|p| p[3] == 1.0),
+        "the set covers every pixel"
+    );
     let mask: Vec<usize> = (0..a.rgba.len()).filter(|&i| a.rgba[i][3] == 1.0).collect();
     assert!(mask.len() > 500, "the sphere covers {} pixels", mask.len());
-    assert!(
-        a.rgba
-            .iter()
-            .all(|p| p[3] == 0.0 || p[3] == 1.0 || p[3] > 0.0),
-        "alpha is coverage"
-    );
     let pick = |img: &facade::render::Image| {
         mask.iter()
             .map(|&i| [img.rgba[i][0], img.rgba[i][1], img.rgba[i][2]])
@@ -438,10 +465,42 @@ fn a_facade_lights_the_foreground_like_the_set() {
             rel * 100.0
         );
     }
-    // Outside the sphere the lighting-mode render is empty (alpha 0, black).
-    assert!(
-        a.rgba
-            .iter()
-            .all(|p| p[3] > 0.0 || (p[0] == 0.0 && p[1] == 0.0 && p[2] == 0.0))
-    );
+}
+
+enum Coverage {
+    Inside,
+    Outside,
+    Partial(f64),
+}
+
+/// How much of pixel (x, y) (its top-left corner) the disc of `radius` pixels centred at
+/// (`centre`, `centre`) covers: wholly or not at all (with a margin of 0.01 pixel for the
+/// sphere's tessellation), else the fraction of 32 x 32 points inside.
+fn disc_coverage(x: f64, y: f64, centre: f64, radius: f64) -> Coverage {
+    let (dx0, dx1) = (x - centre, x + 1.0 - centre);
+    let (dy0, dy1) = (y - centre, y + 1.0 - centre);
+    let far = dx0.abs().max(dx1.abs()).hypot(dy0.abs().max(dy1.abs()));
+    let near_axis = |a0: f64, a1: f64| {
+        if a0 <= 0.0 && a1 >= 0.0 {
+            0.0
+        } else {
+            a0.abs().min(a1.abs())
+        }
+    };
+    let near = near_axis(dx0, dx1).hypot(near_axis(dy0, dy1));
+    if far < radius - 0.01 {
+        return Coverage::Inside;
+    }
+    if near > radius + 0.01 {
+        return Coverage::Outside;
+    }
+    let n = 32;
+    let inside = (0..n * n)
+        .filter(|k| {
+            let px = dx0 + ((k % n) as f64 + 0.5) / n as f64;
+            let py = dy0 + ((k / n) as f64 + 0.5) / n as f64;
+            px.hypot(py) < radius
+        })
+        .count();
+    Coverage::Partial(inside as f64 / (n * n) as f64)
 }
