@@ -449,7 +449,15 @@ fn cache_du_and_gc_keep_what_sequences_need() {
     let dir = sequence_dir("orch_gc", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));
     run(&dir, "seq.yaml");
     std::fs::write(dir.join("only-a.yaml"), sequence_text(SHOT_A)).unwrap();
-    facade_ok(&dir, &["cache", "gc", "only-a.yaml"]);
+    let before = cache_entries(&dir.join(".facade-cache"));
+    let gc = facade_ok(&dir, &["cache", "gc", "only-a.yaml"]);
+    let removed = before - cache_entries(&dir.join(".facade-cache"));
+    assert!(removed > 0, "gc removed nothing");
+    assert!(
+        gc.stdout.contains(&format!("removed {removed} entries")),
+        "{}",
+        gc.stdout
+    );
     // sh010 stays cached; sh020's renders and the old report are gone.
     let (status, ran) = run(&dir, "only-a.yaml");
     // (Its metrics and report differ from the two-shot run's: the Facade's cost is no
@@ -467,11 +475,16 @@ fn cache_du_and_gc_keep_what_sequences_need() {
         .filter(|t| t.id.starts_with("validation_render/sh020"))
         .all(|t| !cache.entry_dir(&t.key).exists());
     assert!(gone, "gc removes what no named sequence needs");
-    let du = Ran::of(&mut facade_command(
-        &dir,
-        &["cache", "du", "--cache", ".facade-cache"],
-    ));
-    assert!(du.stdout.contains("entries"));
+    let du = facade_ok(&dir, &["cache", "du", "--cache", ".facade-cache"]).stdout;
+    let total = du.lines().last().unwrap_or_default();
+    assert!(
+        total.starts_with("total")
+            && total.ends_with(&format!(
+                " in {} entries",
+                cache_entries(&dir.join(".facade-cache"))
+            )),
+        "{du}"
+    );
 }
 
 #[test]
@@ -539,10 +552,11 @@ fn sequences_share_a_cache_and_a_run_holds_its_lock() {
     )
     .unwrap();
     let (status, _) = run(&dir, "other.yaml");
+    let planned = plan::plan(&load(&dir, "other.yaml")).tasks.len();
     assert_eq!(
-        status.get("run"),
-        None,
-        "the other set's shots stay cached: {status:?}"
+        status,
+        BTreeMap::from([("cached", planned)]),
+        "the other set's shots stay cached"
     );
 
     let cache = facade::cache::Cache::open(&dir.join(".facade-cache")).unwrap();
@@ -568,8 +582,15 @@ fn a_capture_point_inside_a_closed_object_is_warned_about() {
     );
     // The box's centre of the room is not.
     std::fs::write(dir.join("ok.yaml"), sequence_text(SHOT_A)).unwrap();
-    let ok = Ran::of(&mut facade_command(&dir, &["plan", "ok.yaml"]));
-    assert!(!ok.stderr.contains("inside a closed object"));
+    // (The plan must have been made and printed: a command that failed early would
+    // print no warning either.)
+    let ok = facade_ok(&dir, &["plan", "ok.yaml"]);
+    assert!(ok.stdout.contains("capture_tile"), "{}", ok.stdout);
+    assert!(
+        !ok.stderr.contains("inside a closed object"),
+        "{}",
+        ok.stderr
+    );
 }
 
 #[test]
@@ -639,7 +660,8 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
             ])
             .arg(format!("--user-data-dir={}", profile.display()))
             .arg(format!("file://{}", report.join("index.html").display())),
-    );
+    )
+    .succeeds();
     let dom = o.stdout;
     assert!(
         dom.contains("data-images=\"ok\""),
@@ -660,11 +682,8 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
     std::fs::remove_dir_all(&report).unwrap();
     facade_ok(&dir, &["report", "out"]);
     assert!(report.join("index.html").is_file() && report.join("img").is_dir());
-    let compare = Ran::of(&mut facade_command(
-        &dir,
-        &["report", "--compare", "out", "out"],
-    ));
-    assert!(compare.stdout.contains("sh010: cost/frame Facade"));
+    let compare = facade_ok(&dir, &["report", "--compare", "out", "out"]).stdout;
+    assert!(compare.contains("sh010: cost/frame Facade"), "{compare}");
 }
 
 /// Ctrl-C: running tasks finish and are stored, nothing new starts, exit 130; the next
