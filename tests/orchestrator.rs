@@ -5,6 +5,7 @@ use facade::exec::runner::Status;
 use facade::plan::{self, TaskKind};
 use facade::sequence::{self, Overrides};
 use std::collections::BTreeMap;
+use std::os::unix::process::ExitStatusExt;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -413,29 +414,54 @@ fn the_documented_job_files_plan() {
 #[test]
 fn a_run_killed_with_sigkill_resumes_from_the_cache() {
     let text = sequence_text(SHOT_A).replace("spp: 2, mesh", "spp: 64, mesh");
-    let dir = sequence_dir("orch_kill", &text);
-    let mut child = spawn_facade(
-        &dir,
-        &["run", "seq.yaml", "--workers", "2", "--output", "out"],
-    );
-    // Wait until some tasks have finished, then kill mid-flight.
-    let cache = dir.join(".facade-cache");
-    let start = Instant::now();
-    while cache_entries(&cache) < 4 && start.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
-    let _ = child.wait();
-    let done_before = cache_entries(&cache);
-    assert!(done_before >= 4);
+    // The kill proves something only if it lands mid-run: with some entries finished, not
+    // all, the process still running and no run record written. The timing is the
+    // machine's, so a kill that missed is tried again (in a fresh folder), a few times.
+    let mut missed = Vec::new();
+    let (dir, planned, done_before) = loop {
+        let dir = sequence_dir("orch_kill", &text);
+        let planned = plan::plan(&load(&dir, "seq.yaml")).tasks.len();
+        let cache = dir.join(".facade-cache");
+        let mut child = spawn_facade(
+            &dir,
+            &["run", "seq.yaml", "--workers", "2", "--output", "out"],
+        );
+        let start = Instant::now();
+        while cache_entries(&cache) < 4
+            && start.elapsed() < Duration::from_secs(60)
+            && child.try_wait().unwrap().is_none()
+        {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+        let status = child.wait().unwrap();
+        let done = cache_entries(&cache);
+        let record = dir.join("out/run.json").exists();
+        if status.signal() == Some(libc::SIGKILL) && (4..planned).contains(&done) && !record {
+            break (dir, planned, done);
+        }
+        missed.push(format!(
+            "{status}, {done} of {planned} entries, run.json written: {record}"
+        ));
+        assert!(
+            missed.len() < 5,
+            "the kill never landed mid-run: {missed:#?}"
+        );
+    };
     let (status, _) = run(&dir, "seq.yaml");
-    assert!(
-        status.get("cached").copied().unwrap_or(0) >= done_before,
-        "finished entries are reused: {status:?}"
+    assert_eq!(
+        status.get("cached"),
+        Some(&done_before),
+        "every finished entry is reused, none rebuilt: {status:?}"
     );
-    assert_eq!(status.get("failed"), None);
+    assert_eq!(
+        status.get("run").copied().unwrap_or(0) + status.get("early").copied().unwrap_or(0),
+        planned - done_before,
+        "the rest runs: {status:?}"
+    );
     // Every entry is whole.
     let cache = facade::cache::Cache::open(&dir.join(".facade-cache")).unwrap();
+    assert_eq!(cache.entry_keys().len(), planned);
     for k in cache.entry_keys() {
         assert!(
             cache.contains_valid(&k),
