@@ -106,6 +106,24 @@ fn the_six_meshes_meet_at_the_seams_without_gaps() {
         ] {
             let (meshes, _) = mesh_all(&caps, mode, Discontinuity::Keep);
             let edges: Vec<_> = meshes.iter().map(|m| boundary_edges(at, m)).collect();
+            // Each face's interior is closed: a boundary edge lies on the face border
+            // (both ends on the same side of the face image, u or v = 0 or 1).
+            for (m, ei) in meshes.iter().zip(&edges) {
+                let uv: HashMap<[u64; 3], [f32; 2]> = m
+                    .positions
+                    .iter()
+                    .zip(&m.uvs)
+                    .map(|(p, uv)| (key(at, *p), *uv))
+                    .collect();
+                for (a, b) in ei {
+                    let (ua, ub) = (uv[a], uv[b]);
+                    assert!(
+                        (0..2).any(|c| ua[c] == ub[c] && (ua[c] == 0.0 || ua[c] == 1.0)),
+                        "{mode} at {at}: face {} has an open edge inside, {ua:?} to {ub:?}",
+                        m.face.name()
+                    );
+                }
+            }
             for (i, ei) in edges.iter().enumerate() {
                 assert!(!ei.is_empty());
                 for e in ei {
@@ -120,15 +138,6 @@ fn the_six_meshes_meet_at_the_seams_without_gaps() {
                         "{mode} at {at}: a border edge of face {} has no partner on the next face",
                         meshes[i].face.name()
                     );
-                }
-            }
-            // And each face's interior is closed: a boundary edge lies on the face border.
-            for m in &meshes {
-                for t in &m.triangles {
-                    for v in t {
-                        let [u, w] = m.uvs[*v as usize];
-                        assert!((0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&w));
-                    }
                 }
             }
         }
@@ -236,6 +245,11 @@ fn extreme_captures_give_valid_assets() {
         let manifest = bake::bake(&set, &settings(at), &out, &|_, _, _| {})
             .unwrap_or_else(|e| panic!("{what}: {e}"));
         let a = asset::read_asset(&out).unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert_eq!(
+            (a.meshes.len(), a.radiance.len()),
+            (6, 6),
+            "{what}: a mesh and an image per face"
+        );
         assert!(
             manifest.sky_distance.is_finite() && manifest.sky_distance > 0.0,
             "{what}"

@@ -231,10 +231,19 @@ fn a_set_change_that_changes_no_pixel_stops_at_the_capture() {
             && !ran.contains_key(&TaskKind::FacadeAsset),
         "{ran:?}"
     );
-    assert!(
-        status.get("early").copied().unwrap_or(0) >= 13, // 6 assembled faces, 6 meshes, the asset
-        "{status:?}"
-    );
+    // Cut off by content: the assembled faces, the meshes, the asset and the renders
+    // through the Facade, which read the asset, not the set.
+    let cut_off = plan::plan(&load(&dir, "seq.yaml"))
+        .tasks
+        .iter()
+        .filter(|t| {
+            matches!(
+                t.hash.kind,
+                TaskKind::AssembleFace | TaskKind::MeshFace | TaskKind::FacadeAsset
+            ) || (t.hash.kind == TaskKind::ValidationRender && t.id.ends_with("/facade"))
+        })
+        .count();
+    assert_eq!(status.get("early"), Some(&cut_off), "{status:?}");
 }
 
 #[test]
@@ -488,10 +497,10 @@ fn cache_du_and_gc_keep_what_sequences_need() {
     let (status, ran) = run(&dir, "only-a.yaml");
     // (Its metrics and report differ from the two-shot run's: the Facade's cost is no
     // longer shared.)
-    assert!(
-        ran.keys()
-            .all(|k| matches!(k, TaskKind::ShotMetrics | TaskKind::Report)),
-        "{ran:?} {status:?}"
+    assert_eq!(
+        ran,
+        BTreeMap::from([(TaskKind::ShotMetrics, 1), (TaskKind::Report, 1)]),
+        "{status:?}"
     );
     let seq = load(&dir, "seq.yaml");
     let cache = facade::cache::Cache::open(&seq.cache).unwrap();
