@@ -35,10 +35,12 @@ fn cornell_box_matches_mitsuba() {
             m_ref[c]
         );
     }
+    // Measured: within 0.05% per channel (README); the mean's own noise at 256 spp over
+    // 65536 pixels is ~0.015%. 0.2% leaves room for that, not for a wrong light or wall.
     for c in 0..3 {
         let rel = (m_a[c] - m_ref[c]).abs() / m_ref[c];
         assert!(
-            rel < 0.01,
+            rel < 0.002,
             "mean channel {c}: ours {} vs Mitsuba {} ({:.3}% off)",
             m_a[c],
             m_ref[c],

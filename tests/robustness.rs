@@ -57,14 +57,17 @@ fn scaled_and_far_away_sets_render_the_same_image() {
         );
         for c in 0..3 {
             assert!(
-                (m[c] - mb[c]).abs() / mb[c] < 0.01,
+                (m[c] - mb[c]).abs() / mb[c] < 1e-3,
                 "scale {scale}, offset {offset}: mean {m:?} vs {mb:?}"
             );
         }
-        // Same seed: identical paths where nothing changed, so the difference must stay
-        // well within the seed-to-seed noise (light leaks or self-shadowing would not).
+        // Same seed: the same paths wherever rounding lets them be (measured: relMSE
+        // ~1e-9, a millionth of the seed-to-seed noise). A transformed set may change a
+        // few paths, never a sizeable share: more than 1% of them changing (light leaks,
+        // self-shadowing, a random stream that depends on position) would show as
+        // relMSE above noise / 100.
         assert!(
-            err < 2.0 * noise,
+            err < 0.01 * noise,
             "scale {scale}, offset {offset}: relMSE {err:.2e} vs seed noise {noise:.2e}"
         );
         let z_ratio = img.z[128 * 256 + 128] as f64 / (base.z[128 * 256 + 128] as f64 * scale);
