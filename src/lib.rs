@@ -8,6 +8,7 @@ pub mod atomic;
 pub mod cache;
 pub mod cli;
 pub mod cpu_time;
+pub mod cubemap;
 pub mod error;
 pub mod exec;
 pub mod exr_io;

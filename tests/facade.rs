@@ -5,7 +5,7 @@ use facade::facade::asset;
 use facade::facade::bake::{self, BakeSettings};
 use facade::facade::capture::{CaptureSettings, FaceCapture, Rig};
 use facade::facade::mesh::{self, Discontinuity, FaceMesh, MeshMode, MeshSettings};
-use facade::facade::rig::{self, Face};
+use facade::cubemap::{self, Face};
 use facade::render::RenderSettings;
 use facade::scene::Scene;
 use glam::DVec3;
@@ -186,7 +186,7 @@ fn vertices_reproject_to_their_pixel_corner_at_every_scale() {
                 for m in &meshes {
                     for (p, [u, v]) in m.positions.iter().zip(&m.uvs) {
                         assert!(p.is_finite());
-                        let (x, y, z) = rig::project(m.face, p.as_dvec3(), 32)
+                        let (x, y, z) = cubemap::project(m.face, p.as_dvec3(), 32)
                             .expect("a vertex behind its face");
                         assert!(z > 0.0 && z.is_finite());
                         let (ex, ey) = (x - *u as f64 * 32.0, y - *v as f64 * 32.0);

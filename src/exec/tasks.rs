@@ -8,7 +8,7 @@ use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
 use crate::facade::asset::{self, AssetContent, FaceSummary, Manifest};
 use crate::facade::capture::{self, CaptureSettings, FaceCapture, FaceTile, Rig};
 use crate::facade::mesh::{self, FaceMesh, MeshSettings};
-use crate::facade::rig::Face;
+use crate::cubemap::Face;
 use crate::plan::{
     AssetParams, CaptureTileParams, FaceParams, MeshParams, RenderParams, TaskKind, Variant,
 };

@@ -13,7 +13,7 @@
 
 use super::capture::FaceCapture;
 use super::mesh::FaceMesh;
-use super::rig::Face;
+use crate::cubemap::Face;
 use crate::atomic::write_bytes_atomically;
 use crate::error::{Error, FileLoc, Result};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};

@@ -5,7 +5,7 @@
 use super::asset::{self, AssetContent, FaceSummary, Manifest};
 use super::capture::{CaptureSettings, FaceCapture, Rig};
 use super::mesh::{self, Discontinuity, MeshMode, MeshSettings};
-use super::rig::Face;
+use crate::cubemap::Face;
 use crate::error::Result;
 use crate::scene::Scene;
 use std::path::Path;

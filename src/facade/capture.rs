@@ -3,10 +3,10 @@
 //! and the depth at its pixel corners (what meshing displaces vertices to). Assembling the
 //! tiles of a face gives exactly the bytes of capturing the face whole.
 
-use super::rig::{Face, corner_cube_point};
+use crate::cubemap::{Face, corner_cube_point};
 use crate::error::{Error, Result};
 use crate::render::{self, Prepared, Rect, RenderSettings, RenderStats};
-use crate::scene::Scene;
+use crate::scene::{Camera, FovAxis, Scene};
 use glam::{DVec3, Vec3A};
 
 /// What a capture renders. One set of these is shared by all tiles of a Facade.
@@ -63,6 +63,25 @@ impl CaptureSettings {
     }
 }
 
+/// The renderer camera of `face` at `at`: 90 degrees, square, `resolution` pixels a side,
+/// oriented as the cube map's table says (`cubemap`).
+pub fn camera(face: Face, at: DVec3, resolution: u32, near: f64, far: f64) -> Camera {
+    let (forward, up, right) = face.frame();
+    Camera {
+        name: format!("facade-{}", face.name()),
+        position: at,
+        left: -right,
+        up,
+        forward,
+        fov_degrees: 90.0,
+        fov_axis: FovAxis::X,
+        width: resolution,
+        height: resolution,
+        near,
+        far,
+    }
+}
+
 /// One captured tile of one face.
 pub struct FaceTile {
     pub face: Face,
@@ -101,7 +120,7 @@ pub struct Rig<'s> {
 impl<'s> Rig<'s> {
     pub fn new(set: &'s Scene, settings: CaptureSettings) -> Result<Self> {
         settings.check()?;
-        let camera = Face::PX.camera(settings.at, settings.resolution, 0.0, f64::INFINITY);
+        let camera = camera(Face::PX, settings.at, settings.resolution, 0.0, f64::INFINITY);
         Ok(Rig {
             prepared: Prepared::at(set, camera),
             settings,
@@ -135,7 +154,7 @@ impl<'s> Rig<'s> {
             ));
         }
         let rect = s.tile_rect(tx, ty);
-        self.prepared.camera = face.camera(s.at, s.resolution, 0.0, f64::INFINITY);
+        self.prepared.camera = camera(face, s.at, s.resolution, 0.0, f64::INFINITY);
         let settings = RenderSettings {
             camera: None,
             spp: s.spp,
@@ -157,7 +176,7 @@ impl<'s> Rig<'s> {
         })
     }
 
-    /// Depth along each corner's own ray (see `rig` for why these rays agree across faces).
+    /// Depth along each corner's own ray (see `cubemap` for why these rays agree across faces).
     fn corner_depths(&self, face: Face, rect: Rect) -> Vec<f32> {
         let g = &self.prepared.geometry;
         let res = self.settings.resolution;

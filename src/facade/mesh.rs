@@ -24,7 +24,7 @@
 //!   stretched rubber sheet), `cut` removes it (a hole).
 
 use super::capture::FaceCapture;
-use super::rig::{Face, corner_cube_point};
+use crate::cubemap::{Face, corner_cube_point};
 use crate::error::{Error, Result};
 use glam::{DVec3, Vec3};
 

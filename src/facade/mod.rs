@@ -2,7 +2,7 @@
 //! faces of radiance and depth, each turned into a mesh pushed out to the captured depth
 //! that emits the captured radiance back into the scene.
 //!
-//! `rig` (face orientation, the corner grid), `capture` (tiles and faces), `mesh`
+//! `capture` (the face cameras, tiles and faces), `mesh`
 //! (uniform and adaptive meshing), `asset` (the directory that is a Facade), `bake`
 //! (all of it for one capture point).
 
@@ -10,4 +10,3 @@ pub mod asset;
 pub mod bake;
 pub mod capture;
 pub mod mesh;
-pub mod rig;

@@ -12,7 +12,7 @@
 
 pub mod reuse;
 
-use crate::facade::rig::Face;
+use crate::cubemap::Face;
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::scene::FacadeMode;
 use crate::sequence::{FacadeChoice, FacadeDef, Sequence};

@@ -15,7 +15,7 @@ use super::distribution::{Distribution1D, Distribution2D};
 use super::geometry::Geometry;
 use super::lights::luminance;
 use crate::facade::asset::FacadeAsset;
-use crate::facade::rig::Face;
+use crate::cubemap::Face;
 use glam::{Vec2, Vec3A};
 
 pub struct FacadeLight {

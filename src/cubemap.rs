@@ -1,4 +1,6 @@
-//! The capture rig: six axis-aligned 90-degree cameras at one point.
+//! The cube map a Facade is captured into: six axis-aligned 90-degree faces seen from one
+//! point, their frames, the grid of pixel corners and the projection onto a face. Pure
+//! geometry: the renderer camera of a face is built by `facade::capture::camera`.
 //!
 //! Faces in the OpenEXR/RenderMan cube-map order +X, -X, +Y, -Y, +Z, -Z. Each looks down
 //! its axis; image x grows to the right (right = forward x up), row 0 is at the top:
@@ -19,8 +21,9 @@
 //! point is exactly +-1, +-c(i) or +-c(j), so the two faces that share an edge compute
 //! bit-identical directions for its corners: the same rays, the same depths, no cracks.
 
-use crate::scene::{Camera, FovAxis};
 use glam::DVec3;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::fmt;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Face {
@@ -67,23 +70,29 @@ impl Face {
         };
         (f, u, f.cross(u))
     }
+}
 
-    /// The renderer camera of this face at `at`: 90 degrees, square, resolution R.
-    pub fn camera(self, at: DVec3, resolution: u32, near: f64, far: f64) -> Camera {
-        let (forward, up, right) = self.frame();
-        Camera {
-            name: format!("facade-{}", self.name()),
-            position: at,
-            left: -right,
-            up,
-            forward,
-            fov_degrees: 90.0,
-            fov_axis: FovAxis::X,
-            width: resolution,
-            height: resolution,
-            near,
-            far,
-        }
+impl fmt::Display for Face {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+// Written as its short name (`px`), in task parameters and manifests.
+impl Serialize for Face {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Face {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        Face::from_name(&name).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "expected a face (px, nx, py, ny, pz, nz), found `{name}`"
+            ))
+        })
     }
 }
 
@@ -163,6 +172,16 @@ mod tests {
         }
         assert_eq!(cube_corners, 8);
         assert_eq!(twice, 12 * (res as usize - 1));
+    }
+
+    #[test]
+    fn faces_serialise_as_their_short_names() {
+        for face in Face::ALL {
+            let json = serde_json::to_string(&face).unwrap();
+            assert_eq!(json, format!("\"{}\"", face.name()));
+            assert_eq!(serde_json::from_str::<Face>(&json).unwrap(), face);
+        }
+        assert!(serde_json::from_str::<Face>("\"up\"").is_err());
     }
 
     #[test]
