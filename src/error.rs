@@ -188,6 +188,15 @@ pub enum Error {
     /// Anything else that went wrong while doing the work.
     #[error("{0}")]
     Internal(String),
+
+    /// An error of a layer that has its own error type (scene, render, asset, facade),
+    /// kept whole: its message includes its causes, and `culprit` decides the exit code.
+    #[error("{source}")]
+    Layer {
+        culprit: Culprit,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
 }
 
 impl Error {
@@ -217,6 +226,7 @@ impl Error {
         match self {
             Error::Input { .. } | Error::Argument { .. } => exit_code::BAD_INPUT,
             Error::Output { .. } | Error::Internal(_) => exit_code::FAILURE,
+            Error::Layer { culprit, .. } => culprit.exit_code(),
         }
     }
 
@@ -241,9 +251,28 @@ impl From<InputError> for Error {
     }
 }
 
+impl Error {
+    /// A layer's error, kept whole (see [`Error::Layer`]).
+    pub fn layer(culprit: Culprit, e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Error::Layer {
+            culprit,
+            source: Box::new(e),
+        }
+    }
+}
+
+// The layers below the orchestrator have their own error types; these conversions let the
+// orchestrator's code, which still returns `Error`, use `?` on them until it has its own.
+
 impl From<IoError> for Error {
     fn from(e: IoError) -> Self {
-        Error::Internal(e.to_string())
+        Error::layer(Culprit::Machine, e)
+    }
+}
+
+impl From<crate::asset::AssetError> for Error {
+    fn from(e: crate::asset::AssetError) -> Self {
+        Error::layer(e.culprit(), e)
     }
 }
 

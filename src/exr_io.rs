@@ -135,8 +135,8 @@ impl ExrImage {
 }
 
 /// Reads the first layer of an EXR file, all channels converted to f32.
-pub fn read(path: &Path) -> std::result::Result<ExrImage, String> {
-    let image = read_first_flat_layer_from_file(path).map_err(|e| e.to_string())?;
+pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
+    let image = read_first_flat_layer_from_file(path)?;
     let layer = image.layer_data;
     let size = layer.size;
     let channels = layer

@@ -4,6 +4,7 @@
 //! Layout: `scene` reads and checks scene files; `render` is the path tracer; `exr_io` and
 //! `atomic` do the file output; `cli` resolves command lines into calls of the library.
 
+pub mod asset;
 pub mod atomic;
 pub mod cache;
 pub mod cli;

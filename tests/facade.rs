@@ -1,11 +1,11 @@
 //! The Facade builder: capture, meshing, seams, asset, and the Facade as a light.
 
 use crate::common::*;
-use facade::facade::asset;
-use facade::facade::bake::{self, BakeSettings};
-use facade::facade::capture::{CaptureSettings, FaceCapture, Rig};
-use facade::facade::mesh::{self, Discontinuity, FaceMesh, MeshMode, MeshSettings};
+use facade::asset::{self, FaceCapture, FaceMesh};
 use facade::cubemap::{self, Face};
+use facade::facade::bake::{self, BakeSettings};
+use facade::facade::capture::{CaptureSettings, Rig};
+use facade::facade::mesh::{self, Discontinuity, MeshMode, MeshSettings};
 use facade::render::RenderSettings;
 use facade::scene::Scene;
 use glam::DVec3;

@@ -2,13 +2,13 @@
 //! (capture, meshing, asset, render, metrics), write its outputs into `out`. The same
 //! code runs under the local scheduler and under `facade task run KEY`.
 
+use crate::asset::{self, AssetContent, FaceCapture, FaceMesh, FaceSummary, Manifest};
 use crate::cache::{Cache, EntryManifest};
+use crate::cubemap::Face;
 use crate::error::{Error, Result};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
-use crate::facade::asset::{self, AssetContent, FaceSummary, Manifest};
-use crate::facade::capture::{self, CaptureSettings, FaceCapture, FaceTile, Rig};
-use crate::facade::mesh::{self, FaceMesh, MeshSettings};
-use crate::cubemap::Face;
+use crate::facade::capture::{self, CaptureSettings, FaceTile, Rig};
+use crate::facade::mesh::{self, MeshSettings};
 use crate::plan::{
     AssetParams, CaptureTileParams, FaceParams, MeshParams, RenderParams, TaskKind, Variant,
 };

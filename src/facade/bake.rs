@@ -2,9 +2,9 @@
 //! asset. The orchestrator will run the same steps as separate tasks (a tile, a face's
 //! assembly, a face's mesh, the asset); this is their composition for `facade bake`.
 
-use super::asset::{self, AssetContent, FaceSummary, Manifest};
-use super::capture::{CaptureSettings, FaceCapture, Rig};
+use super::capture::{CaptureSettings, Rig};
 use super::mesh::{self, Discontinuity, MeshMode, MeshSettings};
+use crate::asset::{self, AssetContent, FaceCapture, FaceSummary, Manifest};
 use crate::cubemap::Face;
 use crate::error::Result;
 use crate::scene::Scene;
@@ -125,12 +125,12 @@ pub fn bake(
         rays,
         files: Default::default(),
     };
-    asset::write_asset(
+    Ok(asset::write_asset(
         out,
         AssetContent {
             captures: &captures,
             meshes: &meshes,
             manifest,
         },
-    )
+    )?)
 }

@@ -3,6 +3,7 @@
 //! and the depth at its pixel corners (what meshing displaces vertices to). Assembling the
 //! tiles of a face gives exactly the bytes of capturing the face whole.
 
+use crate::asset::FaceCapture;
 use crate::cubemap::{Face, corner_cube_point};
 use crate::error::{Error, Result};
 use crate::render::{self, Prepared, Rect, RenderSettings, RenderStats};
@@ -94,23 +95,6 @@ pub struct FaceTile {
     pub stats: RenderStats,
 }
 
-/// A whole captured face.
-pub struct FaceCapture {
-    pub face: Face,
-    pub resolution: u32,
-    pub rgba: Vec<[f32; 4]>,
-    pub z: Vec<f32>,
-    /// (R + 1) x (R + 1) corner depths.
-    pub corners: Vec<f32>,
-}
-
-impl FaceCapture {
-    #[inline]
-    pub fn corner(&self, i: u32, j: u32) -> f32 {
-        self.corners[(j * (self.resolution + 1) + i) as usize]
-    }
-}
-
 /// The static set prepared once for every face and tile of a capture point.
 pub struct Rig<'s> {
     prepared: Prepared<'s>,
@@ -120,7 +104,13 @@ pub struct Rig<'s> {
 impl<'s> Rig<'s> {
     pub fn new(set: &'s Scene, settings: CaptureSettings) -> Result<Self> {
         settings.check()?;
-        let camera = camera(Face::PX, settings.at, settings.resolution, 0.0, f64::INFINITY);
+        let camera = camera(
+            Face::PX,
+            settings.at,
+            settings.resolution,
+            0.0,
+            f64::INFINITY,
+        );
         Ok(Rig {
             prepared: Prepared::at(set, camera),
             settings,

@@ -23,10 +23,10 @@
 //!   `GRAZING_DEGREES` from its view ray) spans a depth jump. `keep` leaves it (a
 //!   stretched rubber sheet), `cut` removes it (a hole).
 
-use super::capture::FaceCapture;
-use crate::cubemap::{Face, corner_cube_point};
+use crate::asset::{FaceCapture, FaceMesh};
+use crate::cubemap::corner_cube_point;
 use crate::error::{Error, Result};
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 
 pub const GRAZING_DEGREES: f64 = 85.0;
 pub const MIN_DEPTH_FRACTION: f64 = 1e-9;
@@ -87,20 +87,6 @@ pub struct MeshSettings {
     pub mode: MeshMode,
     pub discontinuity: Discontinuity,
     pub sky_distance: f64,
-}
-
-/// One face's mesh. Positions are relative to the capture point (kept apart in f64), so
-/// f32 holds them at full relative precision however far the set is from the origin.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FaceMesh {
-    pub face: Face,
-    pub positions: Vec<Vec3>,
-    /// (x / R, y / R): the vertex's place in the face image, v pointing down.
-    pub uvs: Vec<[f32; 2]>,
-    /// Front side (counter-clockwise) towards the capture point.
-    pub triangles: Vec<[u32; 3]>,
-    /// Triangles flagged as spanning a discontinuity (removed if the mode is `cut`).
-    pub discontinuities: usize,
 }
 
 /// The depth a vertex at corner (i, j) is displaced to.

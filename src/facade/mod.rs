@@ -6,7 +6,6 @@
 //! (uniform and adaptive meshing), `asset` (the directory that is a Facade), `bake`
 //! (all of it for one capture point).
 
-pub mod asset;
 pub mod bake;
 pub mod capture;
 pub mod mesh;

@@ -14,7 +14,7 @@
 use super::distribution::{Distribution1D, Distribution2D};
 use super::geometry::Geometry;
 use super::lights::luminance;
-use crate::facade::asset::FacadeAsset;
+use crate::asset::FacadeAsset;
 use crate::cubemap::Face;
 use glam::{Vec2, Vec3A};
 

@@ -206,11 +206,7 @@ impl Geometry {
     }
 
     /// The BVH of a Facade's six meshes (mesh index = face index), for the same frame.
-    pub fn build_facade(
-        asset: &crate::facade::asset::FacadeAsset,
-        origin: DVec3,
-        scale: f64,
-    ) -> Geometry {
+    pub fn build_facade(asset: &crate::asset::FacadeAsset, origin: DVec3, scale: f64) -> Geometry {
         let meshes: Vec<crate::scene::Mesh> = asset
             .meshes
             .iter()

@@ -245,8 +245,7 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
     let per_facade = has_facade.then(|| validated.iter().map(|f| f.cpu_facade_s).sum::<f64>() / n);
     let build = match t.upstream.iter().find(|u| u.kind == TaskKind::FacadeAsset) {
         Some(u) => {
-            let m = crate::facade::asset::read_asset(&t.cache.output(&u.manifest.key, "asset"))?
-                .manifest;
+            let m = crate::asset::read_asset(&t.cache.output(&u.manifest.key, "asset"))?.manifest;
             Some(m.bake_seconds)
         }
         None => None,

@@ -90,7 +90,7 @@ impl Resolver<'_> {
         let facade = match &file.facade {
             Some(f) => {
                 let dir = self.dir.join(&f.value.asset.value);
-                let asset = crate::facade::asset::read_asset(&dir).map_err(|e| {
+                let asset = crate::asset::read_asset(&dir).map_err(|e| {
                     Error::input(
                         self.loc(&f.value.asset.referenced),
                         format!("cannot use the Facade {}: {e}", dir.display()),

@@ -21,7 +21,7 @@ pub use yaml::{FacadeMode, FovAxis};
 /// A Facade placed in a scene.
 #[derive(Clone)]
 pub struct FacadeInstance {
-    pub asset: std::sync::Arc<crate::facade::asset::FacadeAsset>,
+    pub asset: std::sync::Arc<crate::asset::FacadeAsset>,
     pub mode: FacadeMode,
 }
 

@@ -1,0 +1,322 @@
+//! The Facade asset format: the data a Facade is made of and the files that hold it. No
+//! capture, meshing or rendering here (that is `facade`, above the renderer); this layer
+//! sits below `scene`, which places an asset in a scene, and `render`, which draws it.
+//!
+//! - [`FaceCapture`]: one captured face (radiance, alpha, depth, corner depths);
+//! - [`FaceMesh`] and `facade.mesh`, its binary form ([`mesh`]);
+//! - the asset directory ([`write_asset`], [`read_asset`]):
+//!   - `face_{px,nx,py,ny,pz,nz}.exr`: R G B A Z, float32, R x R (the captured faces);
+//!   - `corners_{face}.exr`: Z, float32, (R + 1) x (R + 1): depth at each pixel corner;
+//!   - `facade.usda`: USD ASCII, one `Mesh` per face bound to a `UsdPreviewSurface` whose
+//!     emissiveColor reads that face's EXR through its `st` primvar ([`text`]);
+//!   - `facade.mesh`: the compact binary the renderer loads;
+//!   - `facade.obj`: the six meshes in world space, for a quick look in any viewer;
+//!   - `manifest.json`: how it was made and the SHA-256 of every other file.
+//!
+//! The directory is written under a temporary name and renamed into place, so a reader
+//! never sees half an asset.
+
+pub mod mesh;
+pub mod text;
+
+pub use mesh::{FaceMesh, read_binary, write_binary};
+
+use crate::atomic::write_bytes_atomically;
+use crate::cubemap::Face;
+use crate::error::{Culprit, FileLoc, IoContext, IoError, IoOp};
+use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
+use glam::{DVec3, Vec3};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+pub const MANIFEST: &str = "manifest.json";
+
+/// Why an asset could not be written or used.
+#[derive(Debug, thiserror::Error)]
+pub enum AssetError {
+    /// A file or folder of the asset could not be read, written, listed or renamed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error("{loc}: malformed Facade manifest: {source}")]
+    Manifest {
+        loc: FileLoc,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{}: not a Facade asset manifest (format `{found}`)", path.display())]
+    NotAnAsset { path: PathBuf, found: String },
+    #[error("{}: Facade asset version {found}; this build reads version {expected} only: bake it again", path.display())]
+    Version {
+        path: PathBuf,
+        found: u32,
+        expected: u32,
+    },
+    #[error("{}: does not match the SHA-256 in manifest.json: the asset is corrupt or was edited; bake it again", path.display())]
+    Corrupt { path: PathBuf },
+    #[error("{}: {problem} at byte {offset}", path.display())]
+    Mesh {
+        path: PathBuf,
+        offset: usize,
+        problem: String,
+    },
+    #[error("{}: cannot read the image: {source}", path.display())]
+    Image {
+        path: PathBuf,
+        #[source]
+        source: exr::error::Error,
+    },
+    #[error("{}: the image has no `{channel}` channel", path.display())]
+    MissingChannel {
+        path: PathBuf,
+        channel: &'static str,
+    },
+    #[error("{}: expected a {expected}x{expected} face, found {width}x{height}", path.display())]
+    FaceSize {
+        path: PathBuf,
+        expected: u32,
+        width: usize,
+        height: usize,
+    },
+}
+
+impl AssetError {
+    /// An asset that can't be read or is malformed is the input's fault; failing to write
+    /// one is the machine's.
+    pub fn culprit(&self) -> Culprit {
+        match self {
+            AssetError::Io(e) if e.op != IoOp::Read => Culprit::Machine,
+            _ => Culprit::Input,
+        }
+    }
+}
+
+/// A whole captured face.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceCapture {
+    pub face: Face,
+    pub resolution: u32,
+    /// R x R linear RGB radiance and alpha, row 0 at the top.
+    pub rgba: Vec<[f32; 4]>,
+    /// R x R axis depth through each pixel centre (+inf: sky).
+    pub z: Vec<f32>,
+    /// (R + 1) x (R + 1) axis depths along each pixel corner's own ray.
+    pub corners: Vec<f32>,
+}
+
+impl FaceCapture {
+    #[inline]
+    pub fn corner(&self, i: u32, j: u32) -> f32 {
+        self.corners[(j * (self.resolution + 1) + i) as usize]
+    }
+}
+
+pub fn face_image_name(face: Face) -> String {
+    format!("face_{}.exr", face.name())
+}
+
+pub fn corners_name(face: Face) -> String {
+    format!("corners_{}.exr", face.name())
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FaceSummary {
+    pub face: String,
+    pub vertices: usize,
+    pub triangles: usize,
+    pub discontinuities: usize,
+    pub max_depth_error: f64,
+    pub mean_depth_error: f64,
+    pub uncovered: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Manifest {
+    pub format: String,
+    pub version: u32,
+    pub capture_point: [f64; 3],
+    pub resolution: u32,
+    pub tiles: u32,
+    pub spp: u32,
+    pub seed: u64,
+    pub max_depth: i32,
+    pub mesh: String,
+    pub discontinuity: String,
+    pub sky_distance: f64,
+    pub triangles: usize,
+    /// Nearest and farthest finite captured depth over all faces (None: all sky).
+    pub depth_range: Option<[f64; 2]>,
+    pub faces: Vec<FaceSummary>,
+    pub bake_seconds: f64,
+    pub rays: u64,
+    /// SHA-256 (hex) of every other file of the asset.
+    pub files: BTreeMap<String, String>,
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let digest = Sha256::digest(bytes);
+    let mut s = String::with_capacity(64);
+    for b in digest {
+        let _ = write!(s, "{b:02x}");
+    }
+    s
+}
+
+/// Everything needed to write an asset.
+pub struct AssetContent<'a> {
+    pub captures: &'a [FaceCapture],
+    pub meshes: &'a [FaceMesh],
+    pub manifest: Manifest,
+}
+
+/// Writes the asset to `dir` (replacing an older one there) through a temporary sibling.
+pub fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest, AssetError> {
+    let AssetContent {
+        captures,
+        meshes,
+        mut manifest,
+    } = content;
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "facade".into());
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).io(IoOp::Create, parent)?;
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).io(IoOp::Create, &tmp)?;
+    let result = (|| -> Result<Manifest, AssetError> {
+        let res = manifest.resolution;
+        let square = |n: u32| Window {
+            x: 0,
+            y: 0,
+            width: n,
+            height: n,
+            full_width: n,
+            full_height: n,
+        };
+        for c in captures {
+            let p = tmp.join(face_image_name(c.face));
+            exr_io::write_rgbaz(&p, square(res), &c.rgba, &c.z).io(IoOp::Write, &p)?;
+            let p = tmp.join(corners_name(c.face));
+            exr_io::write(
+                &p,
+                square(res + 1),
+                vec![OutChannel {
+                    name: "Z".into(),
+                    samples: ChannelSamples::F32(c.corners.clone()),
+                }],
+            )
+            .io(IoOp::Write, &p)?;
+        }
+        let at = DVec3::from_array(manifest.capture_point);
+        write_file(&tmp.join("facade.mesh"), &write_binary(at, res, meshes))?;
+        write_file(&tmp.join("facade.usda"), text::usda(at, meshes).as_bytes())?;
+        write_file(&tmp.join("facade.obj"), text::obj(at, meshes).as_bytes())?;
+        manifest.files.clear();
+        let mut names: Vec<String> = std::fs::read_dir(&tmp)
+            .io(IoOp::List, &tmp)?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        for n in names {
+            let p = tmp.join(&n);
+            let bytes = std::fs::read(&p).io(IoOp::Read, &p)?;
+            manifest.files.insert(n, sha256_hex(&bytes));
+        }
+        let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
+        write_file(&tmp.join(MANIFEST), json.as_bytes())?;
+        Ok(manifest)
+    })();
+    let manifest = match result {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+    };
+    // Swap in: move any old asset aside, rename the new one, then delete the old.
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    if dir.exists() {
+        std::fs::rename(dir, &old).io(IoOp::Rename, dir)?;
+    }
+    std::fs::rename(&tmp, dir).io(IoOp::Rename, dir)?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(manifest)
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AssetError> {
+    Ok(write_bytes_atomically(path, bytes).io(IoOp::Write, path)?)
+}
+
+/// A loaded Facade: its meshes and the radiance of its faces.
+pub struct FacadeAsset {
+    pub dir: PathBuf,
+    pub manifest: Manifest,
+    pub at: DVec3,
+    pub resolution: u32,
+    pub meshes: Vec<FaceMesh>,
+    /// Per face (Face::ALL order), R x R linear RGB, row 0 at the top.
+    pub radiance: Vec<Vec<Vec3>>,
+}
+
+/// Loads an asset, checking every file against the manifest's hashes.
+pub fn read_asset(dir: &Path) -> Result<FacadeAsset, AssetError> {
+    let mpath = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&mpath).io(IoOp::Read, &mpath)?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| AssetError::Manifest {
+        loc: FileLoc::new(&mpath, e.line() as u64, e.column() as u64),
+        source: e,
+    })?;
+    for (name, hash) in &manifest.files {
+        let p = dir.join(name);
+        let bytes = std::fs::read(&p).io(IoOp::Read, &p)?;
+        if &sha256_hex(&bytes) != hash {
+            return Err(AssetError::Corrupt { path: p });
+        }
+    }
+    let (at, resolution, meshes) = read_binary(&dir.join("facade.mesh"))?;
+    let mut radiance = Vec::new();
+    for face in Face::ALL {
+        let path = dir.join(face_image_name(face));
+        let img = exr_io::read(&path).map_err(|source| AssetError::Image {
+            path: path.clone(),
+            source,
+        })?;
+        if img.width != resolution as usize || img.height != resolution as usize {
+            return Err(AssetError::FaceSize {
+                path,
+                expected: resolution,
+                width: img.width,
+                height: img.height,
+            });
+        }
+        let channel = |channel: &'static str| {
+            img.channel(channel)
+                .ok_or_else(|| AssetError::MissingChannel {
+                    path: path.clone(),
+                    channel,
+                })
+        };
+        let (r, g, b) = (channel("R")?, channel("G")?, channel("B")?);
+        radiance.push(
+            (0..img.width * img.height)
+                .map(|i| Vec3::new(r[i], g[i], b[i]))
+                .collect(),
+        );
+    }
+    Ok(FacadeAsset {
+        dir: dir.to_path_buf(),
+        manifest,
+        at,
+        resolution,
+        meshes,
+        radiance,
+    })
+}
