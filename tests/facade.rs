@@ -47,7 +47,7 @@ fn mesh_all(
     };
     (
         caps.iter()
-            .map(|c| mesh::mesh_face(c, &ms).unwrap())
+            .map(|c| mesh::mesh_face(c, &ms).unwrap().0)
             .collect(),
         sky,
     )

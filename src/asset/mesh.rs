@@ -20,8 +20,6 @@ pub struct FaceMesh {
     pub uvs: Vec<[f32; 2]>,
     /// Front side (counter-clockwise) towards the capture point.
     pub triangles: Vec<[u32; 3]>,
-    /// Triangles flagged as spanning a discontinuity (removed if the mode is `cut`).
-    pub discontinuities: usize,
 }
 
 /// `facade.mesh`, little-endian:
@@ -124,7 +122,6 @@ pub fn read_binary(path: &Path) -> Result<(DVec3, u32, Vec<FaceMesh>), AssetErro
             positions,
             uvs,
             triangles,
-            discontinuities: 0,
         });
     }
     if r.at != bytes.len() {

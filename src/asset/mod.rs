@@ -123,7 +123,7 @@ pub fn corners_name(face: Face) -> String {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FaceSummary {
-    pub face: String,
+    pub face: Face,
     pub vertices: usize,
     pub triangles: usize,
     pub discontinuities: usize,

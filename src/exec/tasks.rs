@@ -2,7 +2,7 @@
 //! (capture, meshing, asset, render, metrics), write its outputs into `out`. The same
 //! code runs under the local scheduler and under `facade task run KEY`.
 
-use crate::asset::{self, AssetContent, FaceCapture, FaceMesh, FaceSummary, Manifest};
+use crate::asset::{self, AssetContent, FaceCapture, FaceMesh, Manifest};
 use crate::cache::{Cache, EntryManifest};
 use crate::cubemap::Face;
 use crate::error::{Error, Result};
@@ -140,7 +140,7 @@ fn capture_tile(t: &TaskInput) -> Result<Outcome> {
         max_depth: p.max_depth,
     };
     let mut rig = Rig::new(&t.seq.set, settings)?;
-    let tile = rig.capture_tile(face, p.tx, p.ty, t.threads)?;
+    let (tile, stats) = rig.capture_tile(face, p.tx, p.ty, t.threads)?;
     let r = tile.rect;
     write_rgbaz(
         &t.out.join("tile.exr"),
@@ -168,10 +168,10 @@ fn capture_tile(t: &TaskInput) -> Result<Outcome> {
         &tile.corners,
     )?;
     Ok(Outcome {
-        rays: tile.stats.total_rays() + tile.corners.len() as u64,
-        memory_bytes: tile.stats.bvh_memory_bytes + tile.stats.texture_memory_bytes,
-        pool_cpu_seconds: tile.stats.cpu_seconds,
-        log: format!("{}", tile.stats),
+        rays: stats.total_rays() + tile.corners.len() as u64,
+        memory_bytes: stats.bvh_memory_bytes + stats.texture_memory_bytes,
+        pool_cpu_seconds: stats.cpu_seconds,
+        log: format!("{stats}"),
     })
 }
 
@@ -195,7 +195,6 @@ fn assemble_face(t: &TaskInput) -> Result<Outcome> {
             rgba,
             z,
             corners: corners.channel("Z").unwrap_or_default().to_vec(),
-            stats: dummy_stats(rect),
         });
     }
     let f = capture::assemble(face, p.resolution, &tiles)?;
@@ -217,31 +216,6 @@ fn assemble_face(t: &TaskInput) -> Result<Outcome> {
         log: format!("assembled {} tiles of face {}", tiles.len(), p.face),
         ..Default::default()
     })
-}
-
-fn dummy_stats(tile: Rect) -> render::RenderStats {
-    render::RenderStats {
-        camera: String::new(),
-        resolution: [0, 0],
-        tile,
-        spp: 0,
-        seed: 0,
-        max_depth: 0,
-        threads: 0,
-        samples: 0,
-        nonfinite_samples_dropped: 0,
-        camera_rays: 0,
-        extension_rays: 0,
-        shadow_rays: 0,
-        depth_rays: 0,
-        wall_seconds: 0.0,
-        cpu_seconds: 0.0,
-        triangles: 0,
-        bvh_build_seconds: 0.0,
-        bvh_memory_bytes: 0,
-        texture_memory_bytes: 0,
-        warnings: vec![],
-    }
 }
 
 fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
@@ -276,7 +250,7 @@ fn mesh_face(t: &TaskInput) -> Result<Outcome> {
         sky_distance: sky,
     };
     let c = &faces[face.index()];
-    let m = mesh::mesh_face(c, &ms)?;
+    let (m, stats) = mesh::mesh_face(c, &ms)?;
     let error = mesh::depth_error(&m, c, sky);
     std::fs::write(
         t.out.join("mesh.bin"),
@@ -286,7 +260,7 @@ fn mesh_face(t: &TaskInput) -> Result<Outcome> {
     let summary = MeshSummary {
         face: p.face.clone(),
         sky_distance: sky,
-        discontinuities: m.discontinuities,
+        discontinuities: stats.discontinuities,
         error,
     };
     std::fs::write(
@@ -315,10 +289,9 @@ fn facade_asset(t: &TaskInput) -> Result<Outcome> {
             &std::fs::read(t.cache.output(&u.manifest.key, "mesh.json")).map_err(out_err(t.out))?,
         )
         .map_err(|e| Error::Internal(e.to_string()))?;
-        let mut fm = m
+        let fm = m
             .pop()
             .ok_or_else(|| Error::Internal("empty mesh".into()))?;
-        fm.discontinuities = s.discontinuities;
         meshes.push((fm, s));
     }
     meshes.sort_by_key(|(m, _)| m.face);
@@ -341,14 +314,11 @@ fn facade_asset(t: &TaskInput) -> Result<Outcome> {
         depth_range: crate::facade::bake::depth_range(&faces),
         faces: meshes
             .iter()
-            .map(|(m, s)| FaceSummary {
-                face: s.face.clone(),
-                vertices: m.positions.len(),
-                triangles: m.triangles.len(),
-                discontinuities: s.discontinuities,
-                max_depth_error: s.error.max_relative,
-                mean_depth_error: s.error.mean_relative,
-                uncovered: s.error.uncovered,
+            .map(|(m, s)| {
+                let stats = mesh::MeshStats {
+                    discontinuities: s.discontinuities,
+                };
+                mesh::face_summary(m, stats, s.error)
             })
             .collect(),
         bake_seconds: build_cpu,

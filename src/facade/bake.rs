@@ -4,7 +4,7 @@
 
 use super::capture::{CaptureSettings, Rig};
 use super::mesh::{self, Discontinuity, MeshMode, MeshSettings};
-use crate::asset::{self, AssetContent, FaceCapture, FaceSummary, Manifest};
+use crate::asset::{self, AssetContent, FaceCapture, Manifest};
 use crate::cubemap::Face;
 use crate::error::Result;
 use crate::scene::Scene;
@@ -71,8 +71,8 @@ pub fn bake(
         let mut tiles = Vec::new();
         for ty in 0..t {
             for tx in 0..t {
-                let tile = rig.capture_tile(face, tx, ty, settings.threads)?;
-                rays += tile.stats.total_rays() + tile.corners.len() as u64;
+                let (tile, stats) = rig.capture_tile(face, tx, ty, settings.threads)?;
+                rays += stats.total_rays() + tile.corners.len() as u64;
                 tiles.push(tile);
                 on_tile(face, tx, ty);
             }
@@ -92,17 +92,9 @@ pub fn bake(
     let mut meshes = Vec::new();
     let mut faces = Vec::new();
     for c in &captures {
-        let m = mesh::mesh_face(c, &ms)?;
+        let (m, stats) = mesh::mesh_face(c, &ms)?;
         let err = mesh::depth_error(&m, c, ms.sky_distance);
-        faces.push(FaceSummary {
-            face: c.face.name().into(),
-            vertices: m.positions.len(),
-            triangles: m.triangles.len(),
-            discontinuities: m.discontinuities,
-            max_depth_error: err.max_relative,
-            mean_depth_error: err.mean_relative,
-            uncovered: err.uncovered,
-        });
+        faces.push(mesh::face_summary(&m, stats, err));
         meshes.push(m);
     }
     let s = &settings.capture;

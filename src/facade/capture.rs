@@ -92,7 +92,6 @@ pub struct FaceTile {
     pub z: Vec<f32>,
     /// Axis depth at each pixel corner of the tile, (w + 1) x (h + 1), row-major.
     pub corners: Vec<f32>,
-    pub stats: RenderStats,
 }
 
 /// The static set prepared once for every face and tile of a capture point.
@@ -125,14 +124,14 @@ impl<'s> Rig<'s> {
         self.prepared.geometry.build_seconds
     }
 
-    /// Renders tile (tx, ty) of `face`.
+    /// Renders tile (tx, ty) of `face`: the tile, and what rendering it did and cost.
     pub fn capture_tile(
         &mut self,
         face: Face,
         tx: u32,
         ty: u32,
         threads: usize,
-    ) -> Result<FaceTile> {
+    ) -> Result<(FaceTile, RenderStats)> {
         let s = &self.settings;
         if tx >= s.tiles || ty >= s.tiles {
             return Err(Error::argument(
@@ -156,14 +155,14 @@ impl<'s> Rig<'s> {
         };
         let (image, stats) = render::render(&self.prepared, &settings)?;
         let corners = self.corner_depths(face, rect);
-        Ok(FaceTile {
+        let tile = FaceTile {
             face,
             rect,
             rgba: image.rgba,
             z: image.z,
             corners,
-            stats,
-        })
+        };
+        Ok((tile, stats))
     }
 
     /// Depth along each corner's own ray (see `cubemap` for why these rays agree across faces).
@@ -195,12 +194,14 @@ impl<'s> Rig<'s> {
     ) -> Result<(FaceCapture, Vec<RenderStats>)> {
         let t = self.settings.tiles;
         let mut tiles = Vec::with_capacity((t * t) as usize);
+        let mut stats = Vec::with_capacity((t * t) as usize);
         for ty in 0..t {
             for tx in 0..t {
-                tiles.push(self.capture_tile(face, tx, ty, threads)?);
+                let (tile, s) = self.capture_tile(face, tx, ty, threads)?;
+                tiles.push(tile);
+                stats.push(s);
             }
         }
-        let stats = tiles.iter().map(|t| t.stats.clone()).collect();
         Ok((assemble(face, self.settings.resolution, &tiles)?, stats))
     }
 }

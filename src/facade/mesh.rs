@@ -23,7 +23,7 @@
 //!   `GRAZING_DEGREES` from its view ray) spans a depth jump. `keep` leaves it (a
 //!   stretched rubber sheet), `cut` removes it (a hole).
 
-use crate::asset::{FaceCapture, FaceMesh};
+use crate::asset::{FaceCapture, FaceMesh, FaceSummary};
 use crate::cubemap::corner_cube_point;
 use crate::error::{Error, Result};
 use glam::DVec3;
@@ -159,7 +159,14 @@ pub fn check_settings(settings: &MeshSettings, resolution: u32) -> Result<()> {
     }
 }
 
-pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceMesh> {
+/// What meshing a face found, beside the mesh itself.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct MeshStats {
+    /// Triangles that span a depth discontinuity (removed if the mode is `cut`).
+    pub discontinuities: usize,
+}
+
+pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<(FaceMesh, MeshStats)> {
     let res = capture.resolution;
     check_settings(settings, res)?;
     let grid = DepthGrid {
@@ -221,8 +228,8 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
         positions: Vec::new(),
         uvs: Vec::new(),
         triangles: Vec::new(),
-        discontinuities: 0,
     };
+    let mut stats = MeshStats::default();
     let mut world = Vec::new();
     let mut vertex = |mesh: &mut FaceMesh, world: &mut Vec<DVec3>, i: u32, j: u32| -> u32 {
         let k = j as usize * n + i as usize;
@@ -237,7 +244,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
         index[k]
     };
     let cos_grazing = GRAZING_DEGREES.to_radians().cos();
-    let emit = |mesh: &mut FaceMesh, world: &[DVec3], t: [u32; 3]| {
+    let mut emit = |mesh: &mut FaceMesh, world: &[DVec3], t: [u32; 3]| {
         let t = if flip { [t[0], t[2], t[1]] } else { t };
         let [a, b, c] = t.map(|v| world[v as usize]);
         let nrm = (b - a).cross(c - a);
@@ -245,7 +252,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
         let edge_on =
             nrm.length() == 0.0 || (nrm.normalize().dot(centroid.normalize())).abs() < cos_grazing;
         if edge_on {
-            mesh.discontinuities += 1;
+            stats.discontinuities += 1;
             if settings.discontinuity == Discontinuity::Cut {
                 return;
             }
@@ -295,7 +302,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
             }
         }
     }
-    Ok(mesh)
+    Ok((mesh, stats))
 }
 
 /// How well a mesh follows the captured depth, measured at every pixel corner it covers.
@@ -306,6 +313,19 @@ pub struct MeshError {
     pub mean_relative: f64,
     /// Fraction of pixel corners no triangle covers (holes cut at discontinuities).
     pub uncovered: f64,
+}
+
+/// The manifest's line for one face: its mesh, what meshing found, how well it fits.
+pub fn face_summary(mesh: &FaceMesh, stats: MeshStats, error: MeshError) -> FaceSummary {
+    FaceSummary {
+        face: mesh.face,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        discontinuities: stats.discontinuities,
+        max_depth_error: error.max_relative,
+        mean_depth_error: error.mean_relative,
+        uncovered: error.uncovered,
+    }
 }
 
 pub fn depth_error(mesh: &FaceMesh, capture: &FaceCapture, sky_distance: f64) -> MeshError {
