@@ -8,6 +8,7 @@
 
 use facade::render::{self, Prepared, RenderSettings, RenderStats};
 use facade::scene;
+use facade::settings::{MaxDepth, Spp};
 use std::path::Path;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -58,14 +59,14 @@ fn main() {
     .unwrap();
     let prepared = Prepared::new(&cornell, None).unwrap();
     let settings = RenderSettings {
-        spp,
-        max_depth: -1,
+        spp: Spp::new(spp).unwrap(),
+        max_depth: MaxDepth::Unbounded,
         ..Default::default()
     };
     let _warm = render::render(
         &prepared,
         &RenderSettings {
-            spp: 4,
+            spp: Spp::new(4).unwrap(),
             ..settings.clone()
         },
     )
@@ -109,8 +110,8 @@ fn main() {
         let (_, st) = render::render(
             &p,
             &RenderSettings {
-                spp: 8,
-                max_depth: -1,
+                spp: Spp::new(8).unwrap(),
+                max_depth: MaxDepth::Unbounded,
                 ..Default::default()
             },
         )

@@ -9,10 +9,11 @@
 //! `keep` and `cut` discontinuity modes cost.
 
 use facade::facade::bake::{self, BakeSettings};
-use facade::facade::capture::CaptureSettings;
-use facade::facade::mesh::{Discontinuity, MeshMode};
 use facade::render::{self, Image, Prepared, RenderSettings};
 use facade::scene::{self, Scene};
+use facade::settings::{
+    CaptureSettings, Discontinuity, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Spp,
+};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
 
@@ -58,7 +59,7 @@ fn render(s: &Scene, spp: u32, seed: u64) -> (Image, f64) {
     let (img, st) = render::render(
         &p,
         &RenderSettings {
-            spp,
+            spp: Spp::new(spp).unwrap(),
             seed,
             ..Default::default()
         },
@@ -89,16 +90,20 @@ fn main() {
     let set = scene::load_str(SET, &dir.join("set.yaml")).unwrap();
     let at = DVec3::ZERO;
     let settings = |mode, discontinuity| BakeSettings {
-        capture: CaptureSettings {
-            at,
-            resolution: 128,
-            tiles: 2,
-            spp: 256,
-            seed: 1,
-            max_depth: -1,
+        facade: FacadeSettings {
+            capture: CaptureSettings {
+                at,
+                resolution: 128,
+                tiles: 2,
+                spp: Spp::new(256).unwrap(),
+                seed: 1,
+                max_depth: MaxDepth::Unbounded,
+            },
+            mesh: MeshSettings {
+                mode,
+                discontinuity,
+            },
         },
-        mode,
-        discontinuity,
         sky_distance: None,
         threads: 0,
     };
@@ -125,7 +130,9 @@ fn main() {
             Discontinuity::Cut,
         ),
     ] {
-        let m = bake::bake(&set, &settings(mode, disc), &dir.join(name), &|_, _, _| {}).unwrap();
+        let baked =
+            bake::bake(&set, &settings(mode, disc), &dir.join(name), &|_, _, _| {}).unwrap();
+        let m = &baked.manifest;
         let err = m
             .faces
             .iter()
@@ -133,10 +140,11 @@ fn main() {
             .fold(0.0, f64::max);
         let holes = m.faces.iter().map(|f| f.uncovered).sum::<f64>() / 6.0;
         println!(
-            "  {name:14} {:7} triangles, max depth error {err:.2e}, uncovered {:.2}%, bake {:.2} s",
+            "  {name:14} {:7} triangles, max depth error {err:.2e}, uncovered {:.2}%, bake {:.2} s ({:.2} CPU s)",
             m.triangles,
             holes * 100.0,
-            m.bake_seconds
+            baked.wall_seconds,
+            baked.cpu_seconds
         );
     }
 

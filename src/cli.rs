@@ -2,8 +2,14 @@
 //! this module and `main.rs` print.
 
 use crate::error::{Error, Result};
-use crate::render::{self, Aovs, Prepared, Rect, RenderSettings};
+use crate::facade::FacadeError;
+use crate::facade::bake::{self, BakeSettings};
+use crate::render::{self, Aovs, Prepared, Rect, RenderError, RenderSettings};
 use crate::scene::{self, Scene};
+use crate::settings::{
+    self, CaptureSettings, Discontinuity, FacadeSettings, MaxDepth, MeshMode, MeshSettings,
+    Setting, SettingError, Spp,
+};
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
@@ -56,21 +62,22 @@ pub struct BakeArgs {
     #[arg(long, default_value_t = 1)]
     pub tiles: u32,
     /// Samples per pixel of the capture.
-    #[arg(long)]
-    pub spp: u32,
+    #[arg(long, value_parser = parse_spp)]
+    pub spp: Spp,
     /// `uniform:G` (G x G cells per face) or `adaptive:TOL` (relative depth tolerance).
     #[arg(long)]
-    pub mesh: crate::facade::mesh::MeshMode,
+    pub mesh: MeshMode,
     /// What to do with triangles spanning a depth jump: keep (rubber sheet) or cut (hole).
-    #[arg(long, value_enum, default_value_t = crate::facade::mesh::Discontinuity::Keep)]
-    pub discontinuity: crate::facade::mesh::Discontinuity,
+    #[arg(long, value_enum, default_value_t = Discontinuity::Keep)]
+    pub discontinuity: Discontinuity,
     /// Where sky vertices go (default: 10 x the farthest captured depth).
     #[arg(long)]
     pub sky_distance: Option<f64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
-    pub max_depth: i32,
+    /// Path segments of the capture (as `render --max-depth`; -1 unbounded).
+    #[arg(long, default_value_t = MaxDepth::Unbounded, allow_negative_numbers = true)]
+    pub max_depth: MaxDepth,
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// The asset directory to write (replaced if it exists).
@@ -170,8 +177,8 @@ pub struct RenderArgs {
     #[arg(long)]
     pub camera: Option<String>,
     /// Samples per pixel.
-    #[arg(long)]
-    pub spp: u32,
+    #[arg(long, value_parser = parse_spp)]
+    pub spp: Spp,
     /// Output OpenEXR file. Statistics go beside it as OUT.stats.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -185,8 +192,8 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Path segments (Mitsuba's max_depth): 1 emitters only, 2 direct light, -1 unbounded.
-    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
-    pub max_depth: i32,
+    #[arg(long, default_value_t = MaxDepth::Unbounded, allow_negative_numbers = true)]
+    pub max_depth: MaxDepth,
     /// Print statistics.
     #[arg(long)]
     pub stats: bool,
@@ -202,6 +209,14 @@ pub struct RenderArgs {
 pub enum AovName {
     Albedo,
     Normal,
+}
+
+fn parse_spp(s: &str) -> std::result::Result<Spp, String> {
+    let n: u32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a whole number of samples per pixel, found `{s}`"))?;
+    settings::check_spp(n).map_err(|e| e.message)
 }
 
 fn parse_rect(s: &str) -> std::result::Result<Rect, String> {
@@ -309,35 +324,60 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// The flag that sets a setting (the library names settings, never flags).
+fn flag_of(setting: Setting) -> &'static str {
+    match setting {
+        Setting::CapturePoint => "--at",
+        Setting::Resolution => "--res",
+        Setting::Tiles => "--tiles",
+        Setting::Spp => "--spp",
+        Setting::MaxDepth => "--max-depth",
+        Setting::Mesh => "--mesh",
+        Setting::SkyDistance => "--sky-distance",
+    }
+}
+
+fn setting_error(e: SettingError) -> Error {
+    Error::argument(flag_of(e.setting), e.message)
+}
+
+/// A bake error as the command line reports it: a setting names its flag.
+fn facade_error(e: FacadeError) -> Error {
+    match e {
+        FacadeError::Setting(e) => setting_error(e),
+        FacadeError::Render(e) => render_error(e),
+        e => e.into(),
+    }
+}
+
 fn bake_command(args: BakeArgs) -> Result<()> {
-    check_max_depth(args.max_depth)?;
-    if let Some(d) = args.sky_distance
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(Error::argument(
-            "--sky-distance",
-            format!("expected a finite positive distance, found {d}"),
-        ));
+    let settings = BakeSettings {
+        facade: FacadeSettings {
+            capture: CaptureSettings {
+                at: args.at,
+                resolution: args.res,
+                tiles: args.tiles,
+                spp: args.spp,
+                seed: args.seed,
+                max_depth: args.max_depth,
+            },
+            mesh: MeshSettings {
+                mode: args.mesh,
+                discontinuity: args.discontinuity,
+            },
+        },
+        sky_distance: args.sky_distance,
+        threads: args.threads,
+    };
+    // Every setting before the set is loaded: bad flags fail fast and write nothing.
+    settings.facade.check().map_err(setting_error)?;
+    if let Some(d) = args.sky_distance {
+        settings::check_sky_distance(d).map_err(setting_error)?;
     }
     let set = scene::load_file(&args.scene)?;
     for w in &set.warnings {
         eprintln!("warning: {w}");
     }
-    let settings = crate::facade::bake::BakeSettings {
-        capture: crate::facade::capture::CaptureSettings {
-            at: args.at,
-            resolution: args.res,
-            tiles: args.tiles,
-            spp: args.spp,
-            seed: args.seed,
-            max_depth: args.max_depth,
-        },
-        mode: args.mesh,
-        discontinuity: args.discontinuity,
-        sky_distance: args.sky_distance,
-        threads: args.threads,
-    };
-    settings.capture.check()?;
     let bar = indicatif::ProgressBar::new(6 * (args.tiles as u64).pow(2));
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -346,11 +386,13 @@ fn bake_command(args: BakeArgs) -> Result<()> {
         .unwrap()
         .progress_chars("=> "),
     );
-    let manifest = crate::facade::bake::bake(&set, &settings, &args.out, &|face, tx, ty| {
+    let baked = bake::bake(&set, &settings, &args.out, &|face, tx, ty| {
         bar.set_message(format!("(last: {} {tx},{ty})", face.name()));
         bar.inc(1);
-    })?;
+    })
+    .map_err(facade_error)?;
     bar.finish_and_clear();
+    let manifest = &baked.manifest;
     eprintln!("face  vertices  triangles  edge-on  max depth error  uncovered");
     for f in &manifest.faces {
         eprintln!(
@@ -359,15 +401,16 @@ fn bake_command(args: BakeArgs) -> Result<()> {
         );
     }
     eprintln!(
-        "wrote {} ({} triangles, mesh {}, depth range {}, sky at {:.4e}) in {:.2} s",
+        "wrote {} ({} triangles, mesh {}, depth range {}, sky at {:.4e}) in {:.2} s, {:.2} CPU s",
         args.out.display(),
         manifest.triangles,
-        manifest.mesh,
+        manifest.settings.mesh.mode,
         manifest
             .depth_range
             .map_or("all sky".to_string(), |[a, b]| format!("{a:.4e}..{b:.4e}")),
         manifest.sky_distance,
-        manifest.bake_seconds
+        baked.wall_seconds,
+        baked.cpu_seconds
     );
     Ok(())
 }
@@ -390,25 +433,16 @@ fn check_output_dir(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Mitsuba's max_depth: -1 (unbounded) or at least 1.
-fn check_max_depth(d: i32) -> Result<()> {
-    if d == 0 || d < -1 {
-        return Err(Error::argument(
-            "--max-depth",
-            format!("expected -1 (unbounded) or at least 1, found {d}"),
-        ));
+/// A render error as the command line reports it: the camera or tile a flag named.
+fn render_error(e: RenderError) -> Error {
+    match e {
+        RenderError::NoSuchCamera { .. } => Error::argument("--camera", e.to_string()),
+        RenderError::TileOutside { .. } => Error::argument("--tile", e.to_string()),
+        e => e.into(),
     }
-    Ok(())
 }
 
 fn render_command(args: RenderArgs) -> Result<()> {
-    if args.spp == 0 {
-        return Err(Error::argument(
-            "--spp",
-            "expected at least 1 sample per pixel, found 0",
-        ));
-    }
-    check_max_depth(args.max_depth)?;
     check_output_dir(&args.out)?;
     let scene = scene::load_file(&args.scene)?;
     let settings = RenderSettings {
@@ -436,9 +470,10 @@ fn render_to_file(
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let prepared = Prepared::new(scene, settings.camera.as_deref())?;
+    let prepared = Prepared::new(scene, settings.camera.as_deref()).map_err(render_error)?;
     if let Some(t) = settings.tile {
-        render::check_tile(t, prepared.camera.width, prepared.camera.height)?;
+        render::check_tile(t, prepared.camera.width, prepared.camera.height)
+            .map_err(render_error)?;
     }
     if prepared.geometry.degenerate_in_f32 > 0 {
         eprintln!(
@@ -456,9 +491,10 @@ fn render_to_file(
         .progress_chars("=> "),
     );
     bar.set_message(format!("rendering {}", prepared.camera.name));
-    let (image, stats) = render::render_with_progress(&prepared, settings, &|k| bar.inc(k))?;
+    let (image, stats) =
+        render::render_with_progress(&prepared, settings, &|k| bar.inc(k)).map_err(render_error)?;
     bar.finish_and_clear();
-    let overflow = render::write_exr(&image, out, half)?;
+    let overflow = render::write_exr(&image, out, half).map_err(render_error)?;
     if overflow > 0 {
         eprintln!(
             "warning: {overflow} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them"

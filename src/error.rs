@@ -252,6 +252,13 @@ impl From<InputError> for Error {
 }
 
 impl Error {
+    /// `Error::Input` at `loc` for an error whose message starts with `loc`.
+    fn located(loc: FileLoc, e: &dyn std::error::Error) -> Self {
+        let text = e.to_string();
+        let message = text.strip_prefix(&format!("{loc}: ")).unwrap_or(&text);
+        Error::input(loc, message.to_string())
+    }
+
     /// A layer's error, kept whole (see [`Error::Layer`]).
     pub fn layer(culprit: Culprit, e: impl std::error::Error + Send + Sync + 'static) -> Self {
         Error::Layer {
@@ -267,6 +274,31 @@ impl Error {
 impl From<IoError> for Error {
     fn from(e: IoError) -> Self {
         Error::layer(Culprit::Machine, e)
+    }
+}
+
+impl From<crate::scene::LoadError> for Error {
+    fn from(e: crate::scene::LoadError) -> Self {
+        use crate::scene::LoadError;
+        match e {
+            LoadError::Input(e) => e.into(),
+            LoadError::EnvironmentMap { ref loc, .. } | LoadError::Facade { ref loc, .. } => {
+                Error::located(loc.clone(), &e)
+            }
+            LoadError::Read(_) => Error::layer(e.culprit(), e),
+        }
+    }
+}
+
+impl From<crate::render::RenderError> for Error {
+    fn from(e: crate::render::RenderError) -> Self {
+        Error::layer(e.culprit(), e)
+    }
+}
+
+impl From<crate::facade::FacadeError> for Error {
+    fn from(e: crate::facade::FacadeError) -> Self {
+        Error::layer(e.culprit(), e)
     }
 }
 

@@ -299,6 +299,16 @@ impl FacadeSettings {
     }
 }
 
+/// Samples per pixel from a count that may be zero.
+pub fn check_spp(n: u32) -> Result<Spp, SettingError> {
+    Spp::new(n).ok_or_else(|| {
+        SettingError::new(
+            Setting::Spp,
+            "expected at least 1 sample per pixel, found 0",
+        )
+    })
+}
+
 /// Checks an explicit sky distance (where sky vertices go).
 pub fn check_sky_distance(d: f64) -> Result<f64, SettingError> {
     if d.is_finite() && d > 0.0 {

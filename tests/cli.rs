@@ -238,10 +238,10 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("asset/manifest.json")).unwrap()).unwrap();
     assert_eq!(
-        manifest["capture_point"],
+        manifest["settings"]["capture"]["at"],
         serde_json::json!([0.0, -0.5, 0.0])
     );
-    assert_eq!(manifest["mesh"], "adaptive:0.01");
+    assert_eq!(manifest["settings"]["mesh"]["mode"], "adaptive:0.01");
     assert_eq!(
         manifest["files"].as_object().unwrap().len(),
         15,
@@ -315,4 +315,55 @@ fn bake_writes_an_asset_a_scene_can_use_and_refuses_bad_settings() {
         "{}",
         stderr(&o)
     );
+}
+
+/// A sequence's Facade with a bad setting points at that setting's key and names no
+/// command-line flag (it used to say `bad.yaml:4:45: invalid argument --res: ...`).
+#[test]
+fn a_bad_facade_setting_in_a_sequence_points_at_its_key_not_at_a_flag() {
+    let dir = temp_dir("cli_bad_facade_setting");
+    std::fs::copy(
+        repo().join("examples/cornell-box/scene.yaml"),
+        dir.join("set.yaml"),
+    )
+    .unwrap();
+    let shot = "shots:\n  - { name: sh010, frames: [1, 1], camera: { position: [0, 0, 0.2], look_at: [0, 0, -1], fov: 50 }, facade: box }\n";
+    for (entry, key, says) in [
+        (
+            "{ name: box, at: [0, 0, 0], resolution: 24, mesh: \"adaptive:0.01\" }",
+            "resolution: ",
+            "power-of-two face resolution",
+        ),
+        (
+            "{ name: box, at: [0, 0, 0], resolution: 16, tiles: 17 }",
+            "tiles: ",
+            "tiles per face side",
+        ),
+        (
+            "{ name: box, at: [0, 0, 0], resolution: 16, mesh: \"uniform:3\" }",
+            "mesh: ",
+            "divides the face resolution",
+        ),
+        (
+            "{ name: box, at: [0, 0, 0], spp: 0 }",
+            "spp: ",
+            "at least 1 sample per pixel",
+        ),
+    ] {
+        let text = format!("sequence: test\nset: set.yaml\nfacades:\n  - {entry}\n{shot}");
+        std::fs::write(dir.join("bad.yaml"), &text).unwrap();
+        let o = facade(&["plan", "bad.yaml"], &dir);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        // The location is the key's value, as for every sequence error.
+        let column = text.lines().nth(3).unwrap().find(key).unwrap() + key.len() + 1;
+        assert!(
+            err.contains(&format!("bad.yaml:4:{column}: ")) && err.contains(says),
+            "expected `{says}` at the value of `{key}` (line 4, column {column}): {err}"
+        );
+        assert!(
+            !err.contains("--") && !err.contains("invalid argument"),
+            "a sequence error names no flag: {err}"
+        );
+    }
 }

@@ -3,6 +3,7 @@
 use crate::common::*;
 use facade::exr_io::{self, ChannelSamples, OutChannel, Window};
 use facade::render::{Image, RenderSettings};
+use facade::settings::{MaxDepth, Spp};
 
 const CAMERA_AT_Z4: &str = "
 cameras:
@@ -52,8 +53,8 @@ fn convex_object_under_uniform_environment_is_albedo_times_radiance() {
         let (img, _) = render_scene(
             &scene,
             &RenderSettings {
-                spp: 64,
-                max_depth,
+                spp: Spp::new(64).unwrap(),
+                max_depth: MaxDepth::from_mitsuba(max_depth).unwrap(),
                 ..Default::default()
             },
         );
@@ -109,8 +110,8 @@ fn inside_an_emitting_sphere_radiance_is_a_geometric_series() {
         let (img, _) = render_scene(
             &scene,
             &RenderSettings {
-                spp: 64,
-                max_depth,
+                spp: Spp::new(64).unwrap(),
+                max_depth: MaxDepth::from_mitsuba(max_depth).unwrap(),
                 ..Default::default()
             },
         );
@@ -138,8 +139,8 @@ fn emitter_seen_directly_renders_its_radiance() {
         let (img, _) = render_scene(
             &load_yaml(&yaml(0.0), &dir),
             &RenderSettings {
-                spp: 8,
-                max_depth,
+                spp: Spp::new(8).unwrap(),
+                max_depth: MaxDepth::from_mitsuba(max_depth).unwrap(),
                 ..Default::default()
             },
         );
@@ -152,7 +153,7 @@ fn emitter_seen_directly_renders_its_radiance() {
     let (back, _) = render_scene(
         &load_yaml(&yaml(180.0), &dir),
         &RenderSettings {
-            spp: 8,
+            spp: Spp::new(8).unwrap(),
             ..Default::default()
         },
     );
@@ -177,7 +178,7 @@ fn sun_irradiance_on_a_diffuse_plane() {
     let (img, _) = render_scene(
         &scene,
         &RenderSettings {
-            spp: 16,
+            spp: Spp::new(16).unwrap(),
             ..Default::default()
         },
     );
@@ -258,8 +259,8 @@ fn environment_map_convention_and_sampling() {
     let (img, _) = render_scene(
         &load_yaml(&mk(none, "sky.exr"), &dir),
         &RenderSettings {
-            spp: 64,
-            max_depth: 2,
+            spp: Spp::new(64).unwrap(),
+            max_depth: MaxDepth::from_mitsuba(2).unwrap(),
             ..Default::default()
         },
     );
@@ -272,8 +273,8 @@ fn environment_map_convention_and_sampling() {
     let (img, _) = render_scene(
         &load_yaml(&mk(flip, "sky.exr"), &dir),
         &RenderSettings {
-            spp: 16,
-            max_depth: 2,
+            spp: Spp::new(16).unwrap(),
+            max_depth: MaxDepth::from_mitsuba(2).unwrap(),
             ..Default::default()
         },
     );
@@ -294,16 +295,16 @@ fn environment_map_convention_and_sampling() {
     let (px, _) = render_scene(
         &load_yaml(&facing(90.0), &dir),
         &RenderSettings {
-            spp: 64,
-            max_depth: 2,
+            spp: Spp::new(64).unwrap(),
+            max_depth: MaxDepth::from_mitsuba(2).unwrap(),
             ..Default::default()
         },
     );
     let (nx, _) = render_scene(
         &load_yaml(&facing(-90.0), &dir),
         &RenderSettings {
-            spp: 64,
-            max_depth: 2,
+            spp: Spp::new(64).unwrap(),
+            max_depth: MaxDepth::from_mitsuba(2).unwrap(),
             ..Default::default()
         },
     );

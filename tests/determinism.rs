@@ -2,6 +2,7 @@
 
 use crate::common::*;
 use facade::render::{Rect, RenderSettings};
+use facade::settings::Spp;
 
 fn cornell() -> facade::scene::Scene {
     facade::scene::load_file(&repo().join("examples/cornell-box/scene.yaml")).unwrap()
@@ -11,7 +12,7 @@ fn cornell() -> facade::scene::Scene {
 fn tiles_reproduce_the_full_render_bit_for_bit_at_any_thread_count() {
     let scene = cornell();
     let base = RenderSettings {
-        spp: 4,
+        spp: Spp::new(4).unwrap(),
         seed: 9,
         ..Default::default()
     };
@@ -115,7 +116,7 @@ fn seeds_change_the_noise_and_nothing_else() {
     let (a, _) = render_scene(
         &scene,
         &RenderSettings {
-            spp: 2,
+            spp: Spp::new(2).unwrap(),
             seed: 1,
             ..Default::default()
         },
@@ -123,7 +124,7 @@ fn seeds_change_the_noise_and_nothing_else() {
     let (b, _) = render_scene(
         &scene,
         &RenderSettings {
-            spp: 2,
+            spp: Spp::new(2).unwrap(),
             seed: 2,
             ..Default::default()
         },

@@ -4,10 +4,13 @@ use crate::common::*;
 use facade::asset::{self, FaceCapture, FaceMesh};
 use facade::cubemap::{self, Face};
 use facade::facade::bake::{self, BakeSettings};
-use facade::facade::capture::{CaptureSettings, Rig};
-use facade::facade::mesh::{self, Discontinuity, MeshMode, MeshSettings};
+use facade::facade::capture::Rig;
+use facade::facade::mesh;
 use facade::render::RenderSettings;
 use facade::scene::Scene;
+use facade::settings::{
+    CaptureSettings, Discontinuity, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Spp,
+};
 use glam::DVec3;
 use std::collections::{HashMap, HashSet};
 
@@ -20,9 +23,9 @@ fn capture(at: DVec3, resolution: u32, tiles: u32, spp: u32) -> CaptureSettings 
         at,
         resolution,
         tiles,
-        spp,
+        spp: Spp::new(spp).unwrap(),
         seed: 5,
-        max_depth: -1,
+        max_depth: MaxDepth::Unbounded,
     }
 }
 
@@ -43,11 +46,10 @@ fn mesh_all(
     let ms = MeshSettings {
         mode,
         discontinuity,
-        sky_distance: sky,
     };
     (
         caps.iter()
-            .map(|c| mesh::mesh_face(c, &ms).unwrap().0)
+            .map(|c| mesh::mesh_face(c, &ms, sky).unwrap().0)
             .collect(),
         sky,
     )
@@ -206,9 +208,13 @@ fn vertices_reproject_to_their_pixel_corner_at_every_scale() {
 fn extreme_captures_give_valid_assets() {
     let dir = temp_dir("facade_extremes");
     let settings = |at: DVec3| BakeSettings {
-        capture: capture(at, 16, 1, 2),
-        mode: MeshMode::Adaptive { tolerance: 0.01 },
-        discontinuity: Discontinuity::Cut,
+        facade: FacadeSettings {
+            capture: capture(at, 16, 1, 2),
+            mesh: MeshSettings {
+                mode: MeshMode::Adaptive { tolerance: 0.01 },
+                discontinuity: Discontinuity::Cut,
+            },
+        },
         sky_distance: None,
         threads: 0,
     };
@@ -234,7 +240,8 @@ fn extreme_captures_give_valid_assets() {
     for (what, set, at) in cases {
         let out = dir.join(what.replace(' ', "_"));
         let manifest = bake::bake(&set, &settings(at), &out, &|_, _, _| {})
-            .unwrap_or_else(|e| panic!("{what}: {e}"));
+            .unwrap_or_else(|e| panic!("{what}: {e}"))
+            .manifest;
         let a = asset::read_asset(&out).unwrap_or_else(|e| panic!("{what}: {e}"));
         assert!(
             manifest.sky_distance.is_finite() && manifest.sky_distance > 0.0,
@@ -313,9 +320,13 @@ fn adaptive_meshes_need_several_times_fewer_triangles_at_the_same_depth_error() 
 fn the_usd_file_passes_usd_validation() {
     let dir = temp_dir("facade_usd");
     let s = BakeSettings {
-        capture: capture(DVec3::ZERO, 16, 1, 1),
-        mode: MeshMode::Adaptive { tolerance: 0.05 },
-        discontinuity: Discontinuity::Keep,
+        facade: FacadeSettings {
+            capture: capture(DVec3::ZERO, 16, 1, 1),
+            mesh: MeshSettings {
+                mode: MeshMode::Adaptive { tolerance: 0.05 },
+                discontinuity: Discontinuity::Keep,
+            },
+        },
         sky_distance: None,
         threads: 0,
     };
@@ -337,9 +348,13 @@ fn the_usd_file_passes_usd_validation() {
 fn a_corrupt_asset_is_refused() {
     let dir = temp_dir("facade_corrupt");
     let s = BakeSettings {
-        capture: capture(DVec3::ZERO, 8, 1, 1),
-        mode: MeshMode::Uniform { grid: 4 },
-        discontinuity: Discontinuity::Keep,
+        facade: FacadeSettings {
+            capture: capture(DVec3::ZERO, 8, 1, 1),
+            mesh: MeshSettings {
+                mode: MeshMode::Uniform { grid: 4 },
+                discontinuity: Discontinuity::Keep,
+            },
+        },
         sky_distance: None,
         threads: 0,
     };
@@ -369,9 +384,13 @@ fn a_corrupt_asset_is_refused() {
 fn a_facade_lights_the_foreground_like_the_set() {
     let dir = temp_dir("facade_lights");
     let s = BakeSettings {
-        capture: capture(DVec3::ZERO, 64, 2, 64),
-        mode: MeshMode::Adaptive { tolerance: 0.01 },
-        discontinuity: Discontinuity::Keep,
+        facade: FacadeSettings {
+            capture: capture(DVec3::ZERO, 64, 2, 64),
+            mesh: MeshSettings {
+                mode: MeshMode::Adaptive { tolerance: 0.01 },
+                discontinuity: Discontinuity::Keep,
+            },
+        },
         sky_distance: None,
         threads: 0,
     };
@@ -399,14 +418,14 @@ fn a_facade_lights_the_foreground_like_the_set() {
     let (a, _) = render_scene(
         &with_facade,
         &RenderSettings {
-            spp: 256,
+            spp: Spp::new(256).unwrap(),
             ..Default::default()
         },
     );
     let (b, _) = render_scene(
         &full,
         &RenderSettings {
-            spp: 256,
+            spp: Spp::new(256).unwrap(),
             ..Default::default()
         },
     );

@@ -2,6 +2,7 @@
 
 use crate::common::*;
 use facade::render::RenderSettings;
+use facade::settings::Spp;
 
 const REFERENCE: &str = "reference/cornell-box/mitsuba3_cornell_256_4096spp.exr";
 
@@ -17,7 +18,7 @@ fn cornell_box_matches_mitsuba() {
     assert_eq!((w, h), (256, 256));
     let spp = 256;
     let settings = |seed| RenderSettings {
-        spp,
+        spp: Spp::new(spp).unwrap(),
         seed,
         ..Default::default()
     };

@@ -3,6 +3,7 @@
 use crate::common::*;
 use facade::render::RenderSettings;
 use facade::scene::Scene;
+use facade::settings::Spp;
 use glam::DVec3;
 
 /// The Cornell box with every position mapped by p -> p * scale + offset.
@@ -24,7 +25,7 @@ fn transformed(scale: f64, offset: DVec3) -> Scene {
 #[test]
 fn scaled_and_far_away_sets_render_the_same_image() {
     let settings = RenderSettings {
-        spp: 32,
+        spp: Spp::new(32).unwrap(),
         seed: 3,
         ..Default::default()
     };
@@ -109,7 +110,7 @@ fn extreme_radiance_never_writes_non_finite_pixels() {
     let (img, stats) = render_scene(
         &scene,
         &RenderSettings {
-            spp: 16,
+            spp: Spp::new(16).unwrap(),
             ..Default::default()
         },
     );

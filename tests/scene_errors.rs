@@ -11,7 +11,7 @@ const CAMERA: &str =
 fn error_of(yaml: &str, dir: &Path) -> (String, u64, u64, String) {
     let path = dir.join("scene.yaml");
     std::fs::write(&path, yaml).unwrap();
-    match facade::scene::load_file(&path) {
+    match facade::scene::load_file(&path).map_err(Error::from) {
         Ok(_) => panic!("expected an error for:\n{yaml}"),
         Err(Error::Input { loc, message, .. }) => (
             loc.file.file_name().unwrap().to_string_lossy().into_owned(),

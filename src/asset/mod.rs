@@ -25,6 +25,7 @@ use crate::atomic::write_bytes_atomically;
 use crate::cubemap::Face;
 use crate::error::{Culprit, FileLoc, IoContext, IoError, IoOp};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
+use crate::settings::FacadeSettings;
 use glam::{DVec3, Vec3};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -132,27 +133,55 @@ pub struct FaceSummary {
     pub uncovered: f64,
 }
 
+/// `manifest.json`: what the asset was made with and of, and nothing that depends on when
+/// or where it was made (no timings), so baking the same set with the same settings gives
+/// the same bytes.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Manifest {
+    /// Always [`Manifest::FORMAT`].
     pub format: String,
+    /// [`Manifest::VERSION`]; a reader refuses any other.
     pub version: u32,
-    pub capture_point: [f64; 3],
-    pub resolution: u32,
-    pub tiles: u32,
-    pub spp: u32,
-    pub seed: u64,
-    pub max_depth: i32,
-    pub mesh: String,
-    pub discontinuity: String,
+    /// How the faces were captured and meshed: the one value every tile ran with.
+    pub settings: FacadeSettings,
+    /// Where sky vertices went.
     pub sky_distance: f64,
     pub triangles: usize,
     /// Nearest and farthest finite captured depth over all faces (None: all sky).
     pub depth_range: Option<[f64; 2]>,
     pub faces: Vec<FaceSummary>,
-    pub bake_seconds: f64,
+    /// Rays traced to capture the faces (pixel samples and corner rays).
     pub rays: u64,
-    /// SHA-256 (hex) of every other file of the asset.
+    /// SHA-256 (hex) of every other file of the asset (filled in by [`write_asset`]).
     pub files: BTreeMap<String, String>,
+}
+
+impl Manifest {
+    pub const FORMAT: &str = "facade-asset";
+    /// 2: `settings` replaced the capture and mesh fields; `bake_seconds` was removed.
+    pub const VERSION: u32 = 2;
+
+    /// The manifest of an asset made with `settings`, `faces` in cube-map order.
+    pub fn new(
+        settings: &FacadeSettings,
+        sky_distance: f64,
+        depth_range: Option<[f64; 2]>,
+        faces: Vec<FaceSummary>,
+        rays: u64,
+    ) -> Manifest {
+        Manifest {
+            format: Manifest::FORMAT.into(),
+            version: Manifest::VERSION,
+            settings: *settings,
+            sky_distance,
+            triangles: faces.iter().map(|f| f.triangles).sum(),
+            depth_range,
+            faces,
+            rays,
+            files: BTreeMap::new(),
+        }
+    }
 }
 
 pub fn sha256_hex(bytes: &[u8]) -> String {
@@ -191,7 +220,7 @@ pub fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest, AssetE
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).io(IoOp::Create, &tmp)?;
     let result = (|| -> Result<Manifest, AssetError> {
-        let res = manifest.resolution;
+        let res = manifest.settings.capture.resolution;
         let square = |n: u32| Window {
             x: 0,
             y: 0,
@@ -214,7 +243,7 @@ pub fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest, AssetE
             )
             .io(IoOp::Write, &p)?;
         }
-        let at = DVec3::from_array(manifest.capture_point);
+        let at = manifest.settings.capture.at;
         write_file(&tmp.join("facade.mesh"), &write_binary(at, res, meshes))?;
         write_file(&tmp.join("facade.usda"), text::usda(at, meshes).as_bytes())?;
         write_file(&tmp.join("facade.obj"), text::obj(at, meshes).as_bytes())?;
@@ -270,10 +299,31 @@ pub struct FacadeAsset {
 pub fn read_asset(dir: &Path) -> Result<FacadeAsset, AssetError> {
     let mpath = dir.join(MANIFEST);
     let text = std::fs::read_to_string(&mpath).io(IoOp::Read, &mpath)?;
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| AssetError::Manifest {
+    let malformed = |e: serde_json::Error| AssetError::Manifest {
         loc: FileLoc::new(&mpath, e.line() as u64, e.column() as u64),
         source: e,
-    })?;
+    };
+    // The format and version first, so an older asset is named as such.
+    #[derive(Deserialize)]
+    struct Header {
+        format: String,
+        version: u32,
+    }
+    let header: Header = serde_json::from_str(&text).map_err(malformed)?;
+    if header.format != Manifest::FORMAT {
+        return Err(AssetError::NotAnAsset {
+            path: mpath,
+            found: header.format,
+        });
+    }
+    if header.version != Manifest::VERSION {
+        return Err(AssetError::Version {
+            path: mpath,
+            found: header.version,
+            expected: Manifest::VERSION,
+        });
+    }
+    let manifest: Manifest = serde_json::from_str(&text).map_err(malformed)?;
     for (name, hash) in &manifest.files {
         let p = dir.join(name);
         let bytes = std::fs::read(&p).io(IoOp::Read, &p)?;

@@ -6,15 +6,18 @@ use crate::asset::{self, AssetContent, FaceCapture, FaceMesh, Manifest};
 use crate::cache::{Cache, EntryManifest};
 use crate::cubemap::Face;
 use crate::error::{Error, Result};
+use crate::error::{IoContext, IoOp};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
-use crate::facade::capture::{self, CaptureSettings, FaceTile, Rig};
-use crate::facade::mesh::{self, MeshSettings};
+use crate::facade::bake::{depth_range, sky_distance};
+use crate::facade::capture::{self, FaceTile, Rig};
+use crate::facade::mesh;
 use crate::plan::{
     AssetParams, CaptureTileParams, FaceParams, MeshParams, RenderParams, TaskKind, Variant,
 };
 use crate::render::{self, Prepared, Rect, RenderSettings};
 use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
 use crate::sequence::Sequence;
+use crate::settings::Spp;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -52,10 +55,6 @@ pub struct Outcome {
 
 fn params<T: for<'de> Deserialize<'de>>(v: &serde_json::Value) -> Result<T> {
     serde_json::from_value(v.clone()).map_err(|e| Error::Internal(format!("task parameters: {e}")))
-}
-
-fn face_of(name: &str) -> Result<Face> {
-    Face::from_name(name).ok_or_else(|| Error::Internal(format!("unknown face `{name}`")))
 }
 
 fn out_err(p: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
@@ -130,17 +129,9 @@ pub fn execute(t: &TaskInput) -> Result<Outcome> {
 
 fn capture_tile(t: &TaskInput) -> Result<Outcome> {
     let p: CaptureTileParams = params(t.params)?;
-    let face = face_of(&p.face)?;
-    let settings = CaptureSettings {
-        at: DVec3::from_array(p.at),
-        resolution: p.resolution,
-        tiles: p.tiles,
-        spp: p.spp,
-        seed: p.seed,
-        max_depth: p.max_depth,
-    };
-    let mut rig = Rig::new(&t.seq.set, settings)?;
-    let (tile, stats) = rig.capture_tile(face, p.tx, p.ty, t.threads)?;
+    let res = p.capture.resolution;
+    let mut rig = Rig::new(&t.seq.set, p.capture)?;
+    let (tile, stats) = rig.capture_tile(p.face, p.tx, p.ty, t.threads)?;
     let r = tile.rect;
     write_rgbaz(
         &t.out.join("tile.exr"),
@@ -149,8 +140,8 @@ fn capture_tile(t: &TaskInput) -> Result<Outcome> {
             y: r.y,
             width: r.width,
             height: r.height,
-            full_width: p.resolution,
-            full_height: p.resolution,
+            full_width: res,
+            full_height: res,
         },
         &tile.rgba,
         &tile.z,
@@ -162,8 +153,8 @@ fn capture_tile(t: &TaskInput) -> Result<Outcome> {
             y: r.y,
             width: r.width + 1,
             height: r.height + 1,
-            full_width: p.resolution + 1,
-            full_height: p.resolution + 1,
+            full_width: res + 1,
+            full_height: res + 1,
         },
         &tile.corners,
     )?;
@@ -177,7 +168,7 @@ fn capture_tile(t: &TaskInput) -> Result<Outcome> {
 
 fn assemble_face(t: &TaskInput) -> Result<Outcome> {
     let p: FaceParams = params(t.params)?;
-    let face = face_of(&p.face)?;
+    let face = p.face;
     let mut tiles = Vec::new();
     for u in &t.upstream {
         let img = read_exr(&t.cache.output(&u.manifest.key, "tile.exr"))?;
@@ -226,7 +217,7 @@ fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
         .filter(|u| u.kind == TaskKind::AssembleFace)
     {
         let fp: FaceParams = params(&u.params)?;
-        faces.push(read_face(t.cache, u, face_of(&fp.face)?, resolution)?);
+        faces.push(read_face(t.cache, u, fp.face, resolution)?);
     }
     faces.sort_by_key(|f| f.face);
     if faces.len() != 6 {
@@ -240,17 +231,11 @@ fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
 
 fn mesh_face(t: &TaskInput) -> Result<Outcome> {
     let p: MeshParams = params(t.params)?;
-    let face = face_of(&p.face)?;
     let first: FaceParams = params(&t.upstream[0].params)?;
     let faces = six_faces(t, first.resolution)?;
-    let sky = crate::facade::bake::sky_distance(None, crate::facade::bake::depth_range(&faces));
-    let ms = MeshSettings {
-        mode: p.mesh.parse().map_err(Error::Internal)?,
-        discontinuity: p.discontinuity,
-        sky_distance: sky,
-    };
-    let c = &faces[face.index()];
-    let (m, stats) = mesh::mesh_face(c, &ms)?;
+    let sky = sky_distance(None, depth_range(&faces));
+    let c = &faces[p.face.index()];
+    let (m, stats) = mesh::mesh_face(c, &p.mesh, sky)?;
     let error = mesh::depth_error(&m, c, sky);
     std::fs::write(
         t.out.join("mesh.bin"),
@@ -258,7 +243,7 @@ fn mesh_face(t: &TaskInput) -> Result<Outcome> {
     )
     .map_err(out_err(t.out))?;
     let summary = MeshSummary {
-        face: p.face.clone(),
+        face: p.face.name().into(),
         sky_distance: sky,
         discontinuities: stats.discontinuities,
         error,
@@ -281,14 +266,13 @@ fn mesh_face(t: &TaskInput) -> Result<Outcome> {
 
 fn facade_asset(t: &TaskInput) -> Result<Outcome> {
     let p: AssetParams = params(t.params)?;
-    let faces = six_faces(t, p.resolution)?;
+    let faces = six_faces(t, p.settings.capture.resolution)?;
     let mut meshes: Vec<(FaceMesh, MeshSummary)> = Vec::new();
     for u in t.upstream.iter().filter(|u| u.kind == TaskKind::MeshFace) {
         let (_, _, mut m) = asset::read_binary(&t.cache.output(&u.manifest.key, "mesh.bin"))?;
-        let s: MeshSummary = serde_json::from_slice(
-            &std::fs::read(t.cache.output(&u.manifest.key, "mesh.json")).map_err(out_err(t.out))?,
-        )
-        .map_err(|e| Error::Internal(e.to_string()))?;
+        let path = t.cache.output(&u.manifest.key, "mesh.json");
+        let s: MeshSummary = serde_json::from_slice(&std::fs::read(&path).io(IoOp::Read, &path)?)
+            .map_err(|e| Error::Internal(format!("{}: {e}", path.display())))?;
         let fm = m
             .pop()
             .ok_or_else(|| Error::Internal("empty mesh".into()))?;
@@ -298,33 +282,16 @@ fn facade_asset(t: &TaskInput) -> Result<Outcome> {
     let sky = meshes.first().map_or(1.0, |(_, s)| s.sky_distance);
     let build_cpu: f64 = t.transitive.iter().map(|m| m.cpu_seconds).sum();
     let rays: u64 = t.transitive.iter().map(|m| m.rays).sum();
-    let manifest = Manifest {
-        format: "facade-asset".into(),
-        version: 1,
-        capture_point: p.at,
-        resolution: p.resolution,
-        tiles: p.tiles,
-        spp: p.spp,
-        seed: 0,
-        max_depth: -1,
-        mesh: p.mesh.clone(),
-        discontinuity: format!("{:?}", p.discontinuity).to_lowercase(),
-        sky_distance: sky,
-        triangles: meshes.iter().map(|(m, _)| m.triangles.len()).sum(),
-        depth_range: crate::facade::bake::depth_range(&faces),
-        faces: meshes
-            .iter()
-            .map(|(m, s)| {
-                let stats = mesh::MeshStats {
-                    discontinuities: s.discontinuities,
-                };
-                mesh::face_summary(m, stats, s.error)
-            })
-            .collect(),
-        bake_seconds: build_cpu,
-        rays,
-        files: Default::default(),
-    };
+    let summaries = meshes
+        .iter()
+        .map(|(m, s)| {
+            let stats = mesh::MeshStats {
+                discontinuities: s.discontinuities,
+            };
+            mesh::face_summary(m, stats, s.error)
+        })
+        .collect();
+    let manifest = Manifest::new(&p.settings, sky, depth_range(&faces), summaries, rays);
     let ms: Vec<FaceMesh> = meshes.into_iter().map(|(m, _)| m).collect();
     let written = asset::write_asset(
         &t.out.join("asset"),
@@ -406,9 +373,11 @@ fn validation_render(t: &TaskInput) -> Result<Outcome> {
     let prepared = Prepared::at(&scene, camera_of(&p)?);
     // Two independent half-sample renders: their mean is the image, their difference
     // estimates its Monte Carlo noise (so the report can separate the Facade's bias).
-    let spp_a = p.spp.div_ceil(2);
-    let spp_b = p.spp - spp_a;
-    let half = |spp: u32, seed: u64| {
+    let spp = Spp::new(p.spp)
+        .ok_or_else(|| Error::Internal("a validation render of 0 samples per pixel".into()))?;
+    let spp_a = Spp::new(p.spp.div_ceil(2)).expect("spp >= 1");
+    let spp_b = Spp::new(p.spp - spp_a.get());
+    let half = |spp: Spp, seed: u64| {
         render::render(
             &prepared,
             &RenderSettings {
@@ -427,9 +396,12 @@ fn validation_render(t: &TaskInput) -> Result<Outcome> {
         albedo: None,
         normal: None,
     };
-    if spp_b > 0 {
+    if let Some(spp_b) = spp_b {
         let (b, sb) = half(spp_b, p.seed ^ 0x9e37_79b9_7f4a_7c15)?;
-        let (wa, wb) = (spp_a as f32 / p.spp as f32, spp_b as f32 / p.spp as f32);
+        let (wa, wb) = (
+            spp_a.get() as f32 / p.spp as f32,
+            spp_b.get() as f32 / p.spp as f32,
+        );
         for (m, q) in image.rgba.iter_mut().zip(&b.rgba) {
             for c in 0..4 {
                 m[c] = m[c] * wa + q[c] * wb;
@@ -444,7 +416,7 @@ fn validation_render(t: &TaskInput) -> Result<Outcome> {
         stats.wall_seconds += sb.wall_seconds;
         stats.cpu_seconds += sb.cpu_seconds;
         stats.nonfinite_samples_dropped += sb.nonfinite_samples_dropped;
-        stats.spp = p.spp;
+        stats.spp = spp;
     }
     write_rgbaz(&t.out.join("half_a.exr"), a.window, &a.rgba, &a.z)?;
     render::write_exr(&image, &t.out.join("image.exr"), false)?;

@@ -2,23 +2,35 @@
 //! asset. The orchestrator will run the same steps as separate tasks (a tile, a face's
 //! assembly, a face's mesh, the asset); this is their composition for `facade bake`.
 
-use super::capture::{CaptureSettings, Rig};
-use super::mesh::{self, Discontinuity, MeshMode, MeshSettings};
+use super::FacadeError;
+use super::capture::{self, Rig};
+use super::mesh;
 use crate::asset::{self, AssetContent, FaceCapture, Manifest};
+use crate::cpu_time::thread_cpu_seconds;
 use crate::cubemap::Face;
-use crate::error::Result;
 use crate::scene::Scene;
+use crate::settings::{FacadeSettings, check_sky_distance};
 use std::path::Path;
 use std::time::Instant;
 
 #[derive(Debug, Clone)]
 pub struct BakeSettings {
-    pub capture: CaptureSettings,
-    pub mode: MeshMode,
-    pub discontinuity: Discontinuity,
+    /// How the Facade is captured and meshed: what its manifest records.
+    pub facade: FacadeSettings,
     /// Where sky vertices go; default `SKY_FACTOR` x the farthest captured depth.
     pub sky_distance: Option<f64>,
+    /// Render threads (0: all cores).
     pub threads: usize,
+}
+
+/// What a bake wrote, and what it cost (which the asset itself does not record: its bytes
+/// depend on its settings and the set only).
+#[derive(Debug, Clone)]
+pub struct Baked {
+    pub manifest: Manifest,
+    pub wall_seconds: f64,
+    /// CPU time of the calling thread and of the render threads.
+    pub cpu_seconds: f64,
 }
 
 /// Default sky distance as a multiple of the farthest finite captured depth.
@@ -53,76 +65,52 @@ pub fn bake(
     settings: &BakeSettings,
     out: &Path,
     on_tile: &dyn Fn(Face, u32, u32),
-) -> Result<Manifest> {
-    let start = Instant::now();
-    mesh::check_settings(
-        &MeshSettings {
-            mode: settings.mode,
-            discontinuity: settings.discontinuity,
-            sky_distance: settings.sky_distance.unwrap_or(1.0),
-        },
-        settings.capture.resolution,
-    )?;
-    let mut rig = Rig::new(set, settings.capture.clone())?;
-    let t = settings.capture.tiles;
+) -> Result<Baked, FacadeError> {
+    let wall = Instant::now();
+    let cpu = thread_cpu_seconds();
+    let mut pool_cpu = 0.0;
+    settings.facade.check()?;
+    if let Some(d) = settings.sky_distance {
+        check_sky_distance(d)?;
+    }
+    let c = settings.facade.capture;
+    let mut rig = Rig::new(set, c)?;
     let mut captures = Vec::new();
     let mut rays = 0;
     for face in Face::ALL {
         let mut tiles = Vec::new();
-        for ty in 0..t {
-            for tx in 0..t {
+        for ty in 0..c.tiles {
+            for tx in 0..c.tiles {
                 let (tile, stats) = rig.capture_tile(face, tx, ty, settings.threads)?;
                 rays += stats.total_rays() + tile.corners.len() as u64;
+                pool_cpu += stats.cpu_seconds;
                 tiles.push(tile);
                 on_tile(face, tx, ty);
             }
         }
-        captures.push(super::capture::assemble(
-            face,
-            settings.capture.resolution,
-            &tiles,
-        )?);
+        captures.push(capture::assemble(face, c.resolution, &tiles)?);
     }
     let range = depth_range(&captures);
-    let ms = MeshSettings {
-        mode: settings.mode,
-        discontinuity: settings.discontinuity,
-        sky_distance: sky_distance(settings.sky_distance, range),
-    };
+    let sky = sky_distance(settings.sky_distance, range);
     let mut meshes = Vec::new();
     let mut faces = Vec::new();
     for c in &captures {
-        let (m, stats) = mesh::mesh_face(c, &ms)?;
-        let err = mesh::depth_error(&m, c, ms.sky_distance);
+        let (m, stats) = mesh::mesh_face(c, &settings.facade.mesh, sky)?;
+        let err = mesh::depth_error(&m, c, sky);
         faces.push(mesh::face_summary(&m, stats, err));
         meshes.push(m);
     }
-    let s = &settings.capture;
-    let manifest = Manifest {
-        format: "facade-asset".into(),
-        version: 1,
-        capture_point: s.at.to_array(),
-        resolution: s.resolution,
-        tiles: s.tiles,
-        spp: s.spp,
-        seed: s.seed,
-        max_depth: s.max_depth,
-        mesh: settings.mode.to_string(),
-        discontinuity: format!("{:?}", settings.discontinuity).to_lowercase(),
-        sky_distance: ms.sky_distance,
-        triangles: meshes.iter().map(|m| m.triangles.len()).sum(),
-        depth_range: range,
-        faces,
-        bake_seconds: start.elapsed().as_secs_f64(),
-        rays,
-        files: Default::default(),
-    };
-    Ok(asset::write_asset(
+    let manifest = asset::write_asset(
         out,
         AssetContent {
             captures: &captures,
             meshes: &meshes,
-            manifest,
+            manifest: Manifest::new(&settings.facade, sky, range, faces, rays),
         },
-    )?)
+    )?;
+    Ok(Baked {
+        manifest,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        cpu_seconds: thread_cpu_seconds() - cpu + pool_cpu,
+    })
 }

@@ -3,64 +3,24 @@
 //! and the depth at its pixel corners (what meshing displaces vertices to). Assembling the
 //! tiles of a face gives exactly the bytes of capturing the face whole.
 
+use super::FacadeError;
 use crate::asset::FaceCapture;
 use crate::cubemap::{Face, corner_cube_point};
-use crate::error::{Error, Result};
 use crate::render::{self, Prepared, Rect, RenderSettings, RenderStats};
 use crate::scene::{Camera, FovAxis, Scene};
+use crate::settings::CaptureSettings;
 use glam::{DVec3, Vec3A};
 
-/// What a capture renders. One set of these is shared by all tiles of a Facade.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CaptureSettings {
-    pub at: DVec3,
-    /// Pixels per face side.
-    pub resolution: u32,
-    /// Tiles per face side.
-    pub tiles: u32,
-    pub spp: u32,
-    pub seed: u64,
-    pub max_depth: i32,
-}
+type Result<T, E = FacadeError> = std::result::Result<T, E>;
 
-impl CaptureSettings {
-    pub fn check(&self) -> Result<()> {
-        if self.resolution == 0 {
-            return Err(Error::argument(
-                "--res",
-                "expected a face resolution of at least 1 pixel",
-            ));
-        }
-        if self.tiles == 0 || self.tiles > self.resolution {
-            return Err(Error::argument(
-                "--tiles",
-                format!(
-                    "expected 1 to {} tiles per face side (the resolution), found {}",
-                    self.resolution, self.tiles
-                ),
-            ));
-        }
-        if self.spp == 0 {
-            return Err(Error::argument(
-                "--spp",
-                "expected at least 1 sample per pixel",
-            ));
-        }
-        if !self.at.is_finite() {
-            return Err(Error::argument("--at", "the capture point must be finite"));
-        }
-        Ok(())
-    }
-
-    /// The pixel rectangle of tile (tx, ty): the face split as evenly as possible.
-    pub fn tile_rect(&self, tx: u32, ty: u32) -> Rect {
-        let edge = |k: u32| (k as u64 * self.resolution as u64 / self.tiles as u64) as u32;
-        Rect {
-            x: edge(tx),
-            y: edge(ty),
-            width: edge(tx + 1) - edge(tx),
-            height: edge(ty + 1) - edge(ty),
-        }
+/// The pixel rectangle of tile (tx, ty): the face split as evenly as possible.
+pub fn tile_rect(s: &CaptureSettings, tx: u32, ty: u32) -> Rect {
+    let edge = |k: u32| (k as u64 * s.resolution as u64 / s.tiles as u64) as u32;
+    Rect {
+        x: edge(tx),
+        y: edge(ty),
+        width: edge(tx + 1) - edge(tx),
+        height: edge(ty + 1) - edge(ty),
     }
 }
 
@@ -101,6 +61,7 @@ pub struct Rig<'s> {
 }
 
 impl<'s> Rig<'s> {
+    /// Checks `settings` and builds the set's BVH once for every tile and face.
     pub fn new(set: &'s Scene, settings: CaptureSettings) -> Result<Self> {
         settings.check()?;
         let camera = camera(
@@ -116,14 +77,6 @@ impl<'s> Rig<'s> {
         })
     }
 
-    pub fn settings(&self) -> &CaptureSettings {
-        &self.settings
-    }
-
-    pub fn bvh_build_seconds(&self) -> f64 {
-        self.prepared.geometry.build_seconds
-    }
-
     /// Renders tile (tx, ty) of `face`: the tile, and what rendering it did and cost.
     pub fn capture_tile(
         &mut self,
@@ -134,15 +87,13 @@ impl<'s> Rig<'s> {
     ) -> Result<(FaceTile, RenderStats)> {
         let s = &self.settings;
         if tx >= s.tiles || ty >= s.tiles {
-            return Err(Error::argument(
-                "tile",
-                format!(
-                    "tile ({tx}, {ty}) is outside the {0}x{0} tiles of a face",
-                    s.tiles
-                ),
-            ));
+            return Err(FacadeError::NoSuchTile {
+                tx,
+                ty,
+                tiles: s.tiles,
+            });
         }
-        let rect = s.tile_rect(tx, ty);
+        let rect = tile_rect(s, tx, ty);
         self.prepared.camera = camera(face, s.at, s.resolution, 0.0, f64::INFINITY);
         let settings = RenderSettings {
             camera: None,
@@ -216,11 +167,7 @@ pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceC
     let mut covered = vec![false; r * r];
     for t in tiles {
         if t.face != face {
-            return Err(Error::Internal(format!(
-                "a tile of face {} was given to face {}",
-                t.face.name(),
-                face.name()
-            )));
+            return Err(FacadeError::WrongFace { tile: t.face, face });
         }
         let Rect {
             x,
@@ -230,20 +177,20 @@ pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceC
         } = t.rect;
         let (x, y, w, h) = (x as usize, y as usize, width as usize, height as usize);
         if x + w > r || y + h > r {
-            return Err(Error::Internal(format!(
-                "tile {:?} is outside a {r}x{r} face",
-                t.rect
-            )));
+            return Err(FacadeError::TileOutsideFace {
+                rect: t.rect,
+                resolution,
+            });
         }
         for row in 0..h {
             for col in 0..w {
                 let (dst, src) = ((y + row) * r + x + col, row * w + col);
                 if covered[dst] {
-                    return Err(Error::Internal(format!(
-                        "tiles overlap at pixel ({}, {})",
-                        x + col,
-                        y + row
-                    )));
+                    return Err(FacadeError::TilesOverlap {
+                        face,
+                        x: x + col,
+                        y: y + row,
+                    });
                 }
                 covered[dst] = true;
                 rgba[dst] = t.rgba[src];
@@ -257,12 +204,11 @@ pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceC
         }
     }
     if let Some(i) = covered.iter().position(|c| !c) {
-        return Err(Error::Internal(format!(
-            "no tile covers pixel ({}, {}) of face {}",
-            i % r,
-            i / r,
-            face.name()
-        )));
+        return Err(FacadeError::Uncovered {
+            face,
+            x: i % r,
+            y: i / r,
+        });
     }
     Ok(FaceCapture {
         face,

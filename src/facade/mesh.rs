@@ -23,71 +23,14 @@
 //!   `GRAZING_DEGREES` from its view ray) spans a depth jump. `keep` leaves it (a
 //!   stretched rubber sheet), `cut` removes it (a hole).
 
+use super::FacadeError;
 use crate::asset::{FaceCapture, FaceMesh, FaceSummary};
 use crate::cubemap::corner_cube_point;
-use crate::error::{Error, Result};
+use crate::settings::{Discontinuity, MeshMode, MeshSettings, check_sky_distance};
 use glam::DVec3;
 
 pub const GRAZING_DEGREES: f64 = 85.0;
 pub const MIN_DEPTH_FRACTION: f64 = 1e-9;
-
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case", tag = "kind")]
-pub enum MeshMode {
-    Uniform { grid: u32 },
-    Adaptive { tolerance: f64 },
-}
-
-impl std::str::FromStr for MeshMode {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        let bad = || {
-            format!(
-                "expected `uniform:G` (G cells per face side) or `adaptive:TOL` (relative depth tolerance, e.g. 0.01), found `{s}`"
-            )
-        };
-        match s.split_once(':') {
-            Some(("uniform", g)) => g
-                .parse::<u32>()
-                .ok()
-                .filter(|g| *g > 0)
-                .map(|grid| MeshMode::Uniform { grid })
-                .ok_or_else(bad),
-            Some(("adaptive", t)) => t
-                .parse::<f64>()
-                .ok()
-                .filter(|t| t.is_finite() && *t > 0.0)
-                .map(|tolerance| MeshMode::Adaptive { tolerance })
-                .ok_or_else(bad),
-            _ => Err(bad()),
-        }
-    }
-}
-
-impl std::fmt::Display for MeshMode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            MeshMode::Uniform { grid } => write!(f, "uniform:{grid}"),
-            MeshMode::Adaptive { tolerance } => write!(f, "adaptive:{tolerance}"),
-        }
-    }
-}
-
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Discontinuity {
-    Keep,
-    Cut,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeshSettings {
-    pub mode: MeshMode,
-    pub discontinuity: Discontinuity,
-    pub sky_distance: f64,
-}
 
 /// The depth a vertex at corner (i, j) is displaced to.
 #[inline]
@@ -136,29 +79,6 @@ impl DepthGrid<'_> {
     }
 }
 
-pub fn check_settings(settings: &MeshSettings, resolution: u32) -> Result<()> {
-    match settings.mode {
-        MeshMode::Uniform { grid } if grid == 0 || !resolution.is_multiple_of(grid) => {
-            Err(Error::argument(
-                "--mesh",
-                format!(
-                    "uniform:{grid} needs a grid that divides the face resolution {resolution} (vertices sit on pixel corners)"
-                ),
-            ))
-        }
-        MeshMode::Adaptive { .. } if !resolution.is_power_of_two() => Err(Error::argument(
-            "--res",
-            format!(
-                "adaptive meshing needs a power-of-two face resolution (found {resolution}) so that quadtree cells halve exactly"
-            ),
-        )),
-        _ if !(settings.sky_distance.is_finite() && settings.sky_distance > 0.0) => Err(
-            Error::argument("--sky-distance", "expected a finite positive sky distance"),
-        ),
-        _ => Ok(()),
-    }
-}
-
 /// What meshing a face found, beside the mesh itself.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct MeshStats {
@@ -166,12 +86,17 @@ pub struct MeshStats {
     pub discontinuities: usize,
 }
 
-pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<(FaceMesh, MeshStats)> {
+/// Meshes one captured face; sky corners go to `sky_distance` (see [`super::bake::sky_distance`]).
+pub fn mesh_face(
+    capture: &FaceCapture,
+    settings: &MeshSettings,
+    sky_distance: f64,
+) -> Result<(FaceMesh, MeshStats), FacadeError> {
     let res = capture.resolution;
-    check_settings(settings, res)?;
+    settings.check(res)?;
     let grid = DepthGrid {
         capture,
-        sky: settings.sky_distance,
+        sky: check_sky_distance(sky_distance)?,
     };
     let n = (res + 1) as usize;
     let mut marked = vec![false; n * n];

@@ -16,6 +16,7 @@ use crate::cubemap::Face;
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::scene::FacadeMode;
 use crate::sequence::{FacadeChoice, FacadeDef, Sequence};
+use crate::settings::{CaptureSettings, FacadeSettings, MeshSettings};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -80,39 +81,28 @@ impl KeyInput {
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CaptureTileParams {
-    pub at: [f64; 3],
-    pub resolution: u32,
-    pub tiles: u32,
-    pub face: String,
+    pub capture: CaptureSettings,
+    pub face: Face,
     pub tx: u32,
     pub ty: u32,
-    pub spp: u32,
-    pub seed: u64,
-    pub max_depth: i32,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FaceParams {
-    pub face: String,
+    pub face: Face,
     pub resolution: u32,
     pub tiles: u32,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct MeshParams {
-    pub face: String,
-    pub mesh: String,
-    pub discontinuity: crate::facade::mesh::Discontinuity,
+    pub face: Face,
+    pub mesh: MeshSettings,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct AssetParams {
-    pub at: [f64; 3],
-    pub resolution: u32,
-    pub tiles: u32,
-    pub spp: u32,
-    pub mesh: String,
-    pub discontinuity: crate::facade::mesh::Discontinuity,
+    pub settings: FacadeSettings,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -210,7 +200,6 @@ impl Plan {
     }
 }
 
-const CAPTURE_SEED: u64 = 0x0fac_ade5;
 const RENDER_SEED: u64 = 0x5eed;
 
 struct Builder {
@@ -265,22 +254,17 @@ pub fn plan(seq: &Sequence) -> Plan {
     let mut asset_of: BTreeMap<String, (usize, &FacadeDef)> = BTreeMap::new();
     for (def, _) in &uses {
         let f = def;
-        let at = f.at.to_array();
+        let c = f.settings.capture;
         let mut assembled = Vec::new();
         for face in Face::ALL {
             let mut tiles = Vec::new();
-            for ty in 0..f.tiles {
-                for tx in 0..f.tiles {
+            for ty in 0..c.tiles {
+                for tx in 0..c.tiles {
                     let p = CaptureTileParams {
-                        at,
-                        resolution: f.resolution,
-                        tiles: f.tiles,
-                        face: face.name().into(),
+                        capture: c,
+                        face,
                         tx,
                         ty,
-                        spp: f.spp,
-                        seed: CAPTURE_SEED,
-                        max_depth: -1,
                     };
                     let i = b.add(
                         format!("capture_tile/{}/{}/{tx},{ty}", f.name, face.name()),
@@ -294,9 +278,9 @@ pub fn plan(seq: &Sequence) -> Plan {
                 }
             }
             let p = FaceParams {
-                face: face.name().into(),
-                resolution: f.resolution,
-                tiles: f.tiles,
+                face,
+                resolution: c.resolution,
+                tiles: c.tiles,
             };
             let i = b.add(
                 format!("assemble_face/{}/{}", f.name, face.name()),
@@ -313,9 +297,8 @@ pub fn plan(seq: &Sequence) -> Plan {
             // Every face's mesh reads all six faces: the default sky distance comes from
             // the farthest depth of the whole capture.
             let p = MeshParams {
-                face: face.name().into(),
-                mesh: f.mesh.to_string(),
-                discontinuity: f.discontinuity,
+                face,
+                mesh: f.settings.mesh,
             };
             let i = b.add(
                 format!("mesh_face/{}/{}", f.name, face.name()),
@@ -328,12 +311,7 @@ pub fn plan(seq: &Sequence) -> Plan {
             meshes.push(i);
         }
         let p = AssetParams {
-            at,
-            resolution: f.resolution,
-            tiles: f.tiles,
-            spp: f.spp,
-            mesh: f.mesh.to_string(),
-            discontinuity: f.discontinuity,
+            settings: f.settings,
         };
         let mut up = assembled.clone();
         up.extend(meshes);

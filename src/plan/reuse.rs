@@ -113,7 +113,7 @@ pub fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
                 f.clone(),
                 FacadeUse {
                     facade: f.name.clone(),
-                    at: f.at.to_array(),
+                    at: f.settings.capture.at.to_array(),
                     auto: false,
                     shots,
                     reasons,
@@ -126,7 +126,8 @@ pub fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
         let positions = path(shot);
         let joined = auto.iter_mut().find_map(|(def, u, d)| {
             let r = radius(seq, shot, *d);
-            let far = positions.iter().map(|p| p.distance(def.at)).fold(0.0, f64::max);
+            let at = def.settings.capture.at;
+            let far = positions.iter().map(|p| p.distance(at)).fold(0.0, f64::max);
             (far <= r).then(|| {
                 u.shots.push(shot.name.clone());
                 u.reasons.push(format!("{}: camera path stays within {far:.3} of the capture point, inside the parallax radius {r:.3} (nearest surface {d:.3}, {} px)", shot.name, seq.run.parallax_pixels));
@@ -148,10 +149,11 @@ pub fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
                     "; the path itself spans {far:.3}, beyond the radius {r:.3}: expect parallax error"
                 )
             };
+            let mut settings = seq.auto_facade.settings;
+            settings.capture.at = centre;
             let def = FacadeDef {
                 name: name.clone(),
-                at: centre,
-                ..seq.auto_facade.clone()
+                settings,
             };
             let reason = format!(
                 "{}: new Facade at the centre of its camera path (nearest surface {d:.3}){note}",

@@ -14,9 +14,10 @@ pub mod sampler;
 pub mod stats;
 mod traversal;
 
-use crate::error::{Error, Result};
+use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
 use crate::scene::Scene;
+use crate::settings::{MaxDepth, Spp};
 use camera::CameraRays;
 use geometry::Geometry;
 use glam::Vec3A;
@@ -25,8 +26,34 @@ use lights::Lights;
 use rayon::prelude::*;
 use sampler::Rng;
 pub use stats::RenderStats;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Why a render could not be set up or written.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("the scene has no camera `{name}`; it has: {}", known.join(", "))]
+    NoSuchCamera { name: String, known: Vec<String> },
+    #[error("{}: the scene defines no camera (add one under `cameras:`)", scene.display())]
+    NoCamera { scene: PathBuf },
+    #[error("{},{},{},{} is not a non-empty rectangle inside the {width}x{height} image", tile.x, tile.y, tile.width, tile.height)]
+    TileOutside { tile: Rect, width: u32, height: u32 },
+    #[error("cannot start render threads: {0}")]
+    Threads(#[source] rayon::ThreadPoolBuildError),
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+impl RenderError {
+    pub fn culprit(&self) -> Culprit {
+        match self {
+            RenderError::NoSuchCamera { .. }
+            | RenderError::NoCamera { .. }
+            | RenderError::TileOutside { .. } => Culprit::Input,
+            RenderError::Threads(_) | RenderError::Io(_) => Culprit::Machine,
+        }
+    }
+}
 
 /// A rectangle of the image, in pixels of the full image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -48,10 +75,10 @@ pub struct Aovs {
 pub struct RenderSettings {
     /// Camera name; `None` takes the scene's first camera.
     pub camera: Option<String>,
-    pub spp: u32,
+    pub spp: Spp,
     pub seed: u64,
-    /// Mitsuba's meaning: -1 unbounded, 1 emitters only, 2 direct light, ...
-    pub max_depth: i32,
+    /// Mitsuba's meaning: 1 emitters only, 2 direct light, ...
+    pub max_depth: MaxDepth,
     /// Render only this rectangle; `None` renders the whole image.
     pub tile: Option<Rect>,
     /// Worker threads; 0 uses all cores.
@@ -63,9 +90,9 @@ impl Default for RenderSettings {
     fn default() -> Self {
         RenderSettings {
             camera: None,
-            spp: 16,
+            spp: Spp::new(16).expect("16 > 0"),
             seed: 0,
-            max_depth: -1,
+            max_depth: MaxDepth::Unbounded,
             tile: None,
             threads: 0,
             aovs: Aovs::default(),
@@ -100,23 +127,16 @@ pub struct Prepared<'s> {
 }
 
 impl<'s> Prepared<'s> {
-    pub fn new(scene: &'s Scene, camera: Option<&str>) -> Result<Self> {
+    pub fn new(scene: &'s Scene, camera: Option<&str>) -> Result<Self, RenderError> {
         let camera = match camera {
-            Some(name) => scene.camera(name).ok_or_else(|| {
-                let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
-                Error::argument(
-                    "--camera",
-                    format!(
-                        "the scene has no camera `{name}`; it has: {}",
-                        names.join(", ")
-                    ),
-                )
-            })?,
-            None => scene.cameras.first().ok_or_else(|| {
-                Error::input(
-                    crate::error::FileLoc::file_only(&scene.source),
-                    "the scene defines no camera (add one under `cameras:`)",
-                )
+            Some(name) => scene
+                .camera(name)
+                .ok_or_else(|| RenderError::NoSuchCamera {
+                    name: name.to_string(),
+                    known: scene.cameras.iter().map(|c| c.name.clone()).collect(),
+                })?,
+            None => scene.cameras.first().ok_or_else(|| RenderError::NoCamera {
+                scene: scene.source.clone(),
             })?,
         };
         Ok(Self::at(scene, camera.clone()))
@@ -154,25 +174,26 @@ fn texture_bytes(scene: &Scene) -> u64 {
     ((env + facade) * 12) as u64
 }
 
-pub fn check_tile(tile: Rect, width: u32, height: u32) -> Result<()> {
+pub fn check_tile(tile: Rect, width: u32, height: u32) -> Result<(), RenderError> {
     if tile.width == 0
         || tile.height == 0
         || tile.x as u64 + tile.width as u64 > width as u64
         || tile.y as u64 + tile.height as u64 > height as u64
     {
-        return Err(Error::argument(
-            "--tile",
-            format!(
-                "{},{},{},{} is not a non-empty rectangle inside the {width}x{height} image",
-                tile.x, tile.y, tile.width, tile.height
-            ),
-        ));
+        return Err(RenderError::TileOutside {
+            tile,
+            width,
+            height,
+        });
     }
     Ok(())
 }
 
 /// Renders with settings already checked. Returns the image and its statistics.
-pub fn render(prepared: &Prepared, settings: &RenderSettings) -> Result<(Image, RenderStats)> {
+pub fn render(
+    prepared: &Prepared,
+    settings: &RenderSettings,
+) -> Result<(Image, RenderStats), RenderError> {
     render_with_progress(prepared, settings, &|_| {})
 }
 
@@ -182,14 +203,8 @@ pub fn render_with_progress(
     prepared: &Prepared,
     settings: &RenderSettings,
     on_rows: &(dyn Fn(u64) + Sync),
-) -> Result<(Image, RenderStats)> {
+) -> Result<(Image, RenderStats), RenderError> {
     let cam = &prepared.camera;
-    if settings.spp == 0 {
-        return Err(Error::argument(
-            "--spp",
-            "expected at least 1 sample per pixel",
-        ));
-    }
     let tile = settings.tile.unwrap_or(Rect {
         x: 0,
         y: 0,
@@ -200,7 +215,7 @@ pub fn render_with_progress(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads)
         .build()
-        .map_err(|e| Error::Internal(format!("cannot start render threads: {e}")))?;
+        .map_err(RenderError::Threads)?;
     let threads = pool.current_num_threads();
 
     let wall = Instant::now();
@@ -264,7 +279,7 @@ pub fn render_with_progress(
         seed: settings.seed,
         max_depth: settings.max_depth,
         threads,
-        samples: n as u64 * settings.spp as u64,
+        samples: n as u64 * settings.spp.get() as u64,
         nonfinite_samples_dropped: dropped,
         camera_rays: rays.camera,
         extension_rays: rays.extension,
@@ -302,17 +317,20 @@ fn render_row(
     let mut out = RowOut::default();
     let mut rays = RayCounts::default();
     let mut dropped = 0u64;
+    let spp = s.spp.get();
+    // integrator::trace takes Mitsuba's integer (-1: unbounded).
+    let max_depth = s.max_depth.to_mitsuba() as i32;
     for x in tile.x..tile.x + tile.width {
         let mut sum = [0f64; 3];
         let mut hits = 0u32;
         let mut kept = 0u32;
         let mut albedo = Vec3A::ZERO;
         let mut normal = Vec3A::ZERO;
-        for i in 0..s.spp {
+        for i in 0..spp {
             let mut rng = Rng::for_sample(x, y, i, s.seed);
             let (fx, fy) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
             let (d, tmin, tmax) = cam.ray(fx, fy);
-            let p = trace(view, &mut rng, d, tmin, tmax, s.max_depth, &mut rays);
+            let p = trace(view, &mut rng, d, tmin, tmax, max_depth, &mut rays);
             hits += p.hit as u32;
             albedo += p.albedo;
             normal += p.normal;
@@ -330,10 +348,10 @@ fn render_row(
             (sum[0] * inv) as f32,
             (sum[1] * inv) as f32,
             (sum[2] * inv) as f32,
-            hits as f32 / s.spp as f32,
+            hits as f32 / spp as f32,
         ]);
         if s.aovs.albedo {
-            out.albedo.push((albedo / s.spp as f32).to_array());
+            out.albedo.push((albedo / spp as f32).to_array());
         }
         if s.aovs.normal {
             out.normal.push(normal.normalize_or_zero().to_array());
@@ -352,7 +370,7 @@ fn render_row(
 
 /// Writes R, G, B, A (f32, or half if `half`), Z (always f32) and any AOVs to `path`.
 /// Returns how many values were too large for half floats (written as +inf).
-pub fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64> {
+pub fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64, RenderError> {
     let mut overflow = 0u64;
     let color = |c: usize, overflow: &mut u64| -> ChannelSamples {
         let v: Vec<f32> = image.rgba.iter().map(|p| p[c]).collect();
@@ -400,6 +418,6 @@ pub fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64> {
             }
         }
     }
-    exr_io::write(path, image.window, channels).map_err(|e| Error::output(path, e))?;
+    exr_io::write(path, image.window, channels).io(IoOp::Write, path)?;
     Ok(overflow)
 }

@@ -1,6 +1,7 @@
 //! What a render did and what it cost, printed with `--stats` and written as JSON.
 
 use super::Rect;
+use crate::settings::{MaxDepth, Spp};
 use serde::Serialize;
 use std::fmt;
 
@@ -9,9 +10,11 @@ pub struct RenderStats {
     pub camera: String,
     pub resolution: [u32; 2],
     pub tile: Rect,
-    pub spp: u32,
+    /// Written as an integer.
+    pub spp: Spp,
     pub seed: u64,
-    pub max_depth: i32,
+    /// Written as Mitsuba's integer (-1: unbounded).
+    pub max_depth: MaxDepth,
     pub threads: usize,
     /// Camera samples taken (pixels x spp).
     pub samples: u64,

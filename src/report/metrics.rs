@@ -243,13 +243,28 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
     let per_full = validated.iter().map(|f| f.cpu_full_s).sum::<f64>() / n;
     let has_facade = renders.iter().any(|(_, r)| r.variant == Variant::Facade);
     let per_facade = has_facade.then(|| validated.iter().map(|f| f.cpu_facade_s).sum::<f64>() / n);
-    let build = match t.upstream.iter().find(|u| u.kind == TaskKind::FacadeAsset) {
-        Some(u) => {
-            let m = crate::asset::read_asset(&t.cache.output(&u.manifest.key, "asset"))?.manifest;
-            Some(m.bake_seconds)
-        }
-        None => None,
+    // The Facade's build cost: the CPU time of every task that made it (its tiles, faces,
+    // meshes and the asset), from their cache entries.
+    let builds_facade = |k: TaskKind| {
+        matches!(
+            k,
+            TaskKind::CaptureTile
+                | TaskKind::AssembleFace
+                | TaskKind::MeshFace
+                | TaskKind::FacadeAsset
+        )
     };
+    let build = t
+        .upstream
+        .iter()
+        .any(|u| u.kind == TaskKind::FacadeAsset)
+        .then(|| {
+            t.transitive
+                .iter()
+                .filter(|m| builds_facade(m.kind))
+                .map(|m| m.cpu_seconds)
+                .sum::<f64>()
+        });
     let share = build.map(|b| b / p.facade_shared_by.max(1) as f64);
     let projected_full = per_full * p.frames as f64;
     let projected_facade = per_facade.map(|c| c * p.frames as f64 + share.unwrap_or(0.0));

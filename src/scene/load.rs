@@ -1,11 +1,12 @@
 //! Scene file -> [`Scene`]: parse, resolve paths and transforms, load OBJ and EXR inputs,
 //! and check everything a render needs, reporting `file:line:column` for each problem.
 
+use super::LoadError;
 use super::yaml::{self, CameraSpec, EnvironmentSpec, ObjectSpec, SceneFile, ShapeKind, SunSpec};
 use super::{
     Camera, Environment, EnvironmentMap, Material, Mesh, Scene, Sun, primitives, transform,
 };
-use crate::error::{Error, FileLoc, Result, from_yaml_error};
+use crate::error::{FileLoc, InputError, IoContext, IoOp, from_yaml_error};
 use glam::{DMat3, DMat4, DVec3, Vec3};
 use serde_saphyr::{Location, Spanned};
 use std::path::{Path, PathBuf};
@@ -13,13 +14,12 @@ use std::path::{Path, PathBuf};
 /// Largest sphere subdivision level accepted: 20 * 4^10 = 21M triangles.
 const MAX_SPHERE_SUBDIVISIONS: u32 = 10;
 
+type Result<T, E = LoadError> = std::result::Result<T, E>;
+
 pub fn load_file(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Error::input(
-            FileLoc::file_only(path),
-            format!("cannot read scene file: {e}"),
-        )
-    })?;
+    let text = std::fs::read_to_string(path)
+        .io(IoOp::Read, path)
+        .map_err(LoadError::Read)?;
     load_str(&text, path)
 }
 
@@ -58,7 +58,7 @@ impl Resolver<'_> {
     }
 
     fn err<T>(&self, l: &Location, message: impl Into<String>) -> Result<T> {
-        Err(Error::input(self.loc(l), message))
+        Err(InputError::new(self.loc(l), message).into())
     }
 
     fn resolve(&self, file: SceneFile) -> Result<Scene> {
@@ -90,11 +90,10 @@ impl Resolver<'_> {
         let facade = match &file.facade {
             Some(f) => {
                 let dir = self.dir.join(&f.value.asset.value);
-                let asset = crate::asset::read_asset(&dir).map_err(|e| {
-                    Error::input(
-                        self.loc(&f.value.asset.referenced),
-                        format!("cannot use the Facade {}: {e}", dir.display()),
-                    )
+                let asset = crate::asset::read_asset(&dir).map_err(|source| LoadError::Facade {
+                    loc: self.loc(&f.value.asset.referenced),
+                    dir: dir.clone(),
+                    source: Box::new(source),
                 })?;
                 Some(super::FacadeInstance {
                     asset: std::sync::Arc::new(asset),
@@ -183,8 +182,8 @@ impl Resolver<'_> {
                 };
                 let p = self.dir.join(&f.value);
                 super::obj::load(&p).map_err(|e| match e.line {
-                    Some(line) => Error::input(FileLoc::new(&p, line, 1), e.message),
-                    None => Error::input(self.loc(&f.referenced), e.message),
+                    Some(line) => InputError::new(FileLoc::new(&p, line, 1), e.message),
+                    None => InputError::new(self.loc(&f.referenced), e.message),
                 })?
             }
         };
@@ -371,14 +370,14 @@ impl Resolver<'_> {
             }
             (None, Some(map)) => {
                 let path = self.dir.join(&map.value);
-                let image = crate::exr_io::read(&path).map_err(|m| {
-                    Error::input(
-                        self.loc(&map.referenced),
-                        format!("cannot read environment map {}: {m}", path.display()),
-                    )
-                })?;
+                let image =
+                    crate::exr_io::read(&path).map_err(|source| LoadError::EnvironmentMap {
+                        loc: self.loc(&map.referenced),
+                        path: path.clone(),
+                        source,
+                    })?;
                 let rgb = image.rgb().map_err(|m| {
-                    Error::input(
+                    InputError::new(
                         self.loc(&map.referenced),
                         format!("environment map {}: {m}", path.display()),
                     )

@@ -14,9 +14,43 @@ pub mod yaml;
 
 pub use load::{load_file, load_str};
 
+use crate::asset::AssetError;
+use crate::error::{Culprit, FileLoc, InputError, IoError};
 use glam::{DMat3, DVec3, Vec3};
 use std::path::PathBuf;
 pub use yaml::{FacadeMode, FovAxis};
+
+/// Why a scene could not be loaded: always the input's fault (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The scene is wrong at a place in its file (or in a file it names).
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// The scene file itself could not be read.
+    #[error(transparent)]
+    Read(IoError),
+    #[error("{loc}: cannot read environment map {}: {source}", path.display())]
+    EnvironmentMap {
+        loc: FileLoc,
+        path: PathBuf,
+        #[source]
+        source: exr::error::Error,
+    },
+    /// The Facade the scene places can't be used.
+    #[error("{loc}: cannot use the Facade {}: {source}", dir.display())]
+    Facade {
+        loc: FileLoc,
+        dir: PathBuf,
+        #[source]
+        source: Box<AssetError>,
+    },
+}
+
+impl LoadError {
+    pub fn culprit(&self) -> Culprit {
+        Culprit::Input
+    }
+}
 
 /// A Facade placed in a scene.
 #[derive(Clone)]

@@ -2,11 +2,14 @@
 
 use super::yaml::{self, ConfigFile, FrameSel, Preset, SequenceFile, ShotSpec};
 use super::{
-    CameraKey, CameraPath, DEFAULT_CONFIG, FacadeChoice, FacadeDef, Sequence, Shot, Validate,
+    CAPTURE_SEED, CameraKey, CameraPath, DEFAULT_CONFIG, FacadeChoice, FacadeDef, Sequence, Shot,
+    Validate,
 };
 use crate::error::{Error, FileLoc, Result, from_yaml_error};
-use crate::facade::mesh::MeshMode;
 use crate::scene::yaml::SceneFile;
+use crate::settings::{
+    self, CaptureSettings, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Setting, SettingError,
+};
 use glam::DVec3;
 use serde_saphyr::Location;
 use std::collections::HashSet;
@@ -88,19 +91,18 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         }
         facades.push(cx.facade(f, &preset)?);
     }
-    let a = &preset.facade;
+    // Planned Facades take their capture point from the shots they serve.
     let auto_facade = FacadeDef {
         name: "auto".into(),
-        at: DVec3::ZERO,
-        resolution: a.resolution,
-        tiles: a.tiles,
-        spp: a.spp,
-        mesh: a
-            .mesh
-            .parse()
-            .map_err(|m: String| Error::Internal(format!("config/default.yaml: {m}")))?,
-        discontinuity: a.discontinuity,
+        settings: facade_settings(DVec3::ZERO, &preset.facade),
     };
+    auto_facade.settings.check().map_err(|e| {
+        Error::Internal(format!(
+            "config/default.yaml, preset `{quality}`: {}: {}",
+            e.setting.describe(),
+            e.message
+        ))
+    })?;
     let resolution = match &file.resolution {
         Some(r) if r.value[0] == 0 || r.value[1] == 0 => {
             return Err(Error::input(
@@ -189,53 +191,41 @@ impl Cx<'_> {
         Err(Error::input(self.loc(l), m))
     }
 
+    /// An explicit Facade: the preset's settings overridden key by key, checked once; a
+    /// setting that fails points at its key (or at the entry's name if the preset set it).
     fn facade(&self, f: &yaml::FacadeEntry, preset: &Preset) -> Result<FacadeDef> {
-        let d = &preset.facade;
-        let mesh: MeshMode = match &f.mesh {
-            Some(m) => m
-                .value
-                .parse()
-                .or_else(|e: String| self.err(&m.referenced, e))?,
-            None => d.mesh.parse().map_err(|m: String| Error::Internal(m))?,
+        let key = |s: Setting| {
+            let written = match s {
+                Setting::CapturePoint => Some(&f.at.referenced),
+                Setting::Resolution => f.resolution.as_ref().map(|r| &r.referenced),
+                Setting::Tiles => f.tiles.as_ref().map(|t| &t.referenced),
+                Setting::Spp => f.spp.as_ref().map(|s| &s.referenced),
+                Setting::Mesh => f.mesh.as_ref().map(|m| &m.referenced),
+                Setting::MaxDepth | Setting::SkyDistance => None,
+            };
+            self.loc(written.unwrap_or(&f.name.referenced))
         };
-        let resolution = f.resolution.as_ref().map_or(d.resolution, |r| r.value);
-        let tiles = f.tiles.as_ref().map_or(d.tiles, |t| t.value);
-        let at_res = f
-            .resolution
-            .as_ref()
-            .map_or(&f.name.referenced, |r| &r.referenced);
-        crate::facade::mesh::check_settings(
-            &crate::facade::mesh::MeshSettings {
-                mode: mesh,
-                discontinuity: d.discontinuity,
-                sky_distance: 1.0,
-            },
-            resolution,
-        )
-        .or_else(|e| self.err(at_res, e.to_string()))?;
-        if tiles == 0 || tiles > resolution {
-            return self.err(
-                f.tiles
-                    .as_ref()
-                    .map_or(&f.name.referenced, |t| &t.referenced),
-                format!("expected 1 to {resolution} tiles per face side, found {tiles}"),
-            );
+        let bad = |e: SettingError| Error::input(key(e.setting), e.message);
+        let mut s = facade_settings(v3(&f.at.value), &preset.facade);
+        if let Some(r) = &f.resolution {
+            s.capture.resolution = r.value;
         }
-        let spp = f.spp.as_ref().map_or(d.spp, |s| s.value);
-        if spp == 0 {
-            return self.err(
-                &f.spp.as_ref().unwrap().referenced,
-                "expected at least 1 sample per pixel",
-            );
+        if let Some(t) = &f.tiles {
+            s.capture.tiles = t.value;
         }
+        if let Some(n) = &f.spp {
+            s.capture.spp = settings::check_spp(n.value).map_err(bad)?;
+        }
+        if let Some(m) = &f.mesh {
+            s.mesh.mode = m.value.parse::<MeshMode>().map_err(bad)?;
+        }
+        if let Some(d) = f.discontinuity {
+            s.mesh.discontinuity = d;
+        }
+        s.check().map_err(bad)?;
         Ok(FacadeDef {
             name: f.name.value.clone(),
-            at: v3(&f.at.value),
-            resolution,
-            tiles,
-            spp,
-            mesh,
-            discontinuity: f.discontinuity.unwrap_or(d.discontinuity),
+            settings: s,
         })
     }
 
@@ -386,6 +376,25 @@ impl Cx<'_> {
             }
         }
         Ok(CameraPath { keys, up })
+    }
+}
+
+/// A preset's Facade settings at `at`, with the orchestrator's capture seed and unbounded
+/// depth (not checked).
+fn facade_settings(at: DVec3, d: &yaml::FacadeDefaults) -> FacadeSettings {
+    FacadeSettings {
+        capture: CaptureSettings {
+            at,
+            resolution: d.resolution,
+            tiles: d.tiles,
+            spp: d.spp,
+            seed: CAPTURE_SEED,
+            max_depth: MaxDepth::Unbounded,
+        },
+        mesh: MeshSettings {
+            mode: d.mesh,
+            discontinuity: d.discontinuity,
+        },
     }
 }
 

@@ -7,13 +7,16 @@ pub mod yaml;
 
 pub use load::{Overrides, load_file, load_str};
 
-use crate::facade::mesh::{Discontinuity, MeshMode};
 use crate::hash::ContentHash;
 use crate::scene::{FacadeMode, Scene};
+use crate::settings::FacadeSettings;
 use glam::DVec3;
 use std::path::PathBuf;
 use std::sync::Arc;
 pub use yaml::RunConfig;
+
+/// The seed every orchestrated capture renders with (part of its settings, so of its key).
+pub const CAPTURE_SEED: u64 = 0x0fac_ade5;
 
 /// config/default.yaml, compiled in.
 pub const DEFAULT_CONFIG: &str = include_str!("../../config/default.yaml");
@@ -37,15 +40,12 @@ pub struct Sequence {
     pub run: RunConfig,
 }
 
+/// A Facade to build: its name and everything that decides its content, checked (the
+/// capture point is `settings.capture.at`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FacadeDef {
     pub name: String,
-    pub at: DVec3,
-    pub resolution: u32,
-    pub tiles: u32,
-    pub spp: u32,
-    pub mesh: MeshMode,
-    pub discontinuity: Discontinuity,
+    pub settings: FacadeSettings,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -1,8 +1,8 @@
 //! The sequence file and the config file as written (serde types, unknown keys refused).
 
-use crate::facade::mesh::Discontinuity;
 use crate::scene::FacadeMode;
 use crate::scene::yaml::{MaterialSpec, Num, ObjectSpec, OrderedMap, Vec3Spec};
+use crate::settings::{Discontinuity, MeshMode, Spp};
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize};
 use serde_saphyr::Spanned;
@@ -177,8 +177,8 @@ pub struct Preset {
 pub struct FacadeDefaults {
     pub resolution: u32,
     pub tiles: u32,
-    pub spp: u32,
-    pub mesh: String,
+    pub spp: Spp,
+    pub mesh: MeshMode,
     pub discontinuity: Discontinuity,
 }
 
