@@ -1,8 +1,24 @@
 //! `facade`: renders film sets, bakes them into Facades (six-face emissive proxies, after
 //! Disney's Big Hero 6 technique) and, later, orchestrates whole sequences of shots.
 //!
-//! Layout: `scene` reads and checks scene files; `render` is the path tracer; `exr_io` and
-//! `atomic` do the file output; `cli` resolves command lines into calls of the library.
+//! Layers, each using only those before it:
+//!
+//! - `error` (the error vocabulary: file locations, input and I/O errors, who is at fault),
+//!   `settings` (what a user chooses, one checked type per setting), `hash` (typed
+//!   digests), `atomic` (write-then-rename), `exr_io` (OpenEXR), `cpu_time`;
+//! - `cubemap`: the six faces a Facade is captured into, their frames and corner grid;
+//! - `asset`: the Facade asset format (captured faces, face meshes, the asset directory
+//!   and its manifest): data and files, no capture or meshing;
+//! - `scene`: scene files read and checked into a `Scene` (which may place an asset);
+//! - `render`: the path tracer (camera, BVH, lights, the Facade as a light, integrator);
+//! - `facade`: making Facades (capture tiles and faces, meshing, `facade bake`);
+//! - the orchestrator: `sequence` (sequence files), `plan` (the task DAG), `cache`,
+//!   `exec` (workers and what each task does), `report`, `orchestrate` (the commands);
+//! - `cli`: command lines resolved into library calls; it maps a setting or an error back
+//!   to the flag that set it (the layers below name settings, not flags).
+//!
+//! `error::Error` is the orchestrator's older catch-all; the lower layers' errors convert
+//! into it until the orchestrator has its own.
 
 pub mod asset;
 pub mod atomic;
