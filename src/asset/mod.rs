@@ -122,6 +122,7 @@ pub fn corners_name(face: Face) -> String {
     format!("corners_{}.exr", face.name())
 }
 
+/// One face's line in the manifest: its mesh and how well it follows the captured depth.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FaceSummary {
     pub face: Face,
@@ -369,4 +370,47 @@ pub fn read_asset(dir: &Path) -> Result<FacadeAsset, AssetError> {
         meshes,
         radiance,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn manifest_dir(name: &str, json: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("facade-asset-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(MANIFEST), json).unwrap();
+        dir
+    }
+
+    #[test]
+    fn only_this_manifest_version_is_read() {
+        let old = manifest_dir(
+            "v1",
+            r#"{ "format": "facade-asset", "version": 1, "bake_seconds": 2.5 }"#,
+        );
+        match read_asset(&old) {
+            Err(AssetError::Version {
+                found: 1,
+                expected: Manifest::VERSION,
+                ..
+            }) => {}
+            other => panic!("expected a version error, got {:?}", other.err()),
+        }
+        let other = manifest_dir("other", r#"{ "format": "something", "version": 2 }"#);
+        assert!(matches!(
+            read_asset(&other),
+            Err(AssetError::NotAnAsset { .. })
+        ));
+        let missing = std::env::temp_dir().join("facade-asset-none-here");
+        let e = read_asset(&missing).err().unwrap();
+        assert!(
+            matches!(&e, AssetError::Io(io) if io.op == IoOp::Read),
+            "{e}"
+        );
+        assert_eq!(e.culprit(), Culprit::Input);
+        for d in [old, other] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
 }

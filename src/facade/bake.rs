@@ -1,6 +1,7 @@
 //! One Facade, start to finish: capture the six faces tile by tile, mesh them, write the
-//! asset. The orchestrator will run the same steps as separate tasks (a tile, a face's
-//! assembly, a face's mesh, the asset); this is their composition for `facade bake`.
+//! asset. The orchestrator runs the same steps as separate tasks (a tile, a face's
+//! assembly, a face's mesh, the asset; `exec::tasks`); this is their composition for
+//! `facade bake`.
 
 use super::FacadeError;
 use super::capture::{self, Rig};
