@@ -3,63 +3,43 @@
 //! and the depth at its pixel corners (what meshing displaces vertices to). Assembling the
 //! tiles of a face gives exactly the bytes of capturing the face whole.
 
-use super::rig::{Face, corner_cube_point};
-use crate::error::{Error, Result};
+use super::FacadeError;
+use crate::asset::FaceCapture;
+use crate::cubemap::{Face, corner_cube_point};
 use crate::render::{self, Prepared, Rect, RenderSettings, RenderStats};
-use crate::scene::Scene;
+use crate::scene::{Camera, FovAxis, Scene};
+use crate::settings::CaptureSettings;
 use glam::{DVec3, Vec3A};
 
-/// What a capture renders. One set of these is shared by all tiles of a Facade.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CaptureSettings {
-    pub at: DVec3,
-    /// Pixels per face side.
-    pub resolution: u32,
-    /// Tiles per face side.
-    pub tiles: u32,
-    pub spp: u32,
-    pub seed: u64,
-    pub max_depth: i32,
+type Result<T, E = FacadeError> = std::result::Result<T, E>;
+
+/// The pixel rectangle of tile (tx, ty): the face split as evenly as possible.
+pub fn tile_rect(s: &CaptureSettings, tx: u32, ty: u32) -> Rect {
+    let edge = |k: u32| (k as u64 * s.resolution as u64 / s.tiles as u64) as u32;
+    Rect {
+        x: edge(tx),
+        y: edge(ty),
+        width: edge(tx + 1) - edge(tx),
+        height: edge(ty + 1) - edge(ty),
+    }
 }
 
-impl CaptureSettings {
-    pub fn check(&self) -> Result<()> {
-        if self.resolution == 0 {
-            return Err(Error::argument(
-                "--res",
-                "expected a face resolution of at least 1 pixel",
-            ));
-        }
-        if self.tiles == 0 || self.tiles > self.resolution {
-            return Err(Error::argument(
-                "--tiles",
-                format!(
-                    "expected 1 to {} tiles per face side (the resolution), found {}",
-                    self.resolution, self.tiles
-                ),
-            ));
-        }
-        if self.spp == 0 {
-            return Err(Error::argument(
-                "--spp",
-                "expected at least 1 sample per pixel",
-            ));
-        }
-        if !self.at.is_finite() {
-            return Err(Error::argument("--at", "the capture point must be finite"));
-        }
-        Ok(())
-    }
-
-    /// The pixel rectangle of tile (tx, ty): the face split as evenly as possible.
-    pub fn tile_rect(&self, tx: u32, ty: u32) -> Rect {
-        let edge = |k: u32| (k as u64 * self.resolution as u64 / self.tiles as u64) as u32;
-        Rect {
-            x: edge(tx),
-            y: edge(ty),
-            width: edge(tx + 1) - edge(tx),
-            height: edge(ty + 1) - edge(ty),
-        }
+/// The renderer camera of `face` at `at`: 90 degrees, square, `resolution` pixels a side,
+/// oriented as the cube map's table says (`cubemap`).
+pub fn camera(face: Face, at: DVec3, resolution: u32, near: f64, far: f64) -> Camera {
+    let (forward, up, right) = face.frame();
+    Camera {
+        name: format!("facade-{}", face.name()),
+        position: at,
+        left: -right,
+        up,
+        forward,
+        fov_degrees: 90.0,
+        fov_axis: FovAxis::X,
+        width: resolution,
+        height: resolution,
+        near,
+        far,
     }
 }
 
@@ -72,24 +52,6 @@ pub struct FaceTile {
     pub z: Vec<f32>,
     /// Axis depth at each pixel corner of the tile, (w + 1) x (h + 1), row-major.
     pub corners: Vec<f32>,
-    pub stats: RenderStats,
-}
-
-/// A whole captured face.
-pub struct FaceCapture {
-    pub face: Face,
-    pub resolution: u32,
-    pub rgba: Vec<[f32; 4]>,
-    pub z: Vec<f32>,
-    /// (R + 1) x (R + 1) corner depths.
-    pub corners: Vec<f32>,
-}
-
-impl FaceCapture {
-    #[inline]
-    pub fn corner(&self, i: u32, j: u32) -> f32 {
-        self.corners[(j * (self.resolution + 1) + i) as usize]
-    }
 }
 
 /// The static set prepared once for every face and tile of a capture point.
@@ -99,43 +61,40 @@ pub struct Rig<'s> {
 }
 
 impl<'s> Rig<'s> {
+    /// Checks `settings` and builds the set's BVH once for every tile and face.
     pub fn new(set: &'s Scene, settings: CaptureSettings) -> Result<Self> {
         settings.check()?;
-        let camera = Face::PX.camera(settings.at, settings.resolution, 0.0, f64::INFINITY);
+        let camera = camera(
+            Face::PX,
+            settings.at,
+            settings.resolution,
+            0.0,
+            f64::INFINITY,
+        );
         Ok(Rig {
             prepared: Prepared::at(set, camera),
             settings,
         })
     }
 
-    pub fn settings(&self) -> &CaptureSettings {
-        &self.settings
-    }
-
-    pub fn bvh_build_seconds(&self) -> f64 {
-        self.prepared.geometry.build_seconds
-    }
-
-    /// Renders tile (tx, ty) of `face`.
+    /// Renders tile (tx, ty) of `face`: the tile, and what rendering it did and cost.
     pub fn capture_tile(
         &mut self,
         face: Face,
         tx: u32,
         ty: u32,
         threads: usize,
-    ) -> Result<FaceTile> {
+    ) -> Result<(FaceTile, RenderStats)> {
         let s = &self.settings;
         if tx >= s.tiles || ty >= s.tiles {
-            return Err(Error::argument(
-                "tile",
-                format!(
-                    "tile ({tx}, {ty}) is outside the {0}x{0} tiles of a face",
-                    s.tiles
-                ),
-            ));
+            return Err(FacadeError::NoSuchTile {
+                tx,
+                ty,
+                tiles: s.tiles,
+            });
         }
-        let rect = s.tile_rect(tx, ty);
-        self.prepared.camera = face.camera(s.at, s.resolution, 0.0, f64::INFINITY);
+        let rect = tile_rect(s, tx, ty);
+        self.prepared.camera = camera(face, s.at, s.resolution, 0.0, f64::INFINITY);
         let settings = RenderSettings {
             camera: None,
             spp: s.spp,
@@ -147,17 +106,17 @@ impl<'s> Rig<'s> {
         };
         let (image, stats) = render::render(&self.prepared, &settings)?;
         let corners = self.corner_depths(face, rect);
-        Ok(FaceTile {
+        let tile = FaceTile {
             face,
             rect,
             rgba: image.rgba,
             z: image.z,
             corners,
-            stats,
-        })
+        };
+        Ok((tile, stats))
     }
 
-    /// Depth along each corner's own ray (see `rig` for why these rays agree across faces).
+    /// Depth along each corner's own ray (see `cubemap` for why these rays agree across faces).
     fn corner_depths(&self, face: Face, rect: Rect) -> Vec<f32> {
         let g = &self.prepared.geometry;
         let res = self.settings.resolution;
@@ -186,12 +145,14 @@ impl<'s> Rig<'s> {
     ) -> Result<(FaceCapture, Vec<RenderStats>)> {
         let t = self.settings.tiles;
         let mut tiles = Vec::with_capacity((t * t) as usize);
+        let mut stats = Vec::with_capacity((t * t) as usize);
         for ty in 0..t {
             for tx in 0..t {
-                tiles.push(self.capture_tile(face, tx, ty, threads)?);
+                let (tile, s) = self.capture_tile(face, tx, ty, threads)?;
+                tiles.push(tile);
+                stats.push(s);
             }
         }
-        let stats = tiles.iter().map(|t| t.stats.clone()).collect();
         Ok((assemble(face, self.settings.resolution, &tiles)?, stats))
     }
 }
@@ -206,11 +167,7 @@ pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceC
     let mut covered = vec![false; r * r];
     for t in tiles {
         if t.face != face {
-            return Err(Error::Internal(format!(
-                "a tile of face {} was given to face {}",
-                t.face.name(),
-                face.name()
-            )));
+            return Err(FacadeError::WrongFace { tile: t.face, face });
         }
         let Rect {
             x,
@@ -220,20 +177,20 @@ pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceC
         } = t.rect;
         let (x, y, w, h) = (x as usize, y as usize, width as usize, height as usize);
         if x + w > r || y + h > r {
-            return Err(Error::Internal(format!(
-                "tile {:?} is outside a {r}x{r} face",
-                t.rect
-            )));
+            return Err(FacadeError::TileOutsideFace {
+                rect: t.rect,
+                resolution,
+            });
         }
         for row in 0..h {
             for col in 0..w {
                 let (dst, src) = ((y + row) * r + x + col, row * w + col);
                 if covered[dst] {
-                    return Err(Error::Internal(format!(
-                        "tiles overlap at pixel ({}, {})",
-                        x + col,
-                        y + row
-                    )));
+                    return Err(FacadeError::TilesOverlap {
+                        face,
+                        x: x + col,
+                        y: y + row,
+                    });
                 }
                 covered[dst] = true;
                 rgba[dst] = t.rgba[src];
@@ -247,12 +204,11 @@ pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceC
         }
     }
     if let Some(i) = covered.iter().position(|c| !c) {
-        return Err(Error::Internal(format!(
-            "no tile covers pixel ({}, {}) of face {}",
-            i % r,
-            i / r,
-            face.name()
-        )));
+        return Err(FacadeError::Uncovered {
+            face,
+            x: i % r,
+            y: i / r,
+        });
     }
     Ok(FaceCapture {
         face,

@@ -23,85 +23,14 @@
 //!   `GRAZING_DEGREES` from its view ray) spans a depth jump. `keep` leaves it (a
 //!   stretched rubber sheet), `cut` removes it (a hole).
 
-use super::capture::FaceCapture;
-use super::rig::{Face, corner_cube_point};
-use crate::error::{Error, Result};
-use glam::{DVec3, Vec3};
+use super::FacadeError;
+use crate::asset::{FaceCapture, FaceMesh, FaceSummary};
+use crate::cubemap::corner_cube_point;
+use crate::settings::{Discontinuity, MeshMode, MeshSettings, check_sky_distance};
+use glam::DVec3;
 
 pub const GRAZING_DEGREES: f64 = 85.0;
 pub const MIN_DEPTH_FRACTION: f64 = 1e-9;
-
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(rename_all = "snake_case", tag = "kind")]
-pub enum MeshMode {
-    Uniform { grid: u32 },
-    Adaptive { tolerance: f64 },
-}
-
-impl std::str::FromStr for MeshMode {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        let bad = || {
-            format!(
-                "expected `uniform:G` (G cells per face side) or `adaptive:TOL` (relative depth tolerance, e.g. 0.01), found `{s}`"
-            )
-        };
-        match s.split_once(':') {
-            Some(("uniform", g)) => g
-                .parse::<u32>()
-                .ok()
-                .filter(|g| *g > 0)
-                .map(|grid| MeshMode::Uniform { grid })
-                .ok_or_else(bad),
-            Some(("adaptive", t)) => t
-                .parse::<f64>()
-                .ok()
-                .filter(|t| t.is_finite() && *t > 0.0)
-                .map(|tolerance| MeshMode::Adaptive { tolerance })
-                .ok_or_else(bad),
-            _ => Err(bad()),
-        }
-    }
-}
-
-impl std::fmt::Display for MeshMode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            MeshMode::Uniform { grid } => write!(f, "uniform:{grid}"),
-            MeshMode::Adaptive { tolerance } => write!(f, "adaptive:{tolerance}"),
-        }
-    }
-}
-
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Discontinuity {
-    Keep,
-    Cut,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeshSettings {
-    pub mode: MeshMode,
-    pub discontinuity: Discontinuity,
-    pub sky_distance: f64,
-}
-
-/// One face's mesh. Positions are relative to the capture point (kept apart in f64), so
-/// f32 holds them at full relative precision however far the set is from the origin.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FaceMesh {
-    pub face: Face,
-    pub positions: Vec<Vec3>,
-    /// (x / R, y / R): the vertex's place in the face image, v pointing down.
-    pub uvs: Vec<[f32; 2]>,
-    /// Front side (counter-clockwise) towards the capture point.
-    pub triangles: Vec<[u32; 3]>,
-    /// Triangles flagged as spanning a discontinuity (removed if the mode is `cut`).
-    pub discontinuities: usize,
-}
 
 /// The depth a vertex at corner (i, j) is displaced to.
 #[inline]
@@ -150,35 +79,24 @@ impl DepthGrid<'_> {
     }
 }
 
-pub fn check_settings(settings: &MeshSettings, resolution: u32) -> Result<()> {
-    match settings.mode {
-        MeshMode::Uniform { grid } if grid == 0 || !resolution.is_multiple_of(grid) => {
-            Err(Error::argument(
-                "--mesh",
-                format!(
-                    "uniform:{grid} needs a grid that divides the face resolution {resolution} (vertices sit on pixel corners)"
-                ),
-            ))
-        }
-        MeshMode::Adaptive { .. } if !resolution.is_power_of_two() => Err(Error::argument(
-            "--res",
-            format!(
-                "adaptive meshing needs a power-of-two face resolution (found {resolution}) so that quadtree cells halve exactly"
-            ),
-        )),
-        _ if !(settings.sky_distance.is_finite() && settings.sky_distance > 0.0) => Err(
-            Error::argument("--sky-distance", "expected a finite positive sky distance"),
-        ),
-        _ => Ok(()),
-    }
+/// What meshing a face found, beside the mesh itself.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct MeshStats {
+    /// Triangles that span a depth discontinuity (removed if the mode is `cut`).
+    pub discontinuities: usize,
 }
 
-pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceMesh> {
+/// Meshes one captured face; sky corners go to `sky_distance` (see [`super::bake::sky_distance`]).
+pub fn mesh_face(
+    capture: &FaceCapture,
+    settings: &MeshSettings,
+    sky_distance: f64,
+) -> Result<(FaceMesh, MeshStats), FacadeError> {
     let res = capture.resolution;
-    check_settings(settings, res)?;
+    settings.check(res)?;
     let grid = DepthGrid {
         capture,
-        sky: settings.sky_distance,
+        sky: check_sky_distance(sky_distance)?,
     };
     let n = (res + 1) as usize;
     let mut marked = vec![false; n * n];
@@ -235,8 +153,8 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
         positions: Vec::new(),
         uvs: Vec::new(),
         triangles: Vec::new(),
-        discontinuities: 0,
     };
+    let mut stats = MeshStats::default();
     let mut world = Vec::new();
     let mut vertex = |mesh: &mut FaceMesh, world: &mut Vec<DVec3>, i: u32, j: u32| -> u32 {
         let k = j as usize * n + i as usize;
@@ -251,7 +169,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
         index[k]
     };
     let cos_grazing = GRAZING_DEGREES.to_radians().cos();
-    let emit = |mesh: &mut FaceMesh, world: &[DVec3], t: [u32; 3]| {
+    let mut emit = |mesh: &mut FaceMesh, world: &[DVec3], t: [u32; 3]| {
         let t = if flip { [t[0], t[2], t[1]] } else { t };
         let [a, b, c] = t.map(|v| world[v as usize]);
         let nrm = (b - a).cross(c - a);
@@ -259,7 +177,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
         let edge_on =
             nrm.length() == 0.0 || (nrm.normalize().dot(centroid.normalize())).abs() < cos_grazing;
         if edge_on {
-            mesh.discontinuities += 1;
+            stats.discontinuities += 1;
             if settings.discontinuity == Discontinuity::Cut {
                 return;
             }
@@ -309,7 +227,7 @@ pub fn mesh_face(capture: &FaceCapture, settings: &MeshSettings) -> Result<FaceM
             }
         }
     }
-    Ok(mesh)
+    Ok((mesh, stats))
 }
 
 /// How well a mesh follows the captured depth, measured at every pixel corner it covers.
@@ -320,6 +238,19 @@ pub struct MeshError {
     pub mean_relative: f64,
     /// Fraction of pixel corners no triangle covers (holes cut at discontinuities).
     pub uncovered: f64,
+}
+
+/// The manifest's line for one face: its mesh, what meshing found, how well it fits.
+pub fn face_summary(mesh: &FaceMesh, stats: MeshStats, error: MeshError) -> FaceSummary {
+    FaceSummary {
+        face: mesh.face,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        discontinuities: stats.discontinuities,
+        max_depth_error: error.max_relative,
+        mean_depth_error: error.mean_relative,
+        uncovered: error.uncovered,
+    }
 }
 
 pub fn depth_error(mesh: &FaceMesh, capture: &FaceCapture, sky_distance: f64) -> MeshError {
