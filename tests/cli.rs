@@ -318,9 +318,7 @@ fn a_bad_facade_setting_in_a_sequence_points_at_its_key_not_at_a_flag() {
     ] {
         let text = format!("sequence: test\nset: set.yaml\nfacades:\n  - {entry}\n{shot}");
         std::fs::write(dir.join("bad.yaml"), &text).unwrap();
-        let o = facade(&["plan", "bad.yaml"], &dir);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{err}");
+        let err = facade_exits(&dir, &["plan", "bad.yaml"], 2).stderr;
         // The location is the key's value, as for every sequence error.
         let column = text.lines().nth(3).unwrap().find(key).unwrap() + key.len() + 1;
         assert!(
