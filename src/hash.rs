@@ -99,9 +99,31 @@ pub fn file_hash(bytes: &[u8]) -> FileHash {
 }
 
 /// Hashes a value through its canonical JSON (struct fields in declaration order, maps
-/// as BTreeMaps): the value is the explicit list of what goes into the digest.
+/// as BTreeMaps): the value is the explicit list of what goes into the digest. -0.0 is
+/// written as 0.0, as [`Canonical::f64`] hashes it: the same number, the same key.
 pub fn hash_json<T: Serialize>(value: &T) -> [u8; 32] {
-    sha256(&serde_json::to_vec(value).expect("hash inputs serialise"))
+    let mut bytes = Vec::with_capacity(256);
+    value
+        .serialize(&mut serde_json::Serializer::with_formatter(
+            &mut bytes,
+            CanonicalFloats,
+        ))
+        .expect("hash inputs serialise");
+    sha256(&bytes)
+}
+
+/// serde_json's compact output, with negative zero written as zero.
+struct CanonicalFloats;
+
+impl serde_json::ser::Formatter for CanonicalFloats {
+    fn write_f64<W: ?Sized + std::io::Write>(&mut self, w: &mut W, v: f64) -> std::io::Result<()> {
+        let v = if v == 0.0 { 0.0 } else { v };
+        serde_json::ser::CompactFormatter.write_f64(w, v)
+    }
+    fn write_f32<W: ?Sized + std::io::Write>(&mut self, w: &mut W, v: f32) -> std::io::Result<()> {
+        let v = if v == 0.0 { 0.0 } else { v };
+        serde_json::ser::CompactFormatter.write_f32(w, v)
+    }
 }
 
 /// A streaming hasher for canonical binary forms (geometry).
@@ -152,5 +174,30 @@ mod tests {
         assert_eq!(TaskKey::parse(&k.hex()), Some(k));
         assert!(format!("{k:?}").starts_with("TaskKey("));
         assert_eq!(TaskKey::parse("zz"), None);
+    }
+
+    #[test]
+    fn negative_zero_hashes_as_zero_in_json_as_in_canonical() {
+        assert_eq!(hash_json(&-0.0f64), hash_json(&0.0f64));
+        assert_eq!(hash_json(&[-0.0f32]), hash_json(&[0.0f32]));
+        // Inside parameters, as a task key sees them (a serde_json::Value).
+        let v = |x: f64| serde_json::json!({ "at": [x, 1.5, -2.0] });
+        assert_eq!(hash_json(&v(-0.0)), hash_json(&v(0.0)));
+        assert_ne!(hash_json(&v(1e-300)), hash_json(&v(0.0)));
+        // The rest of the output is serde_json's compact form, byte for byte.
+        let x = (
+            1.25f64,
+            -3.0f64,
+            "a",
+            [1u32, 2],
+            Option::<f64>::None,
+            f64::NAN,
+        );
+        assert_eq!(hash_json(&x), sha256(&serde_json::to_vec(&x).unwrap()));
+        let mut a = Canonical::default();
+        a.f64(-0.0);
+        let mut b = Canonical::default();
+        b.f64(0.0);
+        assert_eq!(a.finish(), b.finish());
     }
 }

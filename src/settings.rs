@@ -194,9 +194,7 @@ impl<'de> Deserialize<'de> for MeshMode {
 }
 
 /// What meshing does with a triangle that spans a depth jump.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Discontinuity {
     /// Keep it: a stretched rubber sheet.
@@ -275,14 +273,12 @@ impl MeshSettings {
                     ),
                 ))
             }
-            MeshMode::Adaptive { .. } if !resolution.is_power_of_two() => {
-                Err(SettingError::new(
-                    Setting::Resolution,
-                    format!(
-                        "adaptive meshing needs a power-of-two face resolution (found {resolution}) so that quadtree cells halve exactly"
-                    ),
-                ))
-            }
+            MeshMode::Adaptive { .. } if !resolution.is_power_of_two() => Err(SettingError::new(
+                Setting::Resolution,
+                format!(
+                    "adaptive meshing needs a power-of-two face resolution (found {resolution}) so that quadtree cells halve exactly"
+                ),
+            )),
             _ => Ok(()),
         }
     }
@@ -348,7 +344,10 @@ mod tests {
         assert!(two.allows_more_than(1) && !two.allows_more_than(2));
         let json = serde_json::to_string(&two).unwrap();
         assert_eq!(json, "2");
-        assert_eq!(serde_json::from_str::<MaxDepth>("-1").unwrap(), MaxDepth::Unbounded);
+        assert_eq!(
+            serde_json::from_str::<MaxDepth>("-1").unwrap(),
+            MaxDepth::Unbounded
+        );
         assert!(serde_json::from_str::<MaxDepth>("0").is_err());
     }
 
