@@ -1,10 +1,9 @@
 //! The orchestrator's commands: `run`, `plan`, `task run`, `cache du|gc`. Glue between the
 //! sequence loader, the planner, the cache, the scheduler and the reporters.
 
-use crate::cache::{Cache, Lookup};
+use crate::cache::Cache;
 use crate::error::{Error, FileLoc, Result};
-use crate::exec::runner::{self, Event, RunOptions, RunSummary, Status, TaskSpec};
-use crate::exec::tasks::Upstream;
+use crate::exec::runner::{self, Commit, Event, RunOptions, RunSummary, Status, TaskSpec};
 use crate::hash::TaskKey;
 use crate::plan::{self, KeyInput, Plan, TaskKind};
 use crate::report::progress::Progress;
@@ -148,19 +147,11 @@ pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
         .map_err(|e| Error::output(&run_json, e))?;
 
     let report_dir = seq.output.join("report");
-    let report_task = plan.tasks.last().unwrap();
-    if let Lookup::Hit(m) = cache.get(&report_task.key) {
-        std::fs::create_dir_all(&report_dir).map_err(|e| Error::output(&report_dir, e))?;
-        for name in m.outputs.keys() {
-            let dst = report_dir.join(name);
-            if let Some(parent) = dst.parent() {
-                std::fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
-            }
-            let bytes =
-                std::fs::read(cache.output(&m.key, name)).map_err(|e| Error::output(&dst, e))?;
-            crate::atomic::write_bytes_atomically(&dst, &bytes)
-                .map_err(|e| Error::output(&dst, e))?;
-        }
+    if let Some(r) = summary.records.last()
+        && r.kind == TaskKind::Report
+        && matches!(r.status, Status::Run | Status::Cached)
+    {
+        cache.copy_outputs_to(&r.key, &report_dir)?;
     }
     let failed = summary
         .records
@@ -240,15 +231,9 @@ pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
     // The last spec written for each task id (what ran before), to explain rebuilds.
     let mut last: BTreeMap<String, KeyInput> = BTreeMap::new();
     if let Some(c) = &cache {
-        for e in std::fs::read_dir(c.root().join("specs"))
-            .into_iter()
-            .flatten()
-            .filter_map(|e| e.ok())
-        {
-            if let Ok(spec) =
-                serde_json::from_slice::<TaskSpec>(&std::fs::read(e.path()).unwrap_or_default())
-                && spec.sequence == std::fs::canonicalize(&seq.path).unwrap_or_default()
-            {
+        let this = std::fs::canonicalize(&seq.path).unwrap_or_default();
+        for spec in c.specs::<TaskSpec>() {
+            if spec.sequence == this {
                 last.insert(spec.id.clone(), spec.hash);
             }
         }
@@ -257,9 +242,7 @@ pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
         .tasks
         .iter()
         .map(|t| {
-            let cached = cache
-                .as_ref()
-                .is_some_and(|c| c.entry_dir(&t.key).join("manifest.json").exists());
+            let cached = cache.as_ref().is_some_and(|c| c.contains(&t.key));
             PlannedTask {
                 id: t.id.clone(),
                 kind: t.hash.kind,
@@ -367,16 +350,24 @@ pub fn print_plan(seq: &Sequence, plan: &Plan, format: &str) -> Result<String> {
     Ok(s)
 }
 
-/// `facade task run KEY --cache DIR`.
-pub fn task_run(key: &str, cache_dir: &Path, threads: usize) -> Result<runner::TaskRecord> {
-    let key = TaskKey::parse(key).ok_or_else(|| {
+fn parse_key(key: &str) -> Result<TaskKey> {
+    TaskKey::parse(key).ok_or_else(|| {
         Error::argument(
             "KEY",
             format!("expected a 64-digit hex task key, found `{key}`"),
         )
-    })?;
-    let cache = Cache::open(cache_dir)?;
-    let spec: TaskSpec = cache.read_spec(&key)?;
+    })
+}
+
+/// A task as the cache describes it, with the sequence it was planned from, loaded as it
+/// was then (same quality) and checked to read the same set.
+struct Stored {
+    spec: TaskSpec,
+    seq: Sequence,
+}
+
+fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
+    let spec: TaskSpec = cache.read_spec(key)?;
     let seq = sequence::load_file(
         &spec.sequence,
         &Overrides {
@@ -395,34 +386,25 @@ pub fn task_run(key: &str, cache_dir: &Path, threads: usize) -> Result<runner::T
             ),
         ));
     }
-    let mut upstream = Vec::new();
-    for (kind, k, params) in &spec.upstream {
-        match cache.get(k) {
-            Lookup::Hit(m) => upstream.push(Upstream {
-                kind: *kind,
-                manifest: m,
-                params: params.clone(),
-            }),
-            _ => {
-                return Err(Error::argument(
-                    "KEY",
-                    format!(
-                        "upstream task {} is not in the cache yet: run it first",
-                        k.short()
-                    ),
-                ));
-            }
-        }
-    }
-    let transitive = spec
-        .transitive
-        .iter()
-        .filter_map(|k| match cache.get(k) {
-            Lookup::Hit(m) => Some(m),
-            _ => None,
-        })
-        .collect();
-    let m = runner::run_one(&seq, &cache, &spec, upstream, transitive, threads)?;
+    Ok(Stored { spec, seq })
+}
+
+/// `facade task run KEY --cache DIR`.
+pub fn task_run(key: &str, cache_dir: &Path, threads: usize) -> Result<runner::TaskRecord> {
+    let key = parse_key(key)?;
+    let cache = Cache::open(cache_dir)?;
+    let Stored { spec, seq } = stored(&cache, &key)?;
+    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)
+        .map_err(|e| Error::argument("KEY", e.to_string()))?;
+    let m = runner::run_one(
+        &seq,
+        &cache,
+        &spec,
+        upstream,
+        transitive,
+        threads,
+        Commit::New,
+    )?;
     Ok(runner::TaskRecord {
         key,
         id: spec.id,
@@ -433,7 +415,7 @@ pub fn task_run(key: &str, cache_dir: &Path, threads: usize) -> Result<runner::T
         wall_seconds: m.wall_seconds,
         cpu_seconds: m.cpu_seconds,
         error: None,
-        log: Some(cache.entry_dir(&key).join("manifest.json")),
+        log: Some(cache.manifest_path(&key)),
     })
 }
 
@@ -460,7 +442,7 @@ fn read_json(path: &Path) -> Result<serde_json::Value> {
 }
 
 /// `facade report OUTPUT`: runs the report task again from the cached metrics (no
-/// rendering) and copies it to OUTPUT/report/.
+/// rendering) and copies it to OUTPUT/report/. A failed rebuild changes nothing.
 pub fn rebuild_report(output: &Path) -> Result<PathBuf> {
     let run = read_json(&output.join("run.json"))?;
     let cache = Cache::open(Path::new(run["cache"].as_str().unwrap_or(".facade-cache")))?;
@@ -476,35 +458,26 @@ pub fn rebuild_report(output: &Path) -> Result<PathBuf> {
         })?;
     let key = TaskKey::parse(record["key"].as_str().unwrap_or(""))
         .ok_or_else(|| Error::Internal("bad report key in run.json".into()))?;
-    // Force a rebuild: move the old entry aside, then run the task alone.
-    let entry = cache.entry_dir(&key);
-    if entry.exists() {
-        let aside =
-            cache
-                .root()
-                .join("trash")
-                .join(format!("{}-report-{}", key.hex(), std::process::id()));
-        std::fs::rename(&entry, &aside).map_err(|e| Error::output(&entry, e))?;
-    }
-    drop(_lock);
-    task_run(&key.hex(), cache.root(), 0)?;
-    let m = match cache.get(&key) {
-        Lookup::Hit(m) => m,
-        _ => {
-            return Err(Error::Internal(
-                "the rebuilt report is not in the cache".into(),
-            ));
-        }
-    };
+    // The new entry replaces the cached one only once it is whole: if the rebuild fails,
+    // the cache keeps the old report.
+    let Stored { spec, seq } = stored(&cache, &key)?;
+    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec).map_err(|e| {
+        Error::Internal(format!(
+            "cannot rebuild the report from the cache {}: {e}",
+            cache.root().display()
+        ))
+    })?;
+    runner::run_one(
+        &seq,
+        &cache,
+        &spec,
+        upstream,
+        transitive,
+        0,
+        Commit::Replace,
+    )?;
     let dir = output.join("report");
-    for name in m.outputs.keys() {
-        let dst = dir.join(name);
-        if let Some(p) = dst.parent() {
-            std::fs::create_dir_all(p).map_err(|e| Error::output(p, e))?;
-        }
-        let bytes = std::fs::read(cache.output(&key, name)).map_err(|e| Error::output(&dst, e))?;
-        crate::atomic::write_bytes_atomically(&dst, &bytes).map_err(|e| Error::output(&dst, e))?;
-    }
+    cache.copy_outputs_to(&key, &dir)?;
     Ok(dir)
 }
 

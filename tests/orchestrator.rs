@@ -742,6 +742,42 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("sh010: cost/frame Facade"));
 }
 
+/// `facade report OUTPUT` swaps a rebuilt report in only once it is whole: when the cache
+/// can't rebuild it (a metrics entry corrupt, then gone), the command fails and the cached
+/// report entry is still there and valid.
+#[test]
+fn a_report_rebuild_that_fails_keeps_the_cached_report() {
+    let dir = setup("orch_report_keep", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let seq = load(&dir, "seq.yaml");
+    let p = plan::plan(&seq);
+    let key_of = |kind| p.tasks.iter().find(|t| t.hash.kind == kind).unwrap().key;
+    let (report, metrics) = (key_of(TaskKind::Report), key_of(TaskKind::ShotMetrics));
+    let cache = facade::cache::Cache::open(&seq.cache).unwrap();
+    let rebuild = || {
+        std::process::Command::new(facade_bin())
+            .arg("report")
+            .arg(dir.join("out"))
+            .output()
+            .unwrap()
+    };
+    let metrics_json = cache.output(&metrics, "metrics.json");
+    std::fs::write(&metrics_json, b"{}").unwrap();
+    let o = rebuild();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("corrupt"), "{err}");
+    assert!(cache.contains_valid(&report), "the cached report is kept");
+    assert!(cache.contains(&metrics), "a failed command moves nothing");
+    std::fs::remove_dir_all(cache.entry_dir(&metrics)).unwrap();
+    let o = rebuild();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("not in the cache"),
+        "{err}"
+    );
+    assert!(cache.contains_valid(&report), "the cached report is kept");
+}
+
 /// Ctrl-C: running tasks finish and are stored, nothing new starts, exit 130; the next
 /// run resumes.
 #[test]

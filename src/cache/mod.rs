@@ -1,10 +1,13 @@
 //! The content-addressed store: one directory per task key holding the task's outputs
 //! and a manifest (key, output hashes, timings, cost, log). Entries are built in a
 //! temporary directory and renamed into place, so a crash or a kill leaves either a whole
-//! entry or none; an entry is re-hashed against its manifest whenever it is reused, and a
-//! truncated or altered one is moved aside and rebuilt, never used.
+//! entry or none. Looking at the cache changes nothing: [`Cache::verify`] re-hashes an
+//! entry against its manifest and says what it found; whoever decides to rebuild a
+//! corrupt entry moves it aside with [`Cache::quarantine`]. A rebuilt entry replaces the
+//! old one in a single step ([`Cache::commit_replacing`]), so a rebuild that fails loses
+//! nothing.
 //!
-//! Layout under the cache root:
+//! Layout under the cache root (no other module knows it):
 //!
 //! ```text
 //! entries/<key>/manifest.json    the entry's manifest
@@ -12,10 +15,11 @@
 //! content/<content key>          early cutoff: the key of an entry with these exact inputs
 //! specs/<key>.json               what `facade task run KEY` needs to run the task alone
 //! tmp/                           entries being built
+//! trash/                         quarantined and replaced entries (emptied by `cache gc`)
 //! lock                           held by the run using the cache
 //! ```
 
-use crate::error::{Error, Result};
+use crate::error::{Error, IoContext, IoError, IoOp, Result};
 use crate::hash::{ContentHash, FileHash, TaskKey, file_hash};
 use crate::plan::TaskKind;
 use serde::{Deserialize, Serialize};
@@ -58,12 +62,14 @@ pub struct CacheLock {
     _file: fs::File,
 }
 
-/// Why an entry was not reused.
+/// What [`Cache::verify`] found for a key.
 #[derive(Debug)]
-pub enum Lookup {
-    Hit(EntryManifest),
-    Miss,
-    /// The entry was there but did not match its manifest: it has been moved aside.
+pub enum Verification {
+    /// The entry is whole: every output matches its manifest.
+    Verified(EntryManifest),
+    /// There is no entry.
+    Missing,
+    /// The entry is there but does not match its manifest (why); it is left in place.
     Corrupt(String),
 }
 
@@ -124,8 +130,14 @@ impl Cache {
         Ok(CacheLock { _file: file })
     }
 
+    /// Where an entry lives (for inspection; reading and writing go through the methods).
     pub fn entry_dir(&self, key: &TaskKey) -> PathBuf {
         self.root.join("entries").join(key.hex())
+    }
+
+    /// An entry's manifest (a task's log, for people to read).
+    pub fn manifest_path(&self, key: &TaskKey) -> PathBuf {
+        self.entry_dir(key).join("manifest.json")
     }
 
     /// An output of an entry.
@@ -133,46 +145,106 @@ impl Cache {
         self.entry_dir(key).join("out").join(name)
     }
 
-    /// The entry for `key`, verified against its manifest.
-    pub fn get(&self, key: &TaskKey) -> Lookup {
-        let dir = self.entry_dir(key);
-        let mpath = dir.join("manifest.json");
-        if !dir.exists() {
-            return Lookup::Miss;
-        }
-        let problem = match fs::read(&mpath)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<EntryManifest>(&b).ok())
-        {
-            None => Some("its manifest is missing or unreadable".to_string()),
-            Some(m) if m.key != *key => Some("its manifest names another key".to_string()),
-            Some(m) => {
-                let bad = m.outputs.iter().find(|(name, hash)| {
-                    fs::read(dir.join("out").join(name))
-                        .map(|b| file_hash(&b))
-                        .ok()
-                        != Some(**hash)
-                });
-                match bad {
-                    Some((name, _)) => Some(format!(
-                        "output `{name}` is missing or does not match its hash"
-                    )),
-                    None => return Lookup::Hit(m),
-                }
-            }
-        };
-        let why = problem.unwrap();
-        let trash = self.root.join("trash").join(format!(
-            "{}-{}",
-            key.hex(),
-            TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
-        let _ = fs::rename(&dir, &trash);
-        Lookup::Corrupt(why)
+    /// Whether an entry for `key` is there (its manifest is), without verifying it.
+    pub fn contains(&self, key: &TaskKey) -> bool {
+        self.manifest_path(key).exists()
     }
 
+    /// Whether an entry for `key` is there and whole.
     pub fn contains_valid(&self, key: &TaskKey) -> bool {
-        matches!(self.get(key), Lookup::Hit(_))
+        matches!(self.verify(key), Verification::Verified(_))
+    }
+
+    /// The entry for `key`, re-hashed against its manifest. Changes nothing.
+    pub fn verify(&self, key: &TaskKey) -> Verification {
+        let dir = self.entry_dir(key);
+        if !dir.exists() {
+            return Verification::Missing;
+        }
+        let Some(m) = fs::read(dir.join("manifest.json"))
+            .ok()
+            .and_then(|b| serde_json::from_slice::<EntryManifest>(&b).ok())
+        else {
+            return Verification::Corrupt("its manifest is missing or unreadable".into());
+        };
+        if m.key != *key {
+            return Verification::Corrupt("its manifest names another key".into());
+        }
+        let bad = m.outputs.iter().find(|(name, hash)| {
+            fs::read(dir.join("out").join(name))
+                .map(|b| file_hash(&b))
+                .ok()
+                != Some(**hash)
+        });
+        match bad {
+            Some((name, _)) => Verification::Corrupt(format!(
+                "output `{name}` is missing or does not match its hash"
+            )),
+            None => Verification::Verified(m),
+        }
+    }
+
+    /// Moves the entry for `key` (a corrupt one, about to be rebuilt) to `trash/`, with
+    /// `reason` beside it. Nothing to move is not an error.
+    pub fn quarantine(&self, key: &TaskKey, reason: &str) -> Result<()> {
+        let dir = self.entry_dir(key);
+        if !dir.exists() {
+            return Ok(());
+        }
+        let aside = self.trash_slot(key, "corrupt");
+        fs::rename(&dir, &aside).io(IoOp::Rename, &dir)?;
+        let mut note = aside.into_os_string();
+        note.push(".reason.txt");
+        let _ = fs::write(note, format!("{reason}\n"));
+        Ok(())
+    }
+
+    /// A fresh name under `trash/` for an entry of `key`.
+    fn trash_slot(&self, key: &TaskKey, why: &str) -> PathBuf {
+        self.root.join("trash").join(format!(
+            "{}-{why}-{}.{}",
+            key.hex(),
+            std::process::id(),
+            TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+        ))
+    }
+
+    /// Copies the outputs of the entry for `key` into `dir` (each written to a temporary
+    /// name and renamed), checking every byte against the manifest as it goes. Fails,
+    /// without changing the cache, if the entry is missing or corrupt.
+    pub fn copy_outputs_to(&self, key: &TaskKey, dir: &Path) -> Result<EntryManifest> {
+        let m = match self.verify(key) {
+            Verification::Verified(m) => m,
+            Verification::Missing => {
+                return Err(Error::Internal(format!(
+                    "the cache {} has no entry {}",
+                    self.root.display(),
+                    key.short()
+                )));
+            }
+            Verification::Corrupt(why) => {
+                return Err(Error::Internal(format!(
+                    "the cache entry {} is corrupt: {why}",
+                    key.short()
+                )));
+            }
+        };
+        for (name, hash) in &m.outputs {
+            let src = self.output(key, name);
+            let bytes = fs::read(&src).io(IoOp::Read, &src)?;
+            if file_hash(&bytes) != *hash {
+                return Err(Error::Internal(format!(
+                    "the cache entry {} changed while it was copied (`{name}`)",
+                    key.short()
+                )));
+            }
+            let dst = dir.join(name);
+            if let Some(parent) = dst.parent() {
+                fs::create_dir_all(parent).io(IoOp::Create, parent)?;
+            }
+            crate::atomic::write_bytes_atomically(&dst, &bytes).io(IoOp::Write, &dst)?;
+        }
+        Ok(m)
     }
 
     /// A fresh temporary entry directory with an empty `out/`.
@@ -186,49 +258,90 @@ impl Cache {
         Ok(dir)
     }
 
-    /// Hashes the outputs in `tmp/out`, writes the manifest and renames the entry into
-    /// place. `manifest.outputs` is filled in here.
-    pub fn commit(&self, tmp: &Path, mut manifest: EntryManifest) -> Result<EntryManifest> {
+    /// Hashes the outputs in `tmp/out` into `manifest.outputs` and writes the manifest.
+    fn seal(&self, tmp: &Path, manifest: &mut EntryManifest) -> Result<()> {
         let out = tmp.join("out");
         manifest.outputs.clear();
         let mut stack = vec![out.clone()];
         while let Some(d) = stack.pop() {
-            for e in fs::read_dir(&d).map_err(|e| Error::output(&d, e))? {
-                let e = e.map_err(|e| Error::output(&d, e))?;
-                let p = e.path();
+            for e in fs::read_dir(&d).io(IoOp::List, &d)? {
+                let p = e.io(IoOp::List, &d)?.path();
                 if p.is_dir() {
                     stack.push(p);
                 } else {
                     let rel = p.strip_prefix(&out).unwrap().to_string_lossy().into_owned();
-                    let bytes = fs::read(&p).map_err(|e| Error::output(&p, e))?;
+                    let bytes = fs::read(&p).io(IoOp::Read, &p)?;
                     manifest.outputs.insert(rel, file_hash(&bytes));
                 }
             }
         }
         let json =
             serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
-        crate::atomic::write_bytes_atomically(&tmp.join("manifest.json"), &json)
-            .map_err(|e| Error::output(tmp, e))?;
+        let mpath = tmp.join("manifest.json");
+        crate::atomic::write_bytes_atomically(&mpath, &json).io(IoOp::Write, &mpath)?;
+        Ok(())
+    }
+
+    fn point_content_key(&self, manifest: &EntryManifest) -> Result<()> {
+        let p = self.root.join("content").join(manifest.content_key.hex());
+        crate::atomic::write_bytes_atomically(&p, manifest.key.hex().as_bytes())
+            .io(IoOp::Write, &p)?;
+        Ok(())
+    }
+
+    /// Hashes the outputs in `tmp/out`, writes the manifest and renames the entry into
+    /// place. `manifest.outputs` is filled in here. If an entry for the key is there
+    /// already (an earlier attempt, a farm node finished first), it is kept and `tmp`
+    /// discarded.
+    pub fn commit(&self, tmp: &Path, mut manifest: EntryManifest) -> Result<EntryManifest> {
+        self.seal(tmp, &mut manifest)?;
         let dir = self.entry_dir(&manifest.key);
         if dir.exists() {
-            // Someone (an earlier attempt, a farm node) finished first with the same key.
             let _ = fs::remove_dir_all(tmp);
             return Ok(manifest);
         }
-        fs::rename(tmp, &dir).map_err(|e| Error::output(&dir, e))?;
-        crate::atomic::write_bytes_atomically(
-            &self.root.join("content").join(manifest.content_key.hex()),
-            manifest.key.hex().as_bytes(),
-        )
-        .map_err(|e| Error::output(&self.root, e))?;
+        fs::rename(tmp, &dir).io(IoOp::Rename, tmp)?;
+        self.point_content_key(&manifest)?;
+        Ok(manifest)
+    }
+
+    /// As [`Cache::commit`], but the new entry replaces one already there: the two are
+    /// exchanged in one step (renameat2 RENAME_EXCHANGE), and only then is the old one
+    /// moved to `trash/`. At every moment the key has a whole entry, old or new.
+    pub fn commit_replacing(
+        &self,
+        tmp: &Path,
+        mut manifest: EntryManifest,
+    ) -> Result<EntryManifest> {
+        self.seal(tmp, &mut manifest)?;
+        let dir = self.entry_dir(&manifest.key);
+        if !dir.exists() {
+            fs::rename(tmp, &dir).io(IoOp::Rename, tmp)?;
+        } else if exchange(tmp, &dir).is_ok() {
+            // `tmp` now holds the old entry.
+            let aside = self.trash_slot(&manifest.key, "replaced");
+            if fs::rename(tmp, &aside).is_err() {
+                let _ = fs::remove_dir_all(tmp);
+            }
+        } else {
+            // No atomic exchange on this file system: the old entry steps aside, the new
+            // one takes its place, and the old one comes back if that fails.
+            let aside = self.trash_slot(&manifest.key, "replaced");
+            fs::rename(&dir, &aside).io(IoOp::Rename, &dir)?;
+            if let Err(e) = fs::rename(tmp, &dir) {
+                let _ = fs::rename(&aside, &dir);
+                return Err(IoError::new(IoOp::Rename, tmp, e).into());
+            }
+        }
+        self.point_content_key(&manifest)?;
         Ok(manifest)
     }
 
     /// Early cutoff: the valid entry, if any, produced from exactly these inputs.
     pub fn by_content(&self, content: &ContentHash) -> Option<EntryManifest> {
         let s = fs::read_to_string(self.root.join("content").join(content.hex())).ok()?;
-        match self.get(&TaskKey::parse(s.trim())?) {
-            Lookup::Hit(m) => Some(m),
+        match self.verify(&TaskKey::parse(s.trim())?) {
+            Verification::Verified(m) => Some(m),
             _ => None,
         }
     }
@@ -277,6 +390,16 @@ impl Cache {
             )
         })?;
         serde_json::from_slice(&b).map_err(|e| Error::Internal(format!("{}: {e}", p.display())))
+    }
+
+    /// Every spec in the cache that reads as a `T` (what ran before, to explain rebuilds).
+    pub fn specs<T: for<'de> Deserialize<'de>>(&self) -> Vec<T> {
+        fs::read_dir(self.root.join("specs"))
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+            .filter_map(|e| serde_json::from_slice(&fs::read(e.path()).ok()?).ok())
+            .collect()
     }
 
     /// Bytes held per area of the cache.
@@ -332,6 +455,32 @@ impl Cache {
     }
 }
 
+/// Swaps two paths in one step (Linux renameat2 with RENAME_EXCHANGE).
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    use std::ffi::CString;
+    use std::os::unix::ffi::OsStrExt;
+    let c = |p: &Path| {
+        CString::new(p.as_os_str().as_bytes())
+            .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))
+    };
+    let (ca, cb) = (c(a)?, c(b)?);
+    // SAFETY: two valid NUL-terminated paths, relative to the working directory.
+    let rc = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 fn dir_size(p: &Path) -> u64 {
     let mut total = 0;
     let mut stack = vec![p.to_path_buf()];
@@ -349,4 +498,82 @@ fn dir_size(p: &Path) -> u64 {
         }
     }
     total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp_cache(name: &str) -> Cache {
+        let dir = std::env::temp_dir().join(format!("facade-cache-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        Cache::open(&dir).unwrap()
+    }
+
+    fn manifest(key: TaskKey) -> EntryManifest {
+        EntryManifest {
+            key,
+            id: "t".into(),
+            kind: TaskKind::Report,
+            outputs: BTreeMap::new(),
+            wall_seconds: 0.0,
+            cpu_seconds: 0.0,
+            rays: 0,
+            memory_bytes: 0,
+            log: String::new(),
+            content_key: ContentHash([7; 32]),
+        }
+    }
+
+    fn entry(c: &Cache, key: TaskKey, text: &str, replace: bool) -> EntryManifest {
+        let tmp = c.begin(&key).unwrap();
+        fs::write(tmp.join("out/a.txt"), text).unwrap();
+        if replace {
+            c.commit_replacing(&tmp, manifest(key)).unwrap()
+        } else {
+            c.commit(&tmp, manifest(key)).unwrap()
+        }
+    }
+
+    fn trash_len(c: &Cache) -> usize {
+        fs::read_dir(c.root().join("trash")).unwrap().count()
+    }
+
+    #[test]
+    fn verify_changes_nothing_and_quarantine_moves_the_entry_aside() {
+        let c = temp_cache("verify");
+        let key = TaskKey([1; 32]);
+        assert!(matches!(c.verify(&key), Verification::Missing));
+        entry(&c, key, "hello", false);
+        assert!(matches!(c.verify(&key), Verification::Verified(_)));
+        fs::write(c.output(&key, "a.txt"), "hellO").unwrap();
+        for _ in 0..2 {
+            assert!(matches!(c.verify(&key), Verification::Corrupt(_)));
+        }
+        assert!(c.contains(&key) && !c.contains_valid(&key));
+        assert_eq!(trash_len(&c), 0, "looking moves nothing");
+        c.quarantine(&key, "test").unwrap();
+        assert!(matches!(c.verify(&key), Verification::Missing));
+        assert!(trash_len(&c) >= 1);
+        let _ = fs::remove_dir_all(c.root());
+    }
+
+    #[test]
+    fn a_replacing_commit_swaps_in_the_new_entry_and_retires_the_old() {
+        let c = temp_cache("replace");
+        let key = TaskKey([2; 32]);
+        entry(&c, key, "old", false);
+        // A plain commit keeps what is there.
+        entry(&c, key, "other", false);
+        assert_eq!(fs::read_to_string(c.output(&key, "a.txt")).unwrap(), "old");
+        let m = entry(&c, key, "new", true);
+        assert_eq!(fs::read_to_string(c.output(&key, "a.txt")).unwrap(), "new");
+        assert!(c.contains_valid(&key));
+        assert_eq!(m.outputs["a.txt"], file_hash(b"new"));
+        assert_eq!(trash_len(&c), 1, "the old entry is in the trash");
+        let copy = c.root().join("copy");
+        c.copy_outputs_to(&key, &copy).unwrap();
+        assert_eq!(fs::read_to_string(copy.join("a.txt")).unwrap(), "new");
+        let _ = fs::remove_dir_all(c.root());
+    }
 }

@@ -5,7 +5,7 @@
 //! still runs.
 
 use super::tasks::{self, TaskInput, Upstream};
-use crate::cache::{Cache, EntryManifest, Lookup};
+use crate::cache::{Cache, EntryManifest, Verification};
 use crate::error::{Error, Result};
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::plan::{KeyInput, Plan, TaskKind};
@@ -91,6 +91,24 @@ pub enum Event {
     },
 }
 
+/// How a finished task's entry goes into the cache.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Commit {
+    /// A new entry; if one appeared meanwhile (an earlier attempt, a farm node), it stays.
+    New,
+    /// The new entry replaces the one there, in one step (`facade report` rebuilding).
+    Replace,
+}
+
+/// An upstream entry a task run alone needs is not usable.
+#[derive(Debug, thiserror::Error)]
+pub enum UpstreamError {
+    #[error("upstream task {} is not in the cache yet: run it first", .0.short())]
+    Missing(TaskKey),
+    #[error("the cache entry of upstream task {key} is corrupt ({1}): run its sequence again", key = .0.short())]
+    Corrupt(TaskKey, String),
+}
+
 pub struct RunOptions {
     pub workers: usize,
     pub retries: u32,
@@ -146,6 +164,7 @@ pub fn run_one(
     upstream: Vec<Upstream>,
     transitive: Vec<EntryManifest>,
     threads: usize,
+    commit: Commit,
 ) -> Result<EntryManifest> {
     // Fault injection for tests and drills: a task whose id contains this text fails.
     if let Ok(pattern) = std::env::var("FACADE_INJECT_FAILURE")
@@ -192,7 +211,42 @@ pub fn run_one(
         log: outcome.log,
         content_key: ck,
     };
-    cache.commit(&tmp, manifest)
+    match commit {
+        Commit::New => cache.commit(&tmp, manifest),
+        Commit::Replace => cache.commit_replacing(&tmp, manifest),
+    }
+    .inspect_err(|_| {
+        let _ = std::fs::remove_dir_all(&tmp);
+    })
+}
+
+/// A task's upstream entries as a task run alone finds them in the cache: the direct
+/// ones (with their kinds and parameters) and every transitive one, each verified.
+pub fn inputs_from_cache(
+    cache: &Cache,
+    spec: &TaskSpec,
+) -> std::result::Result<(Vec<Upstream>, Vec<EntryManifest>), UpstreamError> {
+    let verified = |key: &TaskKey| match cache.verify(key) {
+        Verification::Verified(m) => Ok(m),
+        Verification::Missing => Err(UpstreamError::Missing(*key)),
+        Verification::Corrupt(why) => Err(UpstreamError::Corrupt(*key, why)),
+    };
+    let mut upstream = Vec::new();
+    for (kind, k, params) in &spec.upstream {
+        upstream.push(Upstream {
+            kind: *kind,
+            manifest: verified(k)?,
+            params: params.clone(),
+        });
+    }
+    let mut transitive = Vec::new();
+    for k in &spec.transitive {
+        transitive.push(match upstream.iter().find(|u| u.manifest.key == *k) {
+            Some(u) => u.manifest.clone(),
+            None => verified(k)?,
+        });
+    }
+    Ok((upstream, transitive))
 }
 
 fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
@@ -292,6 +346,7 @@ pub fn run_plan(
 ) -> RunSummary {
     let start = Instant::now();
     let n = plan.tasks.len();
+    let workers = opts.workers.max(1);
     let mut state: Vec<State> = (0..n).map(|_| State::Waiting).collect();
     let mut records: Vec<Option<TaskRecord>> = vec![None; n];
     let record = |i: usize,
@@ -309,10 +364,9 @@ pub fn run_plan(
         wall_seconds: m.map_or(0.0, |m| m.wall_seconds),
         cpu_seconds: m.map_or(0.0, |m| m.cpu_seconds),
         error,
-        log: m.map(|m| cache.entry_dir(&m.key).join("manifest.json")),
+        log: m.map(|m| cache.manifest_path(&m.key)),
     };
 
-    let workers = opts.workers.max(1);
     let (job_tx, job_rx) = channel::unbounded::<Job>();
     let (res_tx, res_rx) = channel::unbounded::<JobResult>();
     std::thread::scope(|scope| {
@@ -341,7 +395,15 @@ pub fn run_plan(
                     });
                     let wall = Instant::now();
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_one(seq, cache, &job.spec, job.upstream, job.transitive, threads)
+                        run_one(
+                            seq,
+                            cache,
+                            &job.spec,
+                            job.upstream,
+                            job.transitive,
+                            threads,
+                            Commit::New,
+                        )
                     }))
                     .unwrap_or_else(|p| {
                         Err(Error::Internal(format!(
@@ -423,12 +485,33 @@ pub fn run_plan(
                     progressed = true;
                     let key = plan.tasks[i].key;
                     // Reused as is, or (early cutoff) from an entry whose inputs had the
-                    // same content under another key.
-                    let cached = match cache.get(&key) {
-                        Lookup::Hit(m) => Some((m, false)),
-                        lookup => {
-                            if let Lookup::Corrupt(why) = lookup {
-                                on_event(&Event::Corrupt { task: i, why });
+                    // same content under another key. A corrupt entry is moved aside
+                    // first: the task is rebuilt in its place.
+                    let cached = match cache.verify(&key) {
+                        Verification::Verified(m) => Some((m, false)),
+                        found => {
+                            if let Verification::Corrupt(why) = found {
+                                on_event(&Event::Corrupt {
+                                    task: i,
+                                    why: why.clone(),
+                                });
+                                if let Err(e) = cache.quarantine(&key, &why) {
+                                    let r = record(
+                                        i,
+                                        Status::Failed,
+                                        false,
+                                        0,
+                                        None,
+                                        Some(format!("cannot move its corrupt entry aside: {e}")),
+                                    );
+                                    on_event(&Event::Failed {
+                                        task: i,
+                                        record: r.clone(),
+                                    });
+                                    records[i] = Some(r);
+                                    state[i] = State::Failed;
+                                    continue;
+                                }
                             }
                             let up_manifests: Vec<&EntryManifest> = ups
                                 .iter()
