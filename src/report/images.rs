@@ -1,9 +1,23 @@
-//! Pictures for the report: tone-mapped PNG thumbnails and false-colour error heatmaps.
+//! Pictures for the report: tone-mapped PNG thumbnails and false-colour error heatmaps,
+//! made in memory (the tasks write them).
 
 use crate::error::{Error, Result};
-use std::path::Path;
 
-pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+/// The pictures of a validated frame, in the order the report shows them.
+pub const PICTURES: [&str; 3] = ["reference", "facade", "heatmap"];
+
+/// The file a shot_metrics task writes one of a frame's [`PICTURES`] to.
+pub fn frame_picture(frame: i64, what: &str) -> String {
+    format!("frame_{frame}_{what}.png")
+}
+
+/// The name the report gives a shot's frame picture (in `img/` beside index.html).
+pub fn report_picture(shot: &str, frame: i64, what: &str) -> String {
+    format!("{}_{frame}_{what}.png", crate::sequence::slug(shot))
+}
+
+/// An 8-bit RGB image as PNG bytes.
+pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut bytes, width, height);
@@ -15,7 +29,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()>
         w.write_image_data(rgb)
             .map_err(|e| Error::Internal(e.to_string()))?;
     }
-    crate::atomic::write_bytes_atomically(path, &bytes).map_err(|e| Error::output(path, e))
+    Ok(bytes)
 }
 
 fn srgb(v: f32) -> u8 {

@@ -1,8 +1,8 @@
 //! Per-shot metrics: the error a Facade costs against the full set, and what each costs.
+//! Pure arithmetic over pixels and figures; the shot_metrics task reads the renders and
+//! writes what this computes.
 
-use crate::error::{Error, Result};
-use crate::exec::tasks::{Outcome, TaskInput};
-use crate::plan::{MetricsParams, RenderParams, TaskKind, Variant};
+use crate::plan::MetricsParams;
 use crate::scene::FacadeMode;
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +22,46 @@ pub struct FrameMetrics {
     pub pixels_compared: usize,
     pub cpu_full_s: f64,
     pub cpu_facade_s: f64,
+}
+
+impl FrameMetrics {
+    /// A frame rendered with the full set only (a shot without a Facade).
+    pub fn unpaired(frame: i64, cpu_full_s: f64) -> FrameMetrics {
+        FrameMetrics {
+            frame,
+            relmse: 0.0,
+            noise_relmse: 0.0,
+            bias_relmse: 0.0,
+            psnr_db: None,
+            smape: 0.0,
+            max_abs_error: 0.0,
+            pixels_compared: 0,
+            cpu_full_s,
+            cpu_facade_s: 0.0,
+        }
+    }
+
+    /// A frame's Facade render compared with its full-set render, and the noise of both.
+    pub fn compared(
+        frame: i64,
+        c: &Compared,
+        noise_relmse: f64,
+        cpu_full_s: f64,
+        cpu_facade_s: f64,
+    ) -> FrameMetrics {
+        FrameMetrics {
+            frame,
+            relmse: c.relmse,
+            noise_relmse,
+            bias_relmse: (c.relmse - noise_relmse).max(0.0),
+            psnr_db: c.psnr_db.is_finite().then_some(c.psnr_db),
+            smape: c.smape,
+            max_abs_error: c.max_abs_error,
+            pixels_compared: c.pixels,
+            cpu_full_s,
+            cpu_facade_s,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -96,43 +136,21 @@ pub fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: impl Fn(usize) -> bool) -> 
     }
 }
 
-fn read_rgba(path: &std::path::Path) -> Result<Vec<[f32; 4]>> {
-    let img = crate::exr_io::read(path)
-        .map_err(|m| Error::Internal(format!("{}: {m}", path.display())))?;
-    let get = |n: &str| {
-        img.channel(n)
-            .ok_or_else(|| Error::Internal(format!("{}: no channel {n}", path.display())))
-    };
-    let (r, g, b, a) = (get("R")?, get("G")?, get("B")?, get("A")?);
-    Ok((0..r.len()).map(|i| [r[i], g[i], b[i], a[i]]).collect())
-}
-
 /// The heatmaps' scale: log10 of the per-pixel relative squared error.
 pub const HEAT_LO: f32 = -4.0;
 pub const HEAT_HI: f32 = 0.0;
 
-type Halves = Option<(Vec<[f32; 4]>, Vec<[f32; 4]>)>;
+/// A render's two independent half-sample images, when it has them.
+pub type Halves<'a> = Option<(&'a [[f32; 4]], &'a [[f32; 4]])>;
 
 /// Noise of the difference of two renders, each the mean of two independent halves a, b:
 /// Var(mean) ~ (a - b)^2 / 4 per render, relative to the reference as relMSE is.
-fn noise_relmse(
-    t: &TaskInput,
-    facade: &crate::hash::TaskKey,
-    full: &crate::hash::TaskKey,
+pub fn noise_relmse(
+    facade: Halves,
+    full: Halves,
     reference: &[[f32; 4]],
     mask: impl Fn(usize) -> bool,
-) -> Result<f64> {
-    let halves = |k: &crate::hash::TaskKey| -> Result<Halves> {
-        let b = t.cache.output(k, "half_b.exr");
-        if !b.exists() {
-            return Ok(None);
-        }
-        Ok(Some((
-            read_rgba(&t.cache.output(k, "half_a.exr"))?,
-            read_rgba(&b)?,
-        )))
-    };
-    let (hf, hr) = (halves(facade)?, halves(full)?);
+) -> f64 {
     let var = |h: &Halves, i: usize, c: usize| {
         h.as_ref()
             .map_or(0.0, |(a, b)| ((a[i][c] - b[i][c]) as f64).powi(2) / 4.0)
@@ -146,118 +164,41 @@ fn noise_relmse(
         n += 1;
         for (c, y) in px[..3].iter().enumerate() {
             let y = *y as f64;
-            s += (var(&hf, i, c) + var(&hr, i, c)) / (y * y + 0.01);
+            s += (var(&facade, i, c) + var(&full, i, c)) / (y * y + 0.01);
         }
     }
-    Ok(s / (3 * n.max(1)) as f64)
+    s / (3 * n.max(1)) as f64
 }
 
-pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
-    let p: MetricsParams =
-        serde_json::from_value(t.params.clone()).map_err(|e| Error::Internal(e.to_string()))?;
-    let renders: Vec<(&crate::exec::tasks::Upstream, RenderParams)> = t
-        .upstream
-        .iter()
-        .filter(|u| u.kind == TaskKind::ValidationRender)
-        .map(|u| {
-            Ok((
-                u,
-                serde_json::from_value::<RenderParams>(u.params.clone())
-                    .map_err(|e| Error::Internal(e.to_string()))?,
-            ))
-        })
-        .collect::<Result<_>>()?;
-    let fulls: Vec<_> = renders
-        .iter()
-        .filter(|(_, r)| r.variant == Variant::Full)
-        .collect();
-    let mut validated = Vec::new();
-    let mut mem_full = 0;
-    let mut mem_facade = None;
-    for (k, (full, fp)) in fulls.iter().enumerate() {
-        mem_full = mem_full.max(full.manifest.memory_bytes);
-        let facade = renders
-            .iter()
-            .find(|(_, r)| r.variant == Variant::Facade && r.camera == fp.camera);
-        let frame = p.validated.get(k).copied().unwrap_or(k as i64);
-        let Some((fu, _)) = facade else {
-            validated.push(FrameMetrics {
-                frame,
-                relmse: 0.0,
-                noise_relmse: 0.0,
-                bias_relmse: 0.0,
-                psnr_db: None,
-                smape: 0.0,
-                max_abs_error: 0.0,
-                pixels_compared: 0,
-                cpu_full_s: full.manifest.cpu_seconds,
-                cpu_facade_s: 0.0,
-            });
-            continue;
-        };
-        mem_facade = Some(mem_facade.unwrap_or(0).max(fu.manifest.memory_bytes));
-        let a = read_rgba(&t.cache.output(&fu.manifest.key, "image.exr"))?;
-        let b = read_rgba(&t.cache.output(&full.manifest.key, "image.exr"))?;
-        // Lighting mode: only the foreground counts (the Facade render is empty behind it).
-        let in_mask = |i: usize| match p.mode {
-            FacadeMode::Lighting => a[i][3] >= 0.999,
-            FacadeMode::Visible => true,
-        };
-        let c = compare(&a, &b, in_mask);
-        let noise = noise_relmse(t, &fu.manifest.key, &full.manifest.key, &b, in_mask)?;
-        // Pictures: both renders at one exposure, and where they differ.
-        let (w, h) = (fp.camera.width, fp.camera.height);
-        let exp = super::images::exposure(&b);
-        super::images::write_png(
-            &t.out.join(format!("frame_{frame}_reference.png")),
-            w,
-            h,
-            &super::images::tonemap(&b, exp, true),
-        )?;
-        super::images::write_png(
-            &t.out.join(format!("frame_{frame}_facade.png")),
-            w,
-            h,
-            &super::images::tonemap(&a, exp, p.mode == FacadeMode::Visible),
-        )?;
-        super::images::write_png(
-            &t.out.join(format!("frame_{frame}_heatmap.png")),
-            w,
-            h,
-            &super::images::heatmap(&a, &b, in_mask, HEAT_LO, HEAT_HI),
-        )?;
-        validated.push(FrameMetrics {
-            frame,
-            relmse: c.relmse,
-            noise_relmse: noise,
-            bias_relmse: (c.relmse - noise).max(0.0),
-            psnr_db: c.psnr_db.is_finite().then_some(c.psnr_db),
-            smape: c.smape,
-            max_abs_error: c.max_abs_error,
-            pixels_compared: c.pixels,
-            cpu_full_s: full.manifest.cpu_seconds,
-            cpu_facade_s: fu.manifest.cpu_seconds,
-        });
-    }
+/// What a shot's metrics are made of besides its frames.
+pub struct ShotCosts {
+    /// Whether the shot has Facade renders.
+    pub has_facade: bool,
+    /// CPU seconds of every task that built its Facade, if it has one.
+    pub facade_build_core_s: Option<f64>,
+    pub memory_full_bytes: u64,
+    pub memory_facade_bytes: Option<u64>,
+}
+
+/// A shot's metrics from its validated frames: measured per-frame costs, projected shot
+/// costs (with its share of the Facade build), the mean error and the budget's verdict.
+pub fn shot_metrics(
+    p: &MetricsParams,
+    validated: Vec<FrameMetrics>,
+    costs: ShotCosts,
+) -> ShotMetrics {
     let n = validated.len().max(1) as f64;
     let per_full = validated.iter().map(|f| f.cpu_full_s).sum::<f64>() / n;
-    let has_facade = renders.iter().any(|(_, r)| r.variant == Variant::Facade);
+    let has_facade = costs.has_facade;
     let per_facade = has_facade.then(|| validated.iter().map(|f| f.cpu_facade_s).sum::<f64>() / n);
-    let build = match t.upstream.iter().find(|u| u.kind == TaskKind::FacadeAsset) {
-        Some(u) => {
-            let m = crate::facade::asset::read_asset(&t.cache.output(&u.manifest.key, "asset"))?
-                .manifest;
-            Some(m.bake_seconds)
-        }
-        None => None,
-    };
+    let build = costs.facade_build_core_s;
     let share = build.map(|b| b / p.facade_shared_by.max(1) as f64);
     let projected_full = per_full * p.frames as f64;
     let projected_facade = per_facade.map(|c| c * p.frames as f64 + share.unwrap_or(0.0));
     let error = has_facade.then(|| validated.iter().map(|f| f.relmse).sum::<f64>() / n);
     let bias = has_facade.then(|| validated.iter().map(|f| f.bias_relmse).sum::<f64>() / n);
     let noise = has_facade.then(|| validated.iter().map(|f| f.noise_relmse).sum::<f64>() / n);
-    let m = ShotMetrics {
+    ShotMetrics {
         mode: p.mode,
         frames: p.frames,
         validated,
@@ -274,19 +215,35 @@ pub fn shot_metrics(t: &TaskInput) -> Result<Outcome> {
         error_budget: p.error_budget,
         // The budget is for what the Facade costs, not for the validation's own noise.
         within_budget: bias.map(|e| e <= p.error_budget),
-        memory_full_bytes: mem_full,
-        memory_facade_bytes: mem_facade,
-    };
-    std::fs::write(
-        t.out.join("metrics.json"),
-        serde_json::to_vec_pretty(&m).unwrap(),
-    )
-    .map_err(|e| Error::output(t.out, e))?;
-    Ok(Outcome {
-        log: format!(
-            "error {:?}, savings {:?}%",
-            m.error_relmse, m.savings_percent
-        ),
-        ..Default::default()
-    })
+        memory_full_bytes: costs.memory_full_bytes,
+        memory_facade_bytes: costs.memory_facade_bytes,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_is_the_variance_of_the_halves_relative_to_the_reference() {
+        let reference = [[1.0f32, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0]];
+        let a = [[1.2f32, 1.2, 1.2, 1.0], [0.0, 0.0, 0.0, 0.0]];
+        let b = [[0.8f32, 0.8, 0.8, 1.0], [0.0, 0.0, 0.0, 0.0]];
+        let one = noise_relmse(Some((&a, &b)), None, &reference, |i| i == 0);
+        let expected = (0.4f32 as f64).powi(2) / 4.0 / 1.01;
+        assert!((one - expected).abs() < 1e-6, "{one} vs {expected}");
+        let both = noise_relmse(Some((&a, &b)), Some((&a, &b)), &reference, |i| i == 0);
+        assert!((both - 2.0 * one).abs() < 1e-12);
+        assert_eq!(noise_relmse(None, None, &reference, |_| true), 0.0);
+    }
+
+    #[test]
+    fn bias_is_error_minus_noise_and_never_negative() {
+        let c = compare(&[[1.1, 1.0, 1.0, 1.0]], &[[1.0, 1.0, 1.0, 1.0]], |_| true);
+        let f = FrameMetrics::compared(1, &c, 0.5, 2.0, 1.0);
+        assert_eq!(f.bias_relmse, 0.0);
+        let f = FrameMetrics::compared(1, &c, 0.0, 2.0, 1.0);
+        assert_eq!(f.bias_relmse, f.relmse);
+        assert!(f.psnr_db.is_some());
+    }
 }

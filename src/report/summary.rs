@@ -1,14 +1,14 @@
 //! The sequence report: per-shot cost with and without its Facade, and the error it
-//! costs. `report.json` (schema in docs/orchestrator.md) and `report.md`.
+//! costs. [`build`] makes the [`Report`] from the shots' metrics; `report.json` (schema in
+//! docs/orchestrator.md) is its serialisation and reads back into it; [`markdown`] and
+//! [`csv`] are its other forms.
 
 use super::metrics::ShotMetrics;
-use crate::error::{Error, Result};
-use crate::exec::tasks::{Outcome, TaskInput};
-use crate::plan::{ReportParams, TaskKind};
-use serde::Serialize;
+use crate::plan::ReportParams;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ReportShotRow {
     pub name: String,
     pub facade: Option<String>,
@@ -16,7 +16,7 @@ pub struct ReportShotRow {
     pub metrics: ShotMetrics,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FacadeRow {
     pub name: String,
     pub at: [f64; 3],
@@ -26,7 +26,7 @@ pub struct FacadeRow {
     pub build_cost_core_s: Option<f64>,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Totals {
     pub projected_cost_full_core_s: f64,
     pub projected_cost_with_facades_core_s: f64,
@@ -41,7 +41,7 @@ pub struct Totals {
     pub shots_without_savings: Vec<String>,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Report {
     pub sequence: String,
     pub totals: Totals,
@@ -51,19 +51,8 @@ pub struct Report {
     pub notes: Vec<String>,
 }
 
-pub fn report(t: &TaskInput) -> Result<Outcome> {
-    let p: ReportParams =
-        serde_json::from_value(t.params.clone()).map_err(|e| Error::Internal(e.to_string()))?;
-    let metrics: Vec<ShotMetrics> = t
-        .upstream
-        .iter()
-        .filter(|u| u.kind == TaskKind::ShotMetrics)
-        .map(|u| {
-            let b = std::fs::read(t.cache.output(&u.manifest.key, "metrics.json"))
-                .map_err(|e| Error::output(t.out, e))?;
-            serde_json::from_slice(&b).map_err(|e| Error::Internal(e.to_string()))
-        })
-        .collect::<Result<_>>()?;
+/// The report of a sequence from its shots' metrics, in the order of `p.shots`.
+pub fn build(p: &ReportParams, metrics: Vec<ShotMetrics>) -> Report {
     let shots: Vec<ReportShotRow> = p
         .shots
         .iter()
@@ -100,7 +89,7 @@ pub fn report(t: &TaskInput) -> Result<Outcome> {
                 .and_then(|s| s.metrics.facade_build_core_s),
         })
         .collect();
-    let report = Report {
+    Report {
         sequence: p.sequence.clone(),
         totals: Totals {
             projected_cost_full_core_s: full,
@@ -119,55 +108,7 @@ pub fn report(t: &TaskInput) -> Result<Outcome> {
             "Measured: CPU seconds of each validation render and of every task that built a Facade (per-thread clocks), error of the Facade render against the full-set render.".into(),
             "Projected: cost per frame (the mean of the validated frames, at validation resolution and spp) times the shot's frame count, plus the shot's share of its Facade's build.".into(),
         ],
-    };
-    std::fs::write(
-        t.out.join("report.json"),
-        serde_json::to_vec_pretty(&report).unwrap(),
-    )
-    .map_err(|e| Error::output(t.out, e))?;
-    std::fs::write(t.out.join("report.md"), markdown(&report))
-        .map_err(|e| Error::output(t.out, e))?;
-    std::fs::write(t.out.join("report.csv"), csv(&report)).map_err(|e| Error::output(t.out, e))?;
-    // Pictures: the metrics tasks made them; the report keeps copies beside index.html.
-    let img = t.out.join("img");
-    std::fs::create_dir_all(&img).map_err(|e| Error::output(&img, e))?;
-    let mut pictures: Vec<Vec<(i64, [String; 3])>> = Vec::new();
-    for (row, u) in report.shots.iter().zip(
-        t.upstream
-            .iter()
-            .filter(|u| u.kind == TaskKind::ShotMetrics),
-    ) {
-        let slug = crate::sequence::slug(&row.name);
-        let mut frames = Vec::new();
-        for f in &row.metrics.validated {
-            let mut names = [String::new(), String::new(), String::new()];
-            for (k, what) in ["reference", "facade", "heatmap"].iter().enumerate() {
-                let src = t
-                    .cache
-                    .output(&u.manifest.key, &format!("frame_{}_{what}.png", f.frame));
-                if src.exists() {
-                    let name = format!("{slug}_{}_{what}.png", f.frame);
-                    std::fs::copy(&src, img.join(&name)).map_err(|e| Error::output(&img, e))?;
-                    names[k] = format!("img/{name}");
-                }
-            }
-            frames.push((f.frame, names));
-        }
-        pictures.push(frames);
     }
-    std::fs::write(
-        t.out.join("index.html"),
-        super::html::page(&report, &pictures),
-    )
-    .map_err(|e| Error::output(t.out, e))?;
-    Ok(Outcome {
-        log: format!(
-            "{} shots, savings {:.1}%",
-            report.shots.len(),
-            report.totals.savings_percent
-        ),
-        ..Default::default()
-    })
 }
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {

@@ -1,6 +1,14 @@
 //! What each kind of task does: read its upstream entries' outputs, call the library
 //! (capture, meshing, asset, render, metrics), write its outputs into `out`. The same
 //! code runs under the local scheduler and under `facade task run KEY`.
+//!
+//! Here: what every task sees ([`TaskInput`], [`Outcome`]), [`execute`], the helpers
+//! the tasks share, and the Facade and render tasks; beside it, one file per other kind
+//! (`shot_metrics.rs`, `report.rs`). The tasks read and write files; what they compute
+//! comes from the library (`report` computes from pixels and figures only).
+
+mod report;
+mod shot_metrics;
 
 use crate::cache::{Cache, EntryManifest};
 use crate::error::{Error, Result};
@@ -123,8 +131,8 @@ pub fn execute(t: &TaskInput) -> Result<Outcome> {
         TaskKind::MeshFace => mesh_face(t),
         TaskKind::FacadeAsset => facade_asset(t),
         TaskKind::ValidationRender => validation_render(t),
-        TaskKind::ShotMetrics => crate::report::metrics::shot_metrics(t),
-        TaskKind::Report => crate::report::summary::report(t),
+        TaskKind::ShotMetrics => shot_metrics::run(t),
+        TaskKind::Report => report::run(t),
     }
 }
 

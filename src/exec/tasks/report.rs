@@ -1,0 +1,78 @@
+//! The report task: reads the shots' metrics, builds the report (`report::summary`, pure)
+//! and writes `report.json`, `report.md`, `report.csv`, `index.html` and `img/` (the
+//! pictures the shot_metrics tasks drew).
+
+use super::{Outcome, TaskInput, params};
+use crate::error::{Error, IoContext, IoOp, Result};
+use crate::plan::{ReportParams, TaskKind};
+use crate::report::images::{self, PICTURES};
+use crate::report::metrics::ShotMetrics;
+use crate::report::{html, summary};
+use std::path::Path;
+
+fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).io(IoOp::Write, path)?;
+    Ok(())
+}
+
+pub fn run(t: &TaskInput) -> Result<Outcome> {
+    let p: ReportParams = params(t.params)?;
+    let entries: Vec<_> = t
+        .upstream
+        .iter()
+        .filter(|u| u.kind == TaskKind::ShotMetrics)
+        .collect();
+    let metrics: Vec<ShotMetrics> = entries
+        .iter()
+        .map(|u| {
+            let path = t.cache.output(&u.manifest.key, "metrics.json");
+            let b = std::fs::read(&path).io(IoOp::Read, &path)?;
+            serde_json::from_slice(&b)
+                .map_err(|e| Error::Internal(format!("{}: {e}", path.display())))
+        })
+        .collect::<Result<_>>()?;
+    let report = summary::build(&p, metrics);
+    write(
+        &t.out.join("report.json"),
+        &serde_json::to_vec_pretty(&report).unwrap(),
+    )?;
+    write(
+        &t.out.join("report.md"),
+        summary::markdown(&report).as_bytes(),
+    )?;
+    write(&t.out.join("report.csv"), summary::csv(&report).as_bytes())?;
+    // Pictures: the metrics tasks made them; the report keeps copies beside index.html.
+    let img = t.out.join("img");
+    std::fs::create_dir_all(&img).io(IoOp::Create, &img)?;
+    let mut pictures: Vec<Vec<(i64, [String; 3])>> = Vec::new();
+    for (row, u) in report.shots.iter().zip(&entries) {
+        let mut frames = Vec::new();
+        for f in &row.metrics.validated {
+            let mut names = [String::new(), String::new(), String::new()];
+            for (k, what) in PICTURES.iter().enumerate() {
+                let src = t
+                    .cache
+                    .output(&u.manifest.key, &images::frame_picture(f.frame, what));
+                if src.exists() {
+                    let name = images::report_picture(&row.name, f.frame, what);
+                    write(&img.join(&name), &std::fs::read(&src).io(IoOp::Read, &src)?)?;
+                    names[k] = format!("img/{name}");
+                }
+            }
+            frames.push((f.frame, names));
+        }
+        pictures.push(frames);
+    }
+    write(
+        &t.out.join("index.html"),
+        html::page(&report, &pictures).as_bytes(),
+    )?;
+    Ok(Outcome {
+        log: format!(
+            "{} shots, savings {:.1}%",
+            report.shots.len(),
+            report.totals.savings_percent
+        ),
+        ..Default::default()
+    })
+}
