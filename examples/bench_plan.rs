@@ -6,6 +6,7 @@
 //! 2. A no-op rerun of the embedded demo (after one full run) and the scheduler's
 //!    overhead per cached task.
 
+use facade::exec::runner::Silent;
 use facade::orchestrate;
 use facade::sequence::{self, Overrides};
 use std::time::Instant;
@@ -64,7 +65,7 @@ fn main() {
     )
     .unwrap();
     let t = Instant::now();
-    let first = orchestrate::run_sequence(&seq, false).unwrap();
+    let first = orchestrate::run_sequence(&seq, &facade::plan::plan(&seq), &mut Silent).unwrap();
     let ran = first
         .summary
         .records
@@ -88,7 +89,7 @@ fn main() {
         )
         .unwrap();
         loads.push(t.elapsed().as_secs_f64());
-        let r = orchestrate::run_sequence(&seq, false).unwrap();
+        let r = orchestrate::run_sequence(&seq, &facade::plan::plan(&seq), &mut Silent).unwrap();
         noop.push(t.elapsed().as_secs_f64());
         sched.push(r.summary.wall_seconds);
         tasks = r.summary.records.len();

@@ -2,6 +2,7 @@
 //! this module and `main.rs` print.
 
 use crate::error::{Error, Result};
+use crate::exec::runner::{self, Status};
 use crate::render::{self, Aovs, Prepared, Rect, RenderSettings};
 use crate::scene::{self, Scene};
 use clap::{Args, Parser, Subcommand};
@@ -221,33 +222,22 @@ fn parse_rect(s: &str) -> std::result::Result<Rect, String> {
     }
 }
 
-/// Runs a parsed command line; returns the process exit code.
-pub fn run(cli: Cli) -> Result<()> {
+/// How a command that did not fail ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Done,
+    /// Stopped by Ctrl-C: finished tasks are in the cache, the rest was not run.
+    Interrupted,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<Outcome> {
+    let done = |r: Result<()>| r.map(|()| Outcome::Done);
     match cli.command {
-        Command::Render(args) => render_command(args),
+        Command::Render(args) => done(render_command(args)),
         Command::Run(args) => run_command(args),
-        Command::Plan(args) => plan_command(args),
-        Command::Report(ReportArgs {
-            compare: Some(runs),
-            ..
-        }) => {
-            print!(
-                "{}",
-                crate::orchestrate::compare_reports(&runs[0], &runs[1])?
-            );
-            Ok(())
-        }
-        Command::Report(ReportArgs {
-            output: Some(out), ..
-        }) => {
-            let dir = crate::orchestrate::rebuild_report(&out)?;
-            eprintln!("report: {}", dir.join("index.html").display());
-            Ok(())
-        }
-        Command::Report(_) => Err(Error::argument(
-            "OUTPUT",
-            "name a run's output folder, or --compare RUN_A RUN_B",
-        )),
+        Command::Plan(args) => done(plan_command(args)),
+        Command::Report(args) => done(report_command(args)),
         Command::Task(TaskCommand::Run {
             key,
             cache,
@@ -261,7 +251,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 r.wall_seconds,
                 r.cpu_seconds
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Du { cache }) => {
             let c = crate::cache::Cache::open(&cache)?;
@@ -275,7 +265,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 du.values().sum::<u64>() as f64 / 1048576.0,
                 c.entry_keys().len()
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Gc { sequences, cache }) => {
             if sequences.is_empty() {
@@ -303,10 +293,35 @@ pub fn run(cli: Cli) -> Result<()> {
                 "removed {n} entries, freed {:.2} MiB",
                 bytes as f64 / 1048576.0
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
-        Command::Bake(args) => bake_command(args),
+        Command::Bake(args) => done(bake_command(args)),
     }
+}
+
+fn report_command(args: ReportArgs) -> Result<()> {
+    match args {
+        ReportArgs {
+            compare: Some(runs),
+            ..
+        } => print!(
+            "{}",
+            crate::orchestrate::compare_reports(&runs[0], &runs[1])?
+        ),
+        ReportArgs {
+            output: Some(out), ..
+        } => {
+            let dir = crate::orchestrate::rebuild_report(&out)?;
+            eprintln!("report: {}", dir.join("index.html").display());
+        }
+        _ => {
+            return Err(Error::argument(
+                "OUTPUT",
+                "name a run's output folder, or --compare RUN_A RUN_B",
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn bake_command(args: BakeArgs) -> Result<()> {
@@ -510,7 +525,7 @@ fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     }
 }
 
-fn run_command(args: RunArgs) -> Result<()> {
+fn run_command(args: RunArgs) -> Result<Outcome> {
     let path = sequence_path(&args.sequence, &args.overrides)?;
     let mut ov = overrides(&args.overrides);
     if args.sequence.is_none() && ov.output.is_none() {
@@ -525,12 +540,13 @@ fn run_command(args: RunArgs) -> Result<()> {
     {
         eprintln!("warning: {w}");
     }
-    for w in crate::plan::reuse::warnings(&seq, &crate::plan::plan(&seq).facades) {
+    let plan = crate::plan::plan(&seq);
+    for w in crate::plan::reuse::warnings(&seq, &plan.facades) {
         eprintln!("warning: {w}");
     }
-    let r = crate::orchestrate::run_sequence(&seq, true)?;
+    runner::stop_on_ctrl_c();
+    let r = crate::orchestrate::run_sequence(&seq, &plan, &mut crate::progress::Progress::new())?;
     let count = |s| r.summary.records.iter().filter(|x| x.status == s).count();
-    use crate::exec::runner::Status;
     eprintln!(
         "{}: {} tasks: {} run, {} cached, {} failed, {} skipped in {:.1} s",
         seq.name,
@@ -541,9 +557,9 @@ fn run_command(args: RunArgs) -> Result<()> {
         count(Status::Skipped),
         r.summary.wall_seconds
     );
-    if crate::exec::runner::interrupted() {
+    if r.summary.interrupted {
         eprintln!("interrupted: finished tasks are in the cache; run again to resume");
-        std::process::exit(130);
+        return Ok(Outcome::Interrupted);
     }
     if !r.failed.is_empty() {
         for (id, err, log) in &r.failed {
@@ -560,7 +576,7 @@ fn run_command(args: RunArgs) -> Result<()> {
     }
     eprintln!("report: {}", r.report_dir.join("report.md").display());
     eprintln!("run record: {}", seq.output.join("run.json").display());
-    Ok(())
+    Ok(Outcome::Done)
 }
 
 fn plan_command(args: PlanArgs) -> Result<()> {

@@ -15,6 +15,7 @@ pub mod facade;
 pub mod hash;
 pub mod orchestrate;
 pub mod plan;
+pub mod progress;
 pub mod render;
 pub mod report;
 pub mod scene;

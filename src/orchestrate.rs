@@ -3,10 +3,9 @@
 
 use crate::cache::Cache;
 use crate::error::{Error, FileLoc, Result};
-use crate::exec::runner::{self, Commit, Event, RunOptions, RunSummary, Status, TaskSpec};
+use crate::exec::runner::{self, Commit, Reporter, RunOptions, RunSummary, Status, TaskSpec};
 use crate::hash::TaskKey;
 use crate::plan::{self, KeyInput, Plan, TaskKind};
-use crate::report::progress::Progress;
 use crate::sequence::{self, Overrides, Sequence};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashSet};
@@ -73,8 +72,9 @@ pub struct RunResult {
     pub failed: Vec<(String, String, Option<PathBuf>)>,
 }
 
-/// Plans and runs a loaded sequence; writes OUTPUT/run.json and OUTPUT/report/.
-pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
+/// Runs `plan` (the plan of `seq`) into the sequence's cache, telling `reporter` what
+/// happens; writes OUTPUT/run.json and, if the report task completed, OUTPUT/report/.
+pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) -> Result<RunResult> {
     std::fs::create_dir_all(&seq.output).map_err(|e| {
         Error::argument(
             "--output",
@@ -97,7 +97,6 @@ pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
     let _ = std::fs::remove_file(&probe);
     let cache = Cache::open(&seq.cache)?;
     let _lock = cache.lock()?;
-    let plan = plan::plan(seq);
     let workers = if seq.run.workers == 0 {
         cores()
     } else {
@@ -108,18 +107,7 @@ pub fn run_sequence(seq: &Sequence, progress: bool) -> Result<RunResult> {
         retries: seq.run.retries,
         threads_per_task: (cores() / workers).max(1),
     };
-    let mut bars = progress.then(|| Progress::new(plan.tasks.len(), workers));
-    if progress {
-        runner::stop_on_ctrl_c();
-    }
-    let summary = runner::run_plan(seq, &plan, &cache, &opts, &mut |e: &Event| {
-        if let Some(b) = bars.as_mut() {
-            b.event(&plan, e)
-        }
-    });
-    if let Some(b) = &bars {
-        b.finish();
-    }
+    let summary = runner::run_plan(seq, plan, &cache, &opts, reporter);
 
     let mut counts = Counts::default();
     let mut by_kind: BTreeMap<&'static str, Counts> = TaskKind::ALL

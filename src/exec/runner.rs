@@ -2,7 +2,8 @@
 //! worker threads and gets results back over channels; workers only do work. Every task
 //! is looked up in the cache by key first, then by content (early cutoff), and only then
 //! run; a failing task is retried, then its dependents are skipped while everything else
-//! still runs.
+//! still runs. The dispatcher prints nothing: it tells the [`Reporter`] its caller hands
+//! in what happens ([`Event`]), from `RunStarted` to `RunFinished`.
 
 use super::tasks::{self, TaskInput, Upstream};
 use crate::cache::{Cache, EntryManifest, Verification};
@@ -57,8 +58,15 @@ pub struct TaskRecord {
     pub log: Option<PathBuf>,
 }
 
+/// What happens in a run, in order: `RunStarted`, then per task `Cached`, `Skipped`, or
+/// `Started` followed by `Finished`, `Retrying` or `Failed` (and `Corrupt` before a
+/// corrupt entry is rebuilt), then `RunFinished`. Tasks are indices into the plan.
 #[derive(Debug, Clone)]
 pub enum Event {
+    RunStarted {
+        tasks: usize,
+        workers: usize,
+    },
     Started {
         task: usize,
         worker: usize,
@@ -89,6 +97,23 @@ pub enum Event {
         task: usize,
         because: String,
     },
+    RunFinished {
+        wall_seconds: f64,
+        /// Stopped by Ctrl-C: what had not started is skipped.
+        interrupted: bool,
+    },
+}
+
+/// Where a run's events go: a progress display, a log, a test's counter.
+pub trait Reporter {
+    fn event(&mut self, plan: &Plan, event: &Event);
+}
+
+/// A reporter that shows nothing.
+pub struct Silent;
+
+impl Reporter for Silent {
+    fn event(&mut self, _: &Plan, _: &Event) {}
 }
 
 /// How a finished task's entry goes into the cache.
@@ -119,6 +144,8 @@ pub struct RunOptions {
 pub struct RunSummary {
     pub records: Vec<TaskRecord>,
     pub wall_seconds: f64,
+    /// Stopped by Ctrl-C.
+    pub interrupted: bool,
 }
 
 static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
@@ -342,11 +369,12 @@ pub fn run_plan(
     plan: &Plan,
     cache: &Cache,
     opts: &RunOptions,
-    on_event: &mut dyn FnMut(&Event),
+    reporter: &mut dyn Reporter,
 ) -> RunSummary {
     let start = Instant::now();
     let n = plan.tasks.len();
     let workers = opts.workers.max(1);
+    reporter.event(plan, &Event::RunStarted { tasks: n, workers });
     let mut state: Vec<State> = (0..n).map(|_| State::Waiting).collect();
     let mut records: Vec<Option<TaskRecord>> = vec![None; n];
     let record = |i: usize,
@@ -445,10 +473,13 @@ pub fn run_plan(
                     None,
                     Some(why.clone()),
                 ));
-                on_event(&Event::Skipped {
-                    task: $i,
-                    because: why,
-                });
+                reporter.event(
+                    plan,
+                    &Event::Skipped {
+                        task: $i,
+                        because: why,
+                    },
+                );
             }};
         }
         let mut in_flight = 0usize;
@@ -491,10 +522,13 @@ pub fn run_plan(
                         Verification::Verified(m) => Some((m, false)),
                         found => {
                             if let Verification::Corrupt(why) = found {
-                                on_event(&Event::Corrupt {
-                                    task: i,
-                                    why: why.clone(),
-                                });
+                                reporter.event(
+                                    plan,
+                                    &Event::Corrupt {
+                                        task: i,
+                                        why: why.clone(),
+                                    },
+                                );
                                 if let Err(e) = cache.quarantine(&key, &why) {
                                     let r = record(
                                         i,
@@ -504,10 +538,13 @@ pub fn run_plan(
                                         None,
                                         Some(format!("cannot move its corrupt entry aside: {e}")),
                                     );
-                                    on_event(&Event::Failed {
-                                        task: i,
-                                        record: r.clone(),
-                                    });
+                                    reporter.event(
+                                        plan,
+                                        &Event::Failed {
+                                            task: i,
+                                            record: r.clone(),
+                                        },
+                                    );
                                     records[i] = Some(r);
                                     state[i] = State::Failed;
                                     continue;
@@ -529,10 +566,13 @@ pub fn run_plan(
                     };
                     if let Some((m, early_cutoff)) = cached {
                         let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
-                        on_event(&Event::Cached {
-                            task: i,
-                            record: r.clone(),
-                        });
+                        reporter.event(
+                            plan,
+                            &Event::Cached {
+                                task: i,
+                                record: r.clone(),
+                            },
+                        );
                         records[i] = Some(r);
                         state[i] = State::Done(Box::new(m));
                         continue;
@@ -557,11 +597,14 @@ pub fn run_plan(
             let Ok(res) = res_rx.recv() else { break };
             let i = res.task;
             let Some(result) = res.result else {
-                on_event(&Event::Started {
-                    task: i,
-                    worker: res.worker,
-                    attempt: res.attempt,
-                });
+                reporter.event(
+                    plan,
+                    &Event::Started {
+                        task: i,
+                        worker: res.worker,
+                        attempt: res.attempt,
+                    },
+                );
                 continue;
             };
             in_flight -= 1;
@@ -573,19 +616,25 @@ pub fn run_plan(
                 Ok(m) => {
                     let mut r = record(i, Status::Run, false, res.attempt, Some(&m), None);
                     r.wall_seconds = res.wall;
-                    on_event(&Event::Finished {
-                        task: i,
-                        worker: res.worker,
-                        record: r.clone(),
-                    });
+                    reporter.event(
+                        plan,
+                        &Event::Finished {
+                            task: i,
+                            worker: res.worker,
+                            record: r.clone(),
+                        },
+                    );
                     records[i] = Some(r);
                     state[i] = State::Done(Box::new(m));
                 }
                 Err(e) if res.attempt <= opts.retries => {
-                    on_event(&Event::Retrying {
-                        task: i,
-                        error: e.to_string(),
-                    });
+                    reporter.event(
+                        plan,
+                        &Event::Retrying {
+                            task: i,
+                            error: e.to_string(),
+                        },
+                    );
                     let (upstream, trans) = job_inputs(plan, &state, i);
                     in_flight += 1;
                     let _ = job_tx.send(Job {
@@ -605,10 +654,13 @@ pub fn run_plan(
                         None,
                         Some(e.to_string()),
                     );
-                    on_event(&Event::Failed {
-                        task: i,
-                        record: r.clone(),
-                    });
+                    reporter.event(
+                        plan,
+                        &Event::Failed {
+                            task: i,
+                            record: r.clone(),
+                        },
+                    );
                     records[i] = Some(r);
                     state[i] = State::Failed;
                 }
@@ -616,7 +668,7 @@ pub fn run_plan(
         }
         drop(job_tx);
     });
-    RunSummary {
+    let summary = RunSummary {
         records: records
             .into_iter()
             .enumerate()
@@ -634,5 +686,14 @@ pub fn run_plan(
             })
             .collect(),
         wall_seconds: start.elapsed().as_secs_f64(),
-    }
+        interrupted: interrupted(),
+    };
+    reporter.event(
+        plan,
+        &Event::RunFinished {
+            wall_seconds: summary.wall_seconds,
+            interrupted: summary.interrupted,
+        },
+    );
+    summary
 }

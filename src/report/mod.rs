@@ -1,11 +1,9 @@
-//! Reporting: run events to progress output ([`progress`]); the sequence report, pure:
-//! shot metrics from pixels and costs ([`metrics`]), the report from the shots' metrics
-//! and its text forms ([`summary`]: JSON, Markdown, CSV), `index.html` ([`html`]) and
-//! its pictures ([`images`]). The shot_metrics and report tasks (`exec::tasks`) do the
-//! I/O.
+//! The sequence report, pure: shot metrics from pixels and costs ([`metrics`]), the
+//! report from the shots' metrics and its text forms ([`summary`]: JSON, Markdown, CSV),
+//! `index.html` ([`html`]) and its pictures ([`images`]). It reads and writes no file:
+//! the shot_metrics and report tasks (`exec::tasks`) do the I/O.
 
 pub mod html;
 pub mod images;
 pub mod metrics;
-pub mod progress;
 pub mod summary;

@@ -1,16 +1,23 @@
 //! Run events -> what a person sees: on a terminal an overall bar (tasks done / total,
-//! ETA) and one line per worker; otherwise (farm logs) timestamped lines per task.
+//! ETA) and one line per worker; otherwise (farm logs) timestamped lines per task. A
+//! [`Reporter`] that `cli` hands to the run; the scheduler itself never prints.
 
-use crate::exec::runner::{Event, Status};
+use crate::exec::runner::{Event, Reporter, Status};
 use crate::plan::Plan;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 
+/// Progress on stderr: bars on a terminal, timestamped lines otherwise.
 pub struct Progress {
-    overall: Option<ProgressBar>,
-    workers: Vec<ProgressBar>,
-    _multi: Option<MultiProgress>,
     plain: bool,
+    /// The bars, from `RunStarted` to `RunFinished` (on a terminal).
+    bars: Option<Bars>,
+}
+
+struct Bars {
+    overall: ProgressBar,
+    workers: Vec<ProgressBar>,
+    _multi: MultiProgress,
 }
 
 fn now() -> String {
@@ -21,16 +28,23 @@ fn now() -> String {
     format!("{:02}:{:02}:{:02}Z", (t / 3600) % 24, (t / 60) % 60, t % 60)
 }
 
+impl Default for Progress {
+    fn default() -> Self {
+        Progress::new()
+    }
+}
+
 impl Progress {
-    pub fn new(total: usize, workers: usize) -> Progress {
-        if !std::io::stderr().is_terminal() {
-            return Progress {
-                overall: None,
-                workers: Vec::new(),
-                _multi: None,
-                plain: true,
-            };
+    pub fn new() -> Progress {
+        Progress {
+            plain: !std::io::stderr().is_terminal(),
+            bars: None,
         }
+    }
+}
+
+impl Bars {
+    fn new(total: usize, workers: usize) -> Bars {
         let multi = MultiProgress::with_draw_target(ProgressDrawTarget::stderr());
         let overall = multi.add(ProgressBar::new(total as u64));
         overall.set_style(
@@ -49,15 +63,23 @@ impl Progress {
                 b
             })
             .collect();
-        Progress {
-            overall: Some(overall),
+        Bars {
+            overall,
             workers,
-            _multi: Some(multi),
-            plain: false,
+            _multi: multi,
         }
     }
 
-    pub fn event(&mut self, plan: &Plan, e: &Event) {
+    fn finish(&self) {
+        for b in &self.workers {
+            b.finish_and_clear();
+        }
+        self.overall.finish_and_clear();
+    }
+}
+
+impl Reporter for Progress {
+    fn event(&mut self, plan: &Plan, e: &Event) {
         let id = |i: &usize| plan.tasks[*i].id.as_str();
         if self.plain {
             match e {
@@ -104,18 +126,34 @@ impl Progress {
                 Event::Skipped { task, because } => {
                     eprintln!("[{}] skip   {} ({because})", now(), id(task))
                 }
+                Event::RunStarted { .. } | Event::RunFinished { .. } => {}
             }
             return;
         }
-        let overall = self.overall.as_ref().unwrap();
         match e {
+            Event::RunStarted { tasks, workers } => {
+                self.bars = Some(Bars::new(*tasks, *workers));
+                return;
+            }
+            Event::RunFinished { .. } => {
+                if let Some(b) = self.bars.take() {
+                    b.finish();
+                }
+                return;
+            }
+            _ => {}
+        }
+        let Some(bars) = &self.bars else { return };
+        let overall = &bars.overall;
+        match e {
+            Event::RunStarted { .. } | Event::RunFinished { .. } => {}
             Event::Started { task, worker, .. } => {
-                if let Some(b) = self.workers.get(*worker) {
+                if let Some(b) = bars.workers.get(*worker) {
                     b.set_message(id(task).to_string());
                 }
             }
             Event::Finished { worker, record, .. } => {
-                if let Some(b) = self.workers.get(*worker) {
+                if let Some(b) = bars.workers.get(*worker) {
                     b.set_message("idle");
                 }
                 overall.inc(1);
@@ -131,15 +169,6 @@ impl Progress {
             Event::Retrying { task, error } => {
                 overall.println(format!("retrying {}: {error}", id(task)))
             }
-        }
-    }
-
-    pub fn finish(&self) {
-        for b in &self.workers {
-            b.finish_and_clear();
-        }
-        if let Some(o) = &self.overall {
-            o.finish_and_clear();
         }
     }
 }
