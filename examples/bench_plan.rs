@@ -6,8 +6,8 @@
 //! 2. A no-op rerun of the embedded demo (after one full run) and the scheduler's
 //!    overhead per cached task.
 
+use facade::commands::{demo, run};
 use facade::exec::runner::Silent;
-use facade::orchestrate;
 use facade::sequence::{self, Overrides};
 use std::time::Instant;
 
@@ -55,7 +55,7 @@ fn main() {
     );
 
     let out = std::path::PathBuf::from("target/bench-plan/demo-out");
-    let path = orchestrate::materialise_demo(&out.join("demo-sequence")).unwrap();
+    let path = demo::materialise_demo(&out.join("demo-sequence")).unwrap();
     let seq = sequence::load_file(
         &path,
         &Overrides {
@@ -65,7 +65,7 @@ fn main() {
     )
     .unwrap();
     let t = Instant::now();
-    let first = orchestrate::run_sequence(&seq, &facade::plan::plan(&seq), &mut Silent).unwrap();
+    let first = run::run_sequence(&seq, &facade::plan::plan(&seq), &mut Silent).unwrap();
     let ran = first
         .summary
         .records
@@ -89,7 +89,7 @@ fn main() {
         )
         .unwrap();
         loads.push(t.elapsed().as_secs_f64());
-        let r = orchestrate::run_sequence(&seq, &facade::plan::plan(&seq), &mut Silent).unwrap();
+        let r = run::run_sequence(&seq, &facade::plan::plan(&seq), &mut Silent).unwrap();
         noop.push(t.elapsed().as_secs_f64());
         sched.push(r.summary.wall_seconds);
         tasks = r.summary.records.len();

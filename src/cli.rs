@@ -1,6 +1,7 @@
 //! Command-line interface: clap definitions, then resolution into library calls. Only
 //! this module and `main.rs` print.
 
+use crate::commands::{self, plan_view::PlanFormat};
 use crate::error::{Error, Result};
 use crate::exec::runner::{self, Status};
 use crate::render::{self, Aovs, Prepared, Rect, RenderSettings};
@@ -120,8 +121,8 @@ pub struct OverrideArgs {
 pub struct PlanArgs {
     /// The sequence file (default: the embedded demo).
     pub sequence: Option<PathBuf>,
-    #[arg(long, value_parser = ["text", "json", "dot"], default_value = "text")]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = PlanFormat::Text)]
+    pub format: PlanFormat,
     #[command(flatten)]
     pub overrides: OverrideArgs,
 }
@@ -140,12 +141,19 @@ pub struct ReportArgs {
 pub enum TaskCommand {
     /// Run one task alone from its key (how a farm node runs it).
     Run {
-        key: String,
+        /// The task's key (64 hex digits, as `facade plan` prints it).
+        #[arg(value_parser = parse_task_key)]
+        key: crate::hash::TaskKey,
         #[arg(long)]
         cache: PathBuf,
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+}
+
+fn parse_task_key(s: &str) -> std::result::Result<crate::hash::TaskKey, String> {
+    crate::hash::TaskKey::parse(s)
+        .ok_or_else(|| format!("expected a 64-digit hex task key, found `{s}`"))
 }
 
 #[derive(Subcommand, Debug)]
@@ -157,6 +165,8 @@ pub enum CacheCommand {
     },
     /// Remove every entry the given sequences don't need.
     Gc {
+        /// The sequences whose entries to keep.
+        #[arg(required = true)]
         sequences: Vec<PathBuf>,
         #[arg(long)]
         cache: Option<PathBuf>,
@@ -243,7 +253,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             cache,
             threads,
         }) => {
-            let r = crate::orchestrate::task_run(&key, &cache, threads)?;
+            let r = commands::task::task_run(key, &cache, threads)?;
             eprintln!(
                 "ran {} ({}) in {:.2} s, {:.2} CPU s",
                 r.id,
@@ -254,41 +264,20 @@ pub fn run(cli: Cli) -> Result<Outcome> {
             Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Du { cache }) => {
-            let c = crate::cache::Cache::open(&cache)?;
-            let du = c.disk_usage();
-            for (k, v) in &du {
+            let du = commands::cache::du(&cache)?;
+            for (k, v) in &du.bytes {
                 println!("{k:8} {:10.2} MiB", *v as f64 / 1048576.0);
             }
             println!(
                 "{:8} {:10.2} MiB in {} entries",
                 "total",
-                du.values().sum::<u64>() as f64 / 1048576.0,
-                c.entry_keys().len()
+                du.bytes.values().sum::<u64>() as f64 / 1048576.0,
+                du.entries
             );
             Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Gc { sequences, cache }) => {
-            if sequences.is_empty() {
-                return Err(Error::argument(
-                    "SEQUENCES",
-                    "name the sequences whose entries to keep",
-                ));
-            }
-            let seqs: Vec<_> = sequences
-                .iter()
-                .map(|p| {
-                    crate::sequence::load_file(
-                        p,
-                        &crate::sequence::Overrides {
-                            cache: cache.clone(),
-                            ..Default::default()
-                        },
-                    )
-                })
-                .collect::<Result<_>>()?;
-            let c = crate::cache::Cache::open(&seqs[0].cache)?;
-            let _lock = c.lock()?;
-            let (n, bytes) = c.gc(&crate::orchestrate::needed_keys(&seqs))?;
+            let (n, bytes) = commands::cache::gc(&sequences, cache.as_deref())?;
             println!(
                 "removed {n} entries, freed {:.2} MiB",
                 bytes as f64 / 1048576.0
@@ -304,14 +293,11 @@ fn report_command(args: ReportArgs) -> Result<()> {
         ReportArgs {
             compare: Some(runs),
             ..
-        } => print!(
-            "{}",
-            crate::orchestrate::compare_reports(&runs[0], &runs[1])?
-        ),
+        } => print!("{}", commands::report::compare_reports(&runs[0], &runs[1])?),
         ReportArgs {
             output: Some(out), ..
         } => {
-            let dir = crate::orchestrate::rebuild_report(&out)?;
+            let dir = commands::report::rebuild_report(&out)?;
             eprintln!("report: {}", dir.join("index.html").display());
         }
         _ => {
@@ -516,7 +502,7 @@ fn overrides(o: &OverrideArgs) -> crate::sequence::Overrides {
 fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     match given {
         Some(p) => Ok(p.clone()),
-        None => crate::orchestrate::materialise_demo(
+        None => commands::demo::materialise_demo(
             &o.output
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("facade-out"))
@@ -545,7 +531,7 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
         eprintln!("warning: {w}");
     }
     runner::stop_on_ctrl_c();
-    let r = crate::orchestrate::run_sequence(&seq, &plan, &mut crate::progress::Progress::new())?;
+    let r = commands::run::run_sequence(&seq, &plan, &mut crate::progress::Progress::new())?;
     let count = |s| r.summary.records.iter().filter(|x| x.status == s).count();
     eprintln!(
         "{}: {} tasks: {} run, {} cached, {} failed, {} skipped in {:.1} s",
@@ -588,7 +574,7 @@ fn plan_command(args: PlanArgs) -> Result<()> {
     }
     print!(
         "{}",
-        crate::orchestrate::print_plan(&seq, &plan, &args.format)?
+        commands::plan_view::format_plan(&seq, &plan, args.format)?
     );
     Ok(())
 }

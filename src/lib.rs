@@ -7,13 +7,13 @@
 pub mod atomic;
 pub mod cache;
 pub mod cli;
+pub mod commands;
 pub mod cpu_time;
 pub mod error;
 pub mod exec;
 pub mod exr_io;
 pub mod facade;
 pub mod hash;
-pub mod orchestrate;
 pub mod plan;
 pub mod progress;
 pub mod render;

@@ -74,8 +74,8 @@ fn keys(dir: &Path, file: &str) -> BTreeMap<String, facade::hash::TaskKey> {
 fn run(dir: &Path, file: &str) -> (BTreeMap<&'static str, usize>, BTreeMap<TaskKind, usize>) {
     let seq = load(dir, file);
     let plan = plan::plan(&seq);
-    let r =
-        facade::orchestrate::run_sequence(&seq, &plan, &mut facade::exec::runner::Silent).unwrap();
+    let r = facade::commands::run::run_sequence(&seq, &plan, &mut facade::exec::runner::Silent)
+        .unwrap();
     assert!(r.failed.is_empty(), "failed: {:?}", r.failed);
     let mut by_status = BTreeMap::new();
     let mut ran = BTreeMap::new();

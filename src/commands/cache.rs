@@ -1,0 +1,53 @@
+//! `facade cache du` and `facade cache gc SEQ.yaml...`.
+
+use crate::cache::Cache;
+use crate::error::Result;
+use crate::hash::TaskKey;
+use crate::plan;
+use crate::sequence::{self, Overrides, Sequence};
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+
+pub struct DiskUsage {
+    /// Bytes per area of the cache (entries, content, specs, tmp, trash).
+    pub bytes: BTreeMap<String, u64>,
+    pub entries: usize,
+}
+
+pub fn du(cache_dir: &Path) -> Result<DiskUsage> {
+    let c = Cache::open(cache_dir)?;
+    Ok(DiskUsage {
+        bytes: c.disk_usage(),
+        entries: c.entry_keys().len(),
+    })
+}
+
+/// Keys a set of sequences needs.
+pub fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
+    seqs.iter()
+        .flat_map(|s| plan::plan(s).tasks.into_iter().map(|t| t.key))
+        .collect()
+}
+
+/// Removes from the cache of the first sequence (or `cache`) every entry none of the
+/// sequences needs; returns (entries removed, bytes freed).
+pub fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
+    let seqs: Vec<Sequence> = sequences
+        .iter()
+        .map(|p| {
+            sequence::load_file(
+                p,
+                &Overrides {
+                    cache: cache.map(Path::to_path_buf),
+                    ..Default::default()
+                },
+            )
+        })
+        .collect::<Result<_>>()?;
+    let Some(first) = seqs.first() else {
+        return Ok((0, 0));
+    };
+    let c = Cache::open(&first.cache)?;
+    let _lock = c.lock()?;
+    c.gc(&needed_keys(&seqs))
+}

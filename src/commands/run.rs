@@ -1,0 +1,183 @@
+//! `facade run`: runs a planned sequence on local workers and writes `OUTPUT/run.json`
+//! ([`RunRecord`]) and `OUTPUT/report/`.
+
+use crate::cache::Cache;
+use crate::error::{Error, FileLoc, IoContext, IoOp, Result};
+use crate::exec::runner::{self, Reporter, RunOptions, RunSummary, Status, TaskRecord};
+use crate::hash::TaskKey;
+use crate::plan::{FacadeUse, Plan, TaskKind};
+use crate::sequence::Sequence;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// `run.json`: what other tools read of a run (schema in docs/orchestrator.md).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub sequence: String,
+    pub tasks: Counts,
+    /// Per task kind, by name.
+    pub by_kind: BTreeMap<String, Counts>,
+    pub wall_seconds: f64,
+    /// The cache the run used (absolute).
+    pub cache: PathBuf,
+    pub facades: Vec<FacadeUse>,
+    pub records: Vec<TaskRecord>,
+}
+
+#[derive(Debug, Serialize, Deserialize, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Counts {
+    pub planned: usize,
+    pub run: usize,
+    pub cached: usize,
+    pub failed: usize,
+    pub skipped: usize,
+}
+
+impl Counts {
+    fn add(&mut self, s: Status) {
+        self.planned += 1;
+        match s {
+            Status::Run => self.run += 1,
+            Status::Cached => self.cached += 1,
+            Status::Failed => self.failed += 1,
+            Status::Skipped => self.skipped += 1,
+        }
+    }
+}
+
+impl RunRecord {
+    pub fn new(seq: &Sequence, plan: &Plan, summary: &RunSummary) -> RunRecord {
+        let mut tasks = Counts::default();
+        let mut by_kind: BTreeMap<String, Counts> = TaskKind::ALL
+            .iter()
+            .map(|k| (k.name().to_string(), Counts::default()))
+            .collect();
+        for r in &summary.records {
+            tasks.add(r.status);
+            by_kind.get_mut(r.kind.name()).unwrap().add(r.status);
+        }
+        RunRecord {
+            sequence: seq.name.clone(),
+            tasks,
+            by_kind,
+            wall_seconds: summary.wall_seconds,
+            cache: std::fs::canonicalize(&seq.cache).unwrap_or_else(|_| seq.cache.clone()),
+            facades: plan.facades.clone(),
+            records: summary.records.clone(),
+        }
+    }
+
+    /// The `run.json` of a run's output folder.
+    pub fn read(output: &Path) -> Result<RunRecord> {
+        let path = output.join("run.json");
+        read_json(&path, "is this a run's output folder?")
+    }
+
+    pub fn write(&self, output: &Path) -> Result<PathBuf> {
+        let path = output.join("run.json");
+        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Internal(e.to_string()))?;
+        crate::atomic::write_bytes_atomically(&path, &json).io(IoOp::Write, &path)?;
+        Ok(path)
+    }
+
+    /// The key of the run's report task.
+    pub fn report_key(&self) -> Option<TaskKey> {
+        self.records
+            .iter()
+            .find(|r| r.kind == TaskKind::Report)
+            .map(|r| r.key)
+    }
+}
+
+/// Reads a JSON file a user named (or one inside a folder they named) as a `T`: a missing
+/// or malformed file is bad input, with its place.
+pub(super) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path, hint: &str) -> Result<T> {
+    let b = std::fs::read(path).map_err(|e| {
+        Error::input(
+            FileLoc::file_only(path),
+            format!("cannot read: {e} ({hint})"),
+        )
+    })?;
+    serde_json::from_slice(&b).map_err(|e| {
+        Error::input(
+            FileLoc::new(path, e.line() as u64, e.column() as u64),
+            format!("malformed JSON: {e}"),
+        )
+    })
+}
+
+pub struct RunResult {
+    pub summary: RunSummary,
+    pub report_dir: PathBuf,
+    /// Failed tasks: id, error, log.
+    pub failed: Vec<(String, String, Option<PathBuf>)>,
+}
+
+/// Runs `plan` (the plan of `seq`) into the sequence's cache, telling `reporter` what
+/// happens; writes OUTPUT/run.json and, if the report task completed, OUTPUT/report/.
+pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) -> Result<RunResult> {
+    std::fs::create_dir_all(&seq.output).map_err(|e| {
+        Error::argument(
+            "--output",
+            format!(
+                "cannot create the output folder {}: {e}",
+                seq.output.display()
+            ),
+        )
+    })?;
+    let probe = seq.output.join(format!(".probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| {
+        Error::argument(
+            "--output",
+            format!(
+                "the output folder {} is not writable: {e}",
+                seq.output.display()
+            ),
+        )
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    let cache = Cache::open(&seq.cache)?;
+    let _lock = cache.lock()?;
+    let workers = if seq.run.workers == 0 {
+        cores()
+    } else {
+        seq.run.workers
+    };
+    let opts = RunOptions {
+        workers,
+        retries: seq.run.retries,
+        threads_per_task: (cores() / workers).max(1),
+    };
+    let summary = runner::run_plan(seq, plan, &cache, &opts, reporter);
+    RunRecord::new(seq, plan, &summary).write(&seq.output)?;
+
+    let report_dir = seq.output.join("report");
+    if let Some(r) = summary.records.last()
+        && r.kind == TaskKind::Report
+        && matches!(r.status, Status::Run | Status::Cached)
+    {
+        cache.copy_outputs_to(&r.key, &report_dir)?;
+    }
+    let failed = summary
+        .records
+        .iter()
+        .filter(|r| r.status == Status::Failed)
+        .map(|r| {
+            (
+                r.id.clone(),
+                r.error.clone().unwrap_or_default(),
+                r.log.clone(),
+            )
+        })
+        .collect();
+    Ok(RunResult {
+        summary,
+        report_dir,
+        failed,
+    })
+}

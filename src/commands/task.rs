@@ -1,0 +1,68 @@
+//! `facade task run KEY --cache DIR`: one task alone, from its spec and the upstream
+//! entries in the cache (how a farm node runs it), through the scheduler's own code.
+
+use crate::cache::Cache;
+use crate::error::{Error, FileLoc, Result};
+use crate::exec::runner::{self, Commit, Status, TaskRecord, TaskSpec};
+use crate::hash::TaskKey;
+use crate::sequence::{self, Overrides, Sequence};
+use std::path::Path;
+
+/// A task as the cache describes it, with the sequence it was planned from, loaded as it
+/// was then (same quality) and checked to read the same set.
+pub struct Stored {
+    pub spec: TaskSpec,
+    pub seq: Sequence,
+}
+
+pub fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
+    let spec: TaskSpec = cache.read_spec(key)?;
+    let seq = sequence::load_file(
+        &spec.sequence,
+        &Overrides {
+            quality: Some(spec.quality.clone()),
+            ..Default::default()
+        },
+    )?;
+    if let Some(h) = spec.hash.inputs.get("set")
+        && *h != seq.set_hash
+    {
+        return Err(Error::input(
+            FileLoc::file_only(&seq.set_path),
+            format!(
+                "the set changed since task {} was planned; plan the sequence again",
+                spec.id
+            ),
+        ));
+    }
+    Ok(Stored { spec, seq })
+}
+
+/// `facade task run KEY --cache DIR`.
+pub fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result<TaskRecord> {
+    let cache = Cache::open(cache_dir)?;
+    let Stored { spec, seq } = stored(&cache, &key)?;
+    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)
+        .map_err(|e| Error::argument("KEY", e.to_string()))?;
+    let m = runner::run_one(
+        &seq,
+        &cache,
+        &spec,
+        upstream,
+        transitive,
+        threads,
+        Commit::New,
+    )?;
+    Ok(TaskRecord {
+        key,
+        id: spec.id,
+        kind: spec.hash.kind,
+        status: Status::Run,
+        early_cutoff: false,
+        attempts: 1,
+        wall_seconds: m.wall_seconds,
+        cpu_seconds: m.cpu_seconds,
+        error: None,
+        log: Some(cache.manifest_path(&key)),
+    })
+}
