@@ -1,7 +1,9 @@
 //! Command-line interface: clap definitions, then resolution into library calls. Only
 //! this module and `main.rs` print.
 
+use crate::commands::{self, plan_view::PlanFormat};
 use crate::error::{Error, Result};
+use crate::exec::runner::{self, Status};
 use crate::facade::FacadeError;
 use crate::facade::bake::{self, BakeSettings};
 use crate::render::{self, Aovs, Prepared, Rect, RenderError, RenderSettings};
@@ -126,8 +128,8 @@ pub struct OverrideArgs {
 pub struct PlanArgs {
     /// The sequence file (default: the embedded demo).
     pub sequence: Option<PathBuf>,
-    #[arg(long, value_parser = ["text", "json", "dot"], default_value = "text")]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = PlanFormat::Text)]
+    pub format: PlanFormat,
     #[command(flatten)]
     pub overrides: OverrideArgs,
 }
@@ -146,12 +148,19 @@ pub struct ReportArgs {
 pub enum TaskCommand {
     /// Run one task alone from its key (how a farm node runs it).
     Run {
-        key: String,
+        /// The task's key (64 hex digits, as `facade plan` prints it).
+        #[arg(value_parser = parse_task_key)]
+        key: crate::hash::TaskKey,
         #[arg(long)]
         cache: PathBuf,
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+}
+
+fn parse_task_key(s: &str) -> std::result::Result<crate::hash::TaskKey, String> {
+    crate::hash::TaskKey::parse(s)
+        .ok_or_else(|| format!("expected a 64-digit hex task key, found `{s}`"))
 }
 
 #[derive(Subcommand, Debug)]
@@ -163,6 +172,8 @@ pub enum CacheCommand {
     },
     /// Remove every entry the given sequences don't need.
     Gc {
+        /// The sequences whose entries to keep.
+        #[arg(required = true)]
         sequences: Vec<PathBuf>,
         #[arg(long)]
         cache: Option<PathBuf>,
@@ -236,39 +247,28 @@ fn parse_rect(s: &str) -> std::result::Result<Rect, String> {
     }
 }
 
-/// Runs a parsed command line; returns the process exit code.
-pub fn run(cli: Cli) -> Result<()> {
+/// How a command that did not fail ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Done,
+    /// Stopped by Ctrl-C: finished tasks are in the cache, the rest was not run.
+    Interrupted,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<Outcome> {
+    let done = |r: Result<()>| r.map(|()| Outcome::Done);
     match cli.command {
-        Command::Render(args) => render_command(args),
+        Command::Render(args) => done(render_command(args)),
         Command::Run(args) => run_command(args),
-        Command::Plan(args) => plan_command(args),
-        Command::Report(ReportArgs {
-            compare: Some(runs),
-            ..
-        }) => {
-            print!(
-                "{}",
-                crate::orchestrate::compare_reports(&runs[0], &runs[1])?
-            );
-            Ok(())
-        }
-        Command::Report(ReportArgs {
-            output: Some(out), ..
-        }) => {
-            let dir = crate::orchestrate::rebuild_report(&out)?;
-            eprintln!("report: {}", dir.join("index.html").display());
-            Ok(())
-        }
-        Command::Report(_) => Err(Error::argument(
-            "OUTPUT",
-            "name a run's output folder, or --compare RUN_A RUN_B",
-        )),
+        Command::Plan(args) => done(plan_command(args)),
+        Command::Report(args) => done(report_command(args)),
         Command::Task(TaskCommand::Run {
             key,
             cache,
             threads,
         }) => {
-            let r = crate::orchestrate::task_run(&key, &cache, threads)?;
+            let r = commands::task::task_run(key, &cache, threads)?;
             eprintln!(
                 "ran {} ({}) in {:.2} s, {:.2} CPU s",
                 r.id,
@@ -276,51 +276,30 @@ pub fn run(cli: Cli) -> Result<()> {
                 r.wall_seconds,
                 r.cpu_seconds
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Du { cache }) => {
-            let c = crate::cache::Cache::open(&cache)?;
-            let du = c.disk_usage();
-            for (k, v) in &du {
+            let du = commands::cache::du(&cache)?;
+            for (k, v) in &du.bytes {
                 println!("{k:8} {:10.2} MiB", *v as f64 / 1048576.0);
             }
             println!(
                 "{:8} {:10.2} MiB in {} entries",
                 "total",
-                du.values().sum::<u64>() as f64 / 1048576.0,
-                c.entry_keys().len()
+                du.bytes.values().sum::<u64>() as f64 / 1048576.0,
+                du.entries
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Gc { sequences, cache }) => {
-            if sequences.is_empty() {
-                return Err(Error::argument(
-                    "SEQUENCES",
-                    "name the sequences whose entries to keep",
-                ));
-            }
-            let seqs: Vec<_> = sequences
-                .iter()
-                .map(|p| {
-                    crate::sequence::load_file(
-                        p,
-                        &crate::sequence::Overrides {
-                            cache: cache.clone(),
-                            ..Default::default()
-                        },
-                    )
-                })
-                .collect::<Result<_>>()?;
-            let c = crate::cache::Cache::open(&seqs[0].cache)?;
-            let _lock = c.lock()?;
-            let (n, bytes) = c.gc(&crate::orchestrate::needed_keys(&seqs))?;
+            let (n, bytes) = commands::cache::gc(&sequences, cache.as_deref())?;
             println!(
                 "removed {n} entries, freed {:.2} MiB",
                 bytes as f64 / 1048576.0
             );
-            Ok(())
+            Ok(Outcome::Done)
         }
-        Command::Bake(args) => bake_command(args),
+        Command::Bake(args) => done(bake_command(args)),
     }
 }
 
@@ -348,6 +327,28 @@ fn facade_error(e: FacadeError) -> Error {
         FacadeError::Render(e) => render_error(e),
         e => e.into(),
     }
+}
+
+fn report_command(args: ReportArgs) -> Result<()> {
+    match args {
+        ReportArgs {
+            compare: Some(runs),
+            ..
+        } => print!("{}", commands::report::compare_reports(&runs[0], &runs[1])?),
+        ReportArgs {
+            output: Some(out), ..
+        } => {
+            let dir = commands::report::rebuild_report(&out)?;
+            eprintln!("report: {}", dir.join("index.html").display());
+        }
+        _ => {
+            return Err(Error::argument(
+                "OUTPUT",
+                "name a run's output folder, or --compare RUN_A RUN_B",
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn bake_command(args: BakeArgs) -> Result<()> {
@@ -537,7 +538,7 @@ fn overrides(o: &OverrideArgs) -> crate::sequence::Overrides {
 fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     match given {
         Some(p) => Ok(p.clone()),
-        None => crate::orchestrate::materialise_demo(
+        None => commands::demo::materialise_demo(
             &o.output
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("facade-out"))
@@ -546,7 +547,7 @@ fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     }
 }
 
-fn run_command(args: RunArgs) -> Result<()> {
+fn run_command(args: RunArgs) -> Result<Outcome> {
     let path = sequence_path(&args.sequence, &args.overrides)?;
     let mut ov = overrides(&args.overrides);
     if args.sequence.is_none() && ov.output.is_none() {
@@ -561,12 +562,13 @@ fn run_command(args: RunArgs) -> Result<()> {
     {
         eprintln!("warning: {w}");
     }
-    for w in crate::plan::reuse::warnings(&seq, &crate::plan::plan(&seq).facades) {
+    let plan = crate::plan::plan(&seq);
+    for w in crate::plan::reuse::warnings(&seq, &plan.facades) {
         eprintln!("warning: {w}");
     }
-    let r = crate::orchestrate::run_sequence(&seq, true)?;
+    runner::stop_on_ctrl_c();
+    let r = commands::run::run_sequence(&seq, &plan, &mut crate::progress::Progress::new())?;
     let count = |s| r.summary.records.iter().filter(|x| x.status == s).count();
-    use crate::exec::runner::Status;
     eprintln!(
         "{}: {} tasks: {} run, {} cached, {} failed, {} skipped in {:.1} s",
         seq.name,
@@ -577,9 +579,9 @@ fn run_command(args: RunArgs) -> Result<()> {
         count(Status::Skipped),
         r.summary.wall_seconds
     );
-    if crate::exec::runner::interrupted() {
+    if r.summary.interrupted {
         eprintln!("interrupted: finished tasks are in the cache; run again to resume");
-        std::process::exit(130);
+        return Ok(Outcome::Interrupted);
     }
     if !r.failed.is_empty() {
         for (id, err, log) in &r.failed {
@@ -596,7 +598,7 @@ fn run_command(args: RunArgs) -> Result<()> {
     }
     eprintln!("report: {}", r.report_dir.join("report.md").display());
     eprintln!("run record: {}", seq.output.join("run.json").display());
-    Ok(())
+    Ok(Outcome::Done)
 }
 
 fn plan_command(args: PlanArgs) -> Result<()> {
@@ -608,7 +610,7 @@ fn plan_command(args: PlanArgs) -> Result<()> {
     }
     print!(
         "{}",
-        crate::orchestrate::print_plan(&seq, &plan, &args.format)?
+        commands::plan_view::format_plan(&seq, &plan, args.format)?
     );
     Ok(())
 }

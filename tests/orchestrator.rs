@@ -63,7 +63,9 @@ fn keys(dir: &Path, file: &str) -> BTreeMap<String, facade::hash::TaskKey> {
 /// Runs and returns the count of tasks per status, and per kind that ran.
 fn run(dir: &Path, file: &str) -> (BTreeMap<&'static str, usize>, BTreeMap<TaskKind, usize>) {
     let seq = load(dir, file);
-    let r = facade::orchestrate::run_sequence(&seq, false).unwrap();
+    let plan = plan::plan(&seq);
+    let r = facade::commands::run::run_sequence(&seq, &plan, &mut facade::exec::runner::Silent)
+        .unwrap();
     assert!(r.failed.is_empty(), "failed: {:?}", r.failed);
     let mut by_status = BTreeMap::new();
     let mut ran = BTreeMap::new();
@@ -719,6 +721,39 @@ fn the_report_opens_in_headless_chromium_with_every_image_and_a_row_per_shot() {
     assert!(report.join("index.html").is_file() && report.join("img").is_dir());
     let compare = facade_ok(&dir, &["report", "--compare", "out", "out"]).stdout;
     assert!(compare.contains("sh010: cost/frame Facade"), "{compare}");
+}
+
+/// `facade report OUTPUT` swaps a rebuilt report in only once it is whole: when the cache
+/// can't rebuild it (a metrics entry corrupt, then gone), the command fails and the cached
+/// report entry is still there and valid.
+#[test]
+fn a_report_rebuild_that_fails_keeps_the_cached_report() {
+    let dir = sequence_dir("orch_report_keep", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let seq = load(&dir, "seq.yaml");
+    let p = plan::plan(&seq);
+    let key_of = |kind| p.tasks.iter().find(|t| t.hash.kind == kind).unwrap().key;
+    let (report, metrics) = (key_of(TaskKind::Report), key_of(TaskKind::ShotMetrics));
+    let cache = facade::cache::Cache::open(&seq.cache).unwrap();
+    let rebuild = || Ran::of(&mut facade_command(&dir, &["report", "out"]));
+    let metrics_json = cache.output(&metrics, "metrics.json");
+    std::fs::write(&metrics_json, b"{}").unwrap();
+    let o = rebuild();
+    let err = &o.stderr;
+    assert!(
+        o.code.is_some_and(|c| c != 0) && err.contains("corrupt"),
+        "{err}"
+    );
+    assert!(cache.contains_valid(&report), "the cached report is kept");
+    assert!(cache.contains(&metrics), "a failed command moves nothing");
+    std::fs::remove_dir_all(cache.entry_dir(&metrics)).unwrap();
+    let o = rebuild();
+    let err = &o.stderr;
+    assert!(
+        o.code.is_some_and(|c| c != 0) && err.contains("not in the cache"),
+        "{err}"
+    );
+    assert!(cache.contains_valid(&report), "the cached report is kept");
 }
 
 /// Ctrl-C: running tasks finish and are stored, nothing new starts, exit 130; the next

@@ -2,10 +2,11 @@
 //! worker threads and gets results back over channels; workers only do work. Every task
 //! is looked up in the cache by key first, then by content (early cutoff), and only then
 //! run; a failing task is retried, then its dependents are skipped while everything else
-//! still runs.
+//! still runs. The dispatcher prints nothing: it tells the [`Reporter`] its caller hands
+//! in what happens ([`Event`]), from `RunStarted` to `RunFinished`.
 
 use super::tasks::{self, TaskInput, Upstream};
-use crate::cache::{Cache, EntryManifest, Lookup};
+use crate::cache::{Cache, EntryManifest, Verification};
 use crate::error::{Error, Result};
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::plan::{KeyInput, Plan, TaskKind};
@@ -32,7 +33,7 @@ pub struct TaskSpec {
     pub transitive: Vec<TaskKey>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     Cached,
@@ -41,7 +42,7 @@ pub enum Status {
     Skipped,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TaskRecord {
     pub key: TaskKey,
     pub id: String,
@@ -57,8 +58,15 @@ pub struct TaskRecord {
     pub log: Option<PathBuf>,
 }
 
+/// What happens in a run, in order: `RunStarted`, then per task `Cached`, `Skipped`, or
+/// `Started` followed by `Finished`, `Retrying` or `Failed` (and `Corrupt` before a
+/// corrupt entry is rebuilt), then `RunFinished`. Tasks are indices into the plan.
 #[derive(Debug, Clone)]
 pub enum Event {
+    RunStarted {
+        tasks: usize,
+        workers: usize,
+    },
     Started {
         task: usize,
         worker: usize,
@@ -89,6 +97,41 @@ pub enum Event {
         task: usize,
         because: String,
     },
+    RunFinished {
+        wall_seconds: f64,
+        /// Stopped by Ctrl-C: what had not started is skipped.
+        interrupted: bool,
+    },
+}
+
+/// Where a run's events go: a progress display, a log, a test's counter.
+pub trait Reporter {
+    fn event(&mut self, plan: &Plan, event: &Event);
+}
+
+/// A reporter that shows nothing.
+pub struct Silent;
+
+impl Reporter for Silent {
+    fn event(&mut self, _: &Plan, _: &Event) {}
+}
+
+/// How a finished task's entry goes into the cache.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Commit {
+    /// A new entry; if one appeared meanwhile (an earlier attempt, a farm node), it stays.
+    New,
+    /// The new entry replaces the one there, in one step (`facade report` rebuilding).
+    Replace,
+}
+
+/// An upstream entry a task run alone needs is not usable.
+#[derive(Debug, thiserror::Error)]
+pub enum UpstreamError {
+    #[error("upstream task {} is not in the cache yet: run it first", .0.short())]
+    Missing(TaskKey),
+    #[error("the cache entry of upstream task {key} is corrupt ({1}): run its sequence again", key = .0.short())]
+    Corrupt(TaskKey, String),
 }
 
 pub struct RunOptions {
@@ -101,6 +144,8 @@ pub struct RunOptions {
 pub struct RunSummary {
     pub records: Vec<TaskRecord>,
     pub wall_seconds: f64,
+    /// Stopped by Ctrl-C.
+    pub interrupted: bool,
 }
 
 static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
@@ -146,6 +191,7 @@ pub fn run_one(
     upstream: Vec<Upstream>,
     transitive: Vec<EntryManifest>,
     threads: usize,
+    commit: Commit,
 ) -> Result<EntryManifest> {
     // Fault injection for tests and drills: a task whose id contains this text fails.
     if let Ok(pattern) = std::env::var("FACADE_INJECT_FAILURE")
@@ -192,7 +238,42 @@ pub fn run_one(
         log: outcome.log,
         content_key: ck,
     };
-    cache.commit(&tmp, manifest)
+    match commit {
+        Commit::New => cache.commit(&tmp, manifest),
+        Commit::Replace => cache.commit_replacing(&tmp, manifest),
+    }
+    .inspect_err(|_| {
+        let _ = std::fs::remove_dir_all(&tmp);
+    })
+}
+
+/// A task's upstream entries as a task run alone finds them in the cache: the direct
+/// ones (with their kinds and parameters) and every transitive one, each verified.
+pub fn inputs_from_cache(
+    cache: &Cache,
+    spec: &TaskSpec,
+) -> std::result::Result<(Vec<Upstream>, Vec<EntryManifest>), UpstreamError> {
+    let verified = |key: &TaskKey| match cache.verify(key) {
+        Verification::Verified(m) => Ok(m),
+        Verification::Missing => Err(UpstreamError::Missing(*key)),
+        Verification::Corrupt(why) => Err(UpstreamError::Corrupt(*key, why)),
+    };
+    let mut upstream = Vec::new();
+    for (kind, k, params) in &spec.upstream {
+        upstream.push(Upstream {
+            kind: *kind,
+            manifest: verified(k)?,
+            params: params.clone(),
+        });
+    }
+    let mut transitive = Vec::new();
+    for k in &spec.transitive {
+        transitive.push(match upstream.iter().find(|u| u.manifest.key == *k) {
+            Some(u) => u.manifest.clone(),
+            None => verified(k)?,
+        });
+    }
+    Ok((upstream, transitive))
 }
 
 fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
@@ -288,10 +369,12 @@ pub fn run_plan(
     plan: &Plan,
     cache: &Cache,
     opts: &RunOptions,
-    on_event: &mut dyn FnMut(&Event),
+    reporter: &mut dyn Reporter,
 ) -> RunSummary {
     let start = Instant::now();
     let n = plan.tasks.len();
+    let workers = opts.workers.max(1);
+    reporter.event(plan, &Event::RunStarted { tasks: n, workers });
     let mut state: Vec<State> = (0..n).map(|_| State::Waiting).collect();
     let mut records: Vec<Option<TaskRecord>> = vec![None; n];
     let record = |i: usize,
@@ -309,10 +392,9 @@ pub fn run_plan(
         wall_seconds: m.map_or(0.0, |m| m.wall_seconds),
         cpu_seconds: m.map_or(0.0, |m| m.cpu_seconds),
         error,
-        log: m.map(|m| cache.entry_dir(&m.key).join("manifest.json")),
+        log: m.map(|m| cache.manifest_path(&m.key)),
     };
 
-    let workers = opts.workers.max(1);
     let (job_tx, job_rx) = channel::unbounded::<Job>();
     let (res_tx, res_rx) = channel::unbounded::<JobResult>();
     std::thread::scope(|scope| {
@@ -341,7 +423,15 @@ pub fn run_plan(
                     });
                     let wall = Instant::now();
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_one(seq, cache, &job.spec, job.upstream, job.transitive, threads)
+                        run_one(
+                            seq,
+                            cache,
+                            &job.spec,
+                            job.upstream,
+                            job.transitive,
+                            threads,
+                            Commit::New,
+                        )
                     }))
                     .unwrap_or_else(|p| {
                         Err(Error::Internal(format!(
@@ -383,10 +473,13 @@ pub fn run_plan(
                     None,
                     Some(why.clone()),
                 ));
-                on_event(&Event::Skipped {
-                    task: $i,
-                    because: why,
-                });
+                reporter.event(
+                    plan,
+                    &Event::Skipped {
+                        task: $i,
+                        because: why,
+                    },
+                );
             }};
         }
         let mut in_flight = 0usize;
@@ -423,12 +516,39 @@ pub fn run_plan(
                     progressed = true;
                     let key = plan.tasks[i].key;
                     // Reused as is, or (early cutoff) from an entry whose inputs had the
-                    // same content under another key.
-                    let cached = match cache.get(&key) {
-                        Lookup::Hit(m) => Some((m, false)),
-                        lookup => {
-                            if let Lookup::Corrupt(why) = lookup {
-                                on_event(&Event::Corrupt { task: i, why });
+                    // same content under another key. A corrupt entry is moved aside
+                    // first: the task is rebuilt in its place.
+                    let cached = match cache.verify(&key) {
+                        Verification::Verified(m) => Some((m, false)),
+                        found => {
+                            if let Verification::Corrupt(why) = found {
+                                reporter.event(
+                                    plan,
+                                    &Event::Corrupt {
+                                        task: i,
+                                        why: why.clone(),
+                                    },
+                                );
+                                if let Err(e) = cache.quarantine(&key, &why) {
+                                    let r = record(
+                                        i,
+                                        Status::Failed,
+                                        false,
+                                        0,
+                                        None,
+                                        Some(format!("cannot move its corrupt entry aside: {e}")),
+                                    );
+                                    reporter.event(
+                                        plan,
+                                        &Event::Failed {
+                                            task: i,
+                                            record: r.clone(),
+                                        },
+                                    );
+                                    records[i] = Some(r);
+                                    state[i] = State::Failed;
+                                    continue;
+                                }
                             }
                             let up_manifests: Vec<&EntryManifest> = ups
                                 .iter()
@@ -446,10 +566,13 @@ pub fn run_plan(
                     };
                     if let Some((m, early_cutoff)) = cached {
                         let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
-                        on_event(&Event::Cached {
-                            task: i,
-                            record: r.clone(),
-                        });
+                        reporter.event(
+                            plan,
+                            &Event::Cached {
+                                task: i,
+                                record: r.clone(),
+                            },
+                        );
                         records[i] = Some(r);
                         state[i] = State::Done(Box::new(m));
                         continue;
@@ -474,11 +597,14 @@ pub fn run_plan(
             let Ok(res) = res_rx.recv() else { break };
             let i = res.task;
             let Some(result) = res.result else {
-                on_event(&Event::Started {
-                    task: i,
-                    worker: res.worker,
-                    attempt: res.attempt,
-                });
+                reporter.event(
+                    plan,
+                    &Event::Started {
+                        task: i,
+                        worker: res.worker,
+                        attempt: res.attempt,
+                    },
+                );
                 continue;
             };
             in_flight -= 1;
@@ -490,19 +616,25 @@ pub fn run_plan(
                 Ok(m) => {
                     let mut r = record(i, Status::Run, false, res.attempt, Some(&m), None);
                     r.wall_seconds = res.wall;
-                    on_event(&Event::Finished {
-                        task: i,
-                        worker: res.worker,
-                        record: r.clone(),
-                    });
+                    reporter.event(
+                        plan,
+                        &Event::Finished {
+                            task: i,
+                            worker: res.worker,
+                            record: r.clone(),
+                        },
+                    );
                     records[i] = Some(r);
                     state[i] = State::Done(Box::new(m));
                 }
                 Err(e) if res.attempt <= opts.retries => {
-                    on_event(&Event::Retrying {
-                        task: i,
-                        error: e.to_string(),
-                    });
+                    reporter.event(
+                        plan,
+                        &Event::Retrying {
+                            task: i,
+                            error: e.to_string(),
+                        },
+                    );
                     let (upstream, trans) = job_inputs(plan, &state, i);
                     in_flight += 1;
                     let _ = job_tx.send(Job {
@@ -522,10 +654,13 @@ pub fn run_plan(
                         None,
                         Some(e.to_string()),
                     );
-                    on_event(&Event::Failed {
-                        task: i,
-                        record: r.clone(),
-                    });
+                    reporter.event(
+                        plan,
+                        &Event::Failed {
+                            task: i,
+                            record: r.clone(),
+                        },
+                    );
                     records[i] = Some(r);
                     state[i] = State::Failed;
                 }
@@ -533,7 +668,7 @@ pub fn run_plan(
         }
         drop(job_tx);
     });
-    RunSummary {
+    let summary = RunSummary {
         records: records
             .into_iter()
             .enumerate()
@@ -551,5 +686,14 @@ pub fn run_plan(
             })
             .collect(),
         wall_seconds: start.elapsed().as_secs_f64(),
-    }
+        interrupted: interrupted(),
+    };
+    reporter.event(
+        plan,
+        &Event::RunFinished {
+            wall_seconds: summary.wall_seconds,
+            interrupted: summary.interrupted,
+        },
+    );
+    summary
 }
