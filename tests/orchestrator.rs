@@ -240,9 +240,9 @@ fn a_set_change_that_changes_no_pixel_stops_at_the_capture() {
         .iter()
         .filter(|t| {
             matches!(
-                t.hash.kind,
+                t.key_input.kind,
                 TaskKind::AssembleFace | TaskKind::MeshFace | TaskKind::FacadeAsset
-            ) || (t.hash.kind == TaskKind::ValidationRender && t.id.ends_with("/facade"))
+            ) || (t.key_input.kind == TaskKind::ValidationRender && t.id.ends_with("/facade"))
         })
         .count();
     assert_eq!(status.get("early"), Some(&cut_off), "{status:?}");
@@ -257,7 +257,7 @@ fn a_corrupt_entry_is_detected_and_rebuilt() {
     let t = p
         .tasks
         .iter()
-        .find(|t| t.hash.kind == TaskKind::AssembleFace)
+        .find(|t| t.key_input.kind == TaskKind::AssembleFace)
         .unwrap();
     let face = dir
         .join(".facade-cache/entries")
@@ -732,7 +732,13 @@ fn a_report_rebuild_that_fails_keeps_the_cached_report() {
     run(&dir, "seq.yaml");
     let seq = load(&dir, "seq.yaml");
     let p = plan::plan(&seq);
-    let key_of = |kind| p.tasks.iter().find(|t| t.hash.kind == kind).unwrap().key;
+    let key_of = |kind| {
+        p.tasks
+            .iter()
+            .find(|t| t.key_input.kind == kind)
+            .unwrap()
+            .key
+    };
     let (report, metrics) = (key_of(TaskKind::Report), key_of(TaskKind::ShotMetrics));
     let cache = facade::cache::Cache::open(&seq.cache).unwrap();
     let rebuild = || Ran::of(&mut facade_command(&dir, &["report", "out"]));

@@ -102,7 +102,7 @@ pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
         let this = std::fs::canonicalize(&seq.path).unwrap_or_default();
         for spec in c.specs::<TaskSpec>() {
             if spec.sequence == this {
-                last.insert(spec.id.clone(), spec.hash);
+                last.insert(spec.id.clone(), spec.key_input);
             }
         }
     }
@@ -113,15 +113,15 @@ pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
             let cached = cache.as_ref().is_some_and(|c| c.contains(&t.key));
             PlannedTask {
                 id: t.id.clone(),
-                kind: t.hash.kind,
+                kind: t.key_input.kind,
                 key: t.key,
                 status: if cached {
                     TaskStatus::Cached
                 } else {
                     TaskStatus::ToRun
                 },
-                why: (!cached).then(|| why(&t.hash, last.get(&t.id))),
-                upstream: t.hash.upstream.clone(),
+                why: (!cached).then(|| why(&t.key_input, last.get(&t.id))),
+                upstream: t.key_input.upstream.clone(),
             }
         })
         .collect())

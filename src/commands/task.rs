@@ -24,7 +24,7 @@ pub fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
             ..Default::default()
         },
     )?;
-    if let Some(h) = spec.hash.inputs.get("set")
+    if let Some(h) = spec.key_input.inputs.get("set")
         && *h != seq.set_hash
     {
         return Err(Error::input(
@@ -56,7 +56,7 @@ pub fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result<TaskRe
     Ok(TaskRecord {
         key,
         id: spec.id,
-        kind: spec.hash.kind,
+        kind: spec.key_input.kind,
         status: Status::Run,
         early_cutoff: false,
         attempts: 1,

@@ -23,7 +23,7 @@ use std::time::Instant;
 pub struct TaskSpec {
     pub key: TaskKey,
     pub id: String,
-    pub hash: KeyInput,
+    pub key_input: KeyInput,
     /// The sequence file (absolute) and the quality it was planned with.
     pub sequence: PathBuf,
     pub quality: String,
@@ -171,14 +171,14 @@ pub fn interrupted() -> bool {
 
 /// The key early cutoff matches on: what the task reads, with upstream *outputs* in place
 /// of upstream keys, so a task whose upstream reran to identical bytes is not rerun.
-pub fn content_key(hash: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash {
+pub fn content_key(input: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash {
     let mut outs: Vec<ContentHash> = upstream.iter().map(|m| m.outputs_digest()).collect();
     outs.sort();
     ContentHash(hash_json(&(
-        hash.kind,
-        hash.version,
-        &hash.params,
-        &hash.inputs,
+        input.kind,
+        input.version,
+        &input.params,
+        &input.inputs,
         outs,
     )))
 }
@@ -203,16 +203,16 @@ pub fn run_one(
         )));
     }
     let refs: Vec<&EntryManifest> = upstream.iter().map(|u| &u.manifest).collect();
-    let ck = content_key(&spec.hash, &refs);
+    let ck = content_key(&spec.key_input, &refs);
     let tmp = cache.begin(&spec.key)?;
     let out = tmp.join("out");
     let wall = Instant::now();
     let cpu = crate::cpu_time::thread_cpu_seconds();
     let input = TaskInput {
         seq,
-        kind: spec.hash.kind,
-        params: &spec.hash.params,
-        inputs: &spec.hash.inputs,
+        kind: spec.key_input.kind,
+        params: &spec.key_input.params,
+        inputs: &spec.key_input.inputs,
         upstream,
         transitive,
         cache,
@@ -229,7 +229,7 @@ pub fn run_one(
     let manifest = EntryManifest {
         key: spec.key,
         id: spec.id.clone(),
-        kind: spec.hash.kind,
+        kind: spec.key_input.kind,
         outputs: BTreeMap::new(),
         wall_seconds: wall.elapsed().as_secs_f64(),
         cpu_seconds: crate::cpu_time::thread_cpu_seconds() - cpu + outcome.pool_cpu_seconds,
@@ -296,7 +296,7 @@ pub fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
     TaskSpec {
         key: t.key,
         id: t.id.clone(),
-        hash: t.hash.clone(),
+        key_input: t.key_input.clone(),
         sequence: std::fs::canonicalize(&seq.path).unwrap_or_else(|_| seq.path.clone()),
         quality: seq.quality.clone(),
         upstream: t
@@ -304,9 +304,9 @@ pub fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
             .iter()
             .map(|&u| {
                 (
-                    plan.tasks[u].hash.kind,
+                    plan.tasks[u].key_input.kind,
                     plan.tasks[u].key,
-                    plan.tasks[u].hash.params.clone(),
+                    plan.tasks[u].key_input.params.clone(),
                 )
             })
             .collect(),
@@ -336,9 +336,9 @@ fn job_inputs(plan: &Plan, state: &[State], i: usize) -> (Vec<Upstream>, Vec<Ent
         .upstream
         .iter()
         .map(|&u| Upstream {
-            kind: plan.tasks[u].hash.kind,
+            kind: plan.tasks[u].key_input.kind,
             manifest: done(u).expect("upstream is done"),
-            params: plan.tasks[u].hash.params.clone(),
+            params: plan.tasks[u].key_input.params.clone(),
         })
         .collect();
     (
@@ -385,7 +385,7 @@ pub fn run_plan(
                   error: Option<String>| TaskRecord {
         key: plan.tasks[i].key,
         id: plan.tasks[i].id.clone(),
-        kind: plan.tasks[i].hash.kind,
+        kind: plan.tasks[i].key_input.kind,
         status,
         early_cutoff: early,
         attempts,
@@ -557,7 +557,7 @@ pub fn run_plan(
                                     _ => unreachable!(),
                                 })
                                 .collect();
-                            let ck = content_key(&plan.tasks[i].hash, &up_manifests);
+                            let ck = content_key(&plan.tasks[i].key_input, &up_manifests);
                             cache
                                 .by_content(&ck)
                                 .and_then(|prev| cache.alias(&prev, &key, &plan.tasks[i].id).ok())

@@ -15,7 +15,7 @@ pub mod reuse;
 use crate::cubemap::Face;
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::scene::FacadeMode;
-use crate::sequence::{FacadeChoice, FacadeDef, Sequence};
+use crate::sequence::{FacadeDef, Sequence};
 use crate::settings::{CaptureSettings, FacadeSettings, MeshSettings};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -163,7 +163,8 @@ pub struct ReportShot {
 pub struct Task {
     /// Readable identity, unique in a plan: `capture_tile/street/px/0,1`, `render/sh010/12/full`.
     pub id: String,
-    pub hash: KeyInput,
+    /// Everything its key is the hash of.
+    pub key_input: KeyInput,
     pub key: TaskKey,
     /// Indices of upstream tasks in [`Plan::tasks`].
     pub upstream: Vec<usize>,
@@ -194,7 +195,7 @@ impl Plan {
     pub fn counts(&self) -> BTreeMap<TaskKind, usize> {
         let mut m = BTreeMap::new();
         for t in &self.tasks {
-            *m.entry(t.hash.kind).or_default() += 1;
+            *m.entry(t.key_input.kind).or_default() += 1;
         }
         m
     }
@@ -218,21 +219,21 @@ impl Builder {
     ) -> usize {
         let mut keys: Vec<TaskKey> = upstream.iter().map(|&i| self.tasks[i].key).collect();
         keys.sort();
-        let hash = KeyInput {
+        let key_input = KeyInput {
             kind,
             version: kind.version(),
             params: serde_json::to_value(params).expect("params serialise"),
             inputs,
             upstream: keys,
         };
-        let key = hash.key();
+        let key = key_input.key();
         // The same work twice (a static camera's first and last frame) is one task.
         if let Some(&i) = self.by_key.get(&key) {
             return i;
         }
         self.tasks.push(Task {
             id,
-            hash,
+            key_input,
             key,
             upstream,
             shot: None,
@@ -439,14 +440,5 @@ pub fn plan(seq: &Sequence) -> Plan {
     Plan {
         tasks: b.tasks,
         facades,
-    }
-}
-
-/// Shot names in plan order that a choice refers to (for messages).
-pub fn choice_name(c: &FacadeChoice) -> &str {
-    match c {
-        FacadeChoice::Named(n) => n,
-        FacadeChoice::Auto => "auto",
-        FacadeChoice::None => "none",
     }
 }
