@@ -290,6 +290,12 @@ impl From<crate::scene::LoadError> for Error {
     }
 }
 
+impl From<crate::exec::tasks::TaskError> for Error {
+    fn from(e: crate::exec::tasks::TaskError) -> Self {
+        Error::layer(e.culprit(), e)
+    }
+}
+
 impl From<crate::render::RenderError> for Error {
     fn from(e: crate::render::RenderError) -> Self {
         Error::layer(e.culprit(), e)

@@ -5,9 +5,8 @@
 //! still runs. The dispatcher prints nothing: it tells the [`Reporter`] its caller hands
 //! in what happens ([`Event`]), from `RunStarted` to `RunFinished`.
 
-use super::tasks::{self, TaskInput, Upstream};
+use super::tasks::{self, TaskError, TaskInput, Upstream};
 use crate::cache::{Cache, EntryManifest, Verification};
-use crate::error::{Error, Result};
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::plan::{KeyInput, Plan, TaskKind};
 use crate::sequence::Sequence;
@@ -192,15 +191,13 @@ pub fn run_one(
     transitive: Vec<EntryManifest>,
     threads: usize,
     commit: Commit,
-) -> Result<EntryManifest> {
+) -> Result<EntryManifest, TaskError> {
     // Fault injection for tests and drills: a task whose id contains this text fails.
     if let Ok(pattern) = std::env::var("FACADE_INJECT_FAILURE")
         && !pattern.is_empty()
         && spec.id.contains(&pattern)
     {
-        return Err(Error::Internal(format!(
-            "injected failure (FACADE_INJECT_FAILURE={pattern})"
-        )));
+        return Err(TaskError::Injected(pattern));
     }
     let refs: Vec<&EntryManifest> = upstream.iter().map(|u| &u.manifest).collect();
     let ck = content_key(&spec.key_input, &refs);
@@ -245,6 +242,7 @@ pub fn run_one(
     .inspect_err(|_| {
         let _ = std::fs::remove_dir_all(&tmp);
     })
+    .map_err(TaskError::from)
 }
 
 /// A task's upstream entries as a task run alone finds them in the cache: the direct
@@ -361,7 +359,7 @@ struct JobResult {
     attempt: u32,
     wall: f64,
     /// None: the worker has just started the task.
-    result: Option<Result<EntryManifest>>,
+    result: Option<Result<EntryManifest, TaskError>>,
 }
 
 pub fn run_plan(
@@ -410,7 +408,7 @@ pub fn run_plan(
                             worker: w,
                             attempt: 0,
                             wall: 0.0,
-                            result: Some(Err(Error::Internal("interrupted (Ctrl-C)".into()))),
+                            result: Some(Err(TaskError::Interrupted)),
                         });
                         continue;
                     }
@@ -434,13 +432,12 @@ pub fn run_plan(
                         )
                     }))
                     .unwrap_or_else(|p| {
-                        Err(Error::Internal(format!(
-                            "the task panicked: {}",
+                        Err(TaskError::Panicked(
                             p.downcast_ref::<String>()
                                 .cloned()
                                 .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                                .unwrap_or_default()
-                        )))
+                                .unwrap_or_default(),
+                        ))
                     });
                     if res_tx
                         .send(JobResult {

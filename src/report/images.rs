@@ -1,8 +1,6 @@
 //! Pictures for the report: tone-mapped PNG thumbnails and false-colour error heatmaps,
 //! made in memory (the tasks write them).
 
-use crate::error::{Error, Result};
-
 /// The pictures of a validated frame, in the order the report shows them.
 pub const PICTURES: [&str; 3] = ["reference", "facade", "heatmap"];
 
@@ -17,17 +15,14 @@ pub fn report_picture(shot: &str, frame: i64, what: &str) -> String {
 }
 
 /// An 8-bit RGB image as PNG bytes.
-pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>> {
+pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
     let mut bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut bytes, width, height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc
-            .write_header()
-            .map_err(|e| Error::Internal(e.to_string()))?;
-        w.write_image_data(rgb)
-            .map_err(|e| Error::Internal(e.to_string()))?;
+        let mut w = enc.write_header()?;
+        w.write_image_data(rgb)?;
     }
     Ok(bytes)
 }

@@ -2,21 +2,15 @@
 //! and writes `report.json`, `report.md`, `report.csv`, `index.html` and `img/` (the
 //! pictures the shot_metrics tasks drew).
 
-use super::{Outcome, TaskInput, params};
-use crate::error::{Error, IoContext, IoOp, Result};
+use super::{Outcome, Result, TaskInput, params, read_json, write_file, write_json};
+use crate::error::{IoContext, IoOp};
 use crate::plan::{ReportParams, TaskKind};
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::ShotMetrics;
 use crate::report::{html, summary};
-use std::path::Path;
 
-fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    std::fs::write(path, bytes).io(IoOp::Write, path)?;
-    Ok(())
-}
-
-pub fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: ReportParams = params(t.params)?;
+pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
+    let p: ReportParams = params(t, t.params)?;
     let entries: Vec<_> = t
         .upstream
         .iter()
@@ -24,23 +18,15 @@ pub fn run(t: &TaskInput) -> Result<Outcome> {
         .collect();
     let metrics: Vec<ShotMetrics> = entries
         .iter()
-        .map(|u| {
-            let path = t.cache.output(&u.manifest.key, "metrics.json");
-            let b = std::fs::read(&path).io(IoOp::Read, &path)?;
-            serde_json::from_slice(&b)
-                .map_err(|e| Error::Internal(format!("{}: {e}", path.display())))
-        })
+        .map(|u| read_json(&t.cache.output(&u.manifest.key, "metrics.json")))
         .collect::<Result<_>>()?;
     let report = summary::build(&p, metrics);
-    write(
-        &t.out.join("report.json"),
-        &serde_json::to_vec_pretty(&report).unwrap(),
-    )?;
-    write(
+    write_json(&t.out.join("report.json"), &report)?;
+    write_file(
         &t.out.join("report.md"),
         summary::markdown(&report).as_bytes(),
     )?;
-    write(&t.out.join("report.csv"), summary::csv(&report).as_bytes())?;
+    write_file(&t.out.join("report.csv"), summary::csv(&report).as_bytes())?;
     // Pictures: the metrics tasks made them; the report keeps copies beside index.html.
     let img = t.out.join("img");
     std::fs::create_dir_all(&img).io(IoOp::Create, &img)?;
@@ -55,7 +41,7 @@ pub fn run(t: &TaskInput) -> Result<Outcome> {
                     .output(&u.manifest.key, &images::frame_picture(f.frame, what));
                 if src.exists() {
                     let name = images::report_picture(&row.name, f.frame, what);
-                    write(&img.join(&name), &std::fs::read(&src).io(IoOp::Read, &src)?)?;
+                    write_file(&img.join(&name), &std::fs::read(&src).io(IoOp::Read, &src)?)?;
                     names[k] = format!("img/{name}");
                 }
             }
@@ -63,7 +49,7 @@ pub fn run(t: &TaskInput) -> Result<Outcome> {
         }
         pictures.push(frames);
     }
-    write(
+    write_file(
         &t.out.join("index.html"),
         html::page(&report, &pictures).as_bytes(),
     )?;

@@ -2,14 +2,12 @@
 //! render (the arithmetic is `report::metrics`), the frame's pictures (`report::images`),
 //! and the shot's costs; writes `metrics.json` and the PNGs.
 
-use super::{Outcome, TaskInput, Upstream, params};
-use crate::error::{Error, IoContext, IoOp, Result};
+use super::{Outcome, Result, TaskInput, Upstream, params, read_rgba, write_file, write_json};
 use crate::hash::TaskKey;
 use crate::plan::{MetricsParams, RenderParams, TaskKind, Variant};
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::{self, FrameMetrics, HEAT_HI, HEAT_LO, ShotCosts};
 use crate::scene::FacadeMode;
-use std::path::Path;
 
 /// The kinds of task whose CPU time is a Facade's build cost.
 const FACADE_BUILD: [TaskKind; 4] = [
@@ -18,17 +16,6 @@ const FACADE_BUILD: [TaskKind; 4] = [
     TaskKind::MeshFace,
     TaskKind::FacadeAsset,
 ];
-
-fn read_rgba(path: &Path) -> Result<Vec<[f32; 4]>> {
-    let img = crate::exr_io::read(path)
-        .map_err(|m| Error::Internal(format!("{}: {m}", path.display())))?;
-    let get = |n: &str| {
-        img.channel(n)
-            .ok_or_else(|| Error::Internal(format!("{}: no channel {n}", path.display())))
-    };
-    let (r, g, b, a) = (get("R")?, get("G")?, get("B")?, get("A")?);
-    Ok((0..r.len()).map(|i| [r[i], g[i], b[i], a[i]]).collect())
-}
 
 type HalfImages = Option<(Vec<[f32; 4]>, Vec<[f32; 4]>)>;
 
@@ -48,18 +35,13 @@ fn as_slices(h: &HalfImages) -> metrics::Halves<'_> {
     h.as_ref().map(|(a, b)| (a.as_slice(), b.as_slice()))
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::atomic::write_bytes_atomically(path, bytes).io(IoOp::Write, path)?;
-    Ok(())
-}
-
-pub fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: MetricsParams = params(t.params)?;
+pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
+    let p: MetricsParams = params(t, t.params)?;
     let renders: Vec<(&Upstream, RenderParams)> = t
         .upstream
         .iter()
         .filter(|u| u.kind == TaskKind::ValidationRender)
-        .map(|u| Ok((u, params::<RenderParams>(&u.params)?)))
+        .map(|u| Ok((u, params::<RenderParams>(t, &u.params)?)))
         .collect::<Result<_>>()?;
     let fulls: Vec<_> = renders
         .iter()
@@ -98,7 +80,7 @@ pub fn run(t: &TaskInput) -> Result<Outcome> {
             images::heatmap(&a, &b, in_mask, HEAT_LO, HEAT_HI),
         ];
         for (what, rgb) in PICTURES.iter().zip(&pictures) {
-            write(
+            write_file(
                 &t.out.join(images::frame_picture(frame, what)),
                 &images::encode_png(w, h, rgb)?,
             )?;
@@ -131,10 +113,7 @@ pub fn run(t: &TaskInput) -> Result<Outcome> {
             memory_facade_bytes: mem_facade,
         },
     );
-    write(
-        &t.out.join("metrics.json"),
-        &serde_json::to_vec_pretty(&m).unwrap(),
-    )?;
+    write_json(&t.out.join("metrics.json"), &m)?;
     Ok(Outcome {
         log: format!(
             "error {:?}, savings {:?}%",
