@@ -534,6 +534,16 @@ fn overrides(o: &OverrideArgs) -> crate::sequence::Overrides {
     }
 }
 
+/// A sequence error as the command line reports it: a quality override names its flag.
+fn sequence_error(e: crate::sequence::LoadError) -> Error {
+    match e {
+        crate::sequence::LoadError::UnknownQuality { .. } => {
+            Error::argument("--quality", e.to_string())
+        }
+        e => e.into(),
+    }
+}
+
 /// The sequence to use: the given file, or the embedded demo written under the output.
 fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     match given {
@@ -553,7 +563,7 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
     if args.sequence.is_none() && ov.output.is_none() {
         ov.output = Some(PathBuf::from("facade-out"));
     }
-    let seq = crate::sequence::load_file(&path, &ov)?;
+    let seq = crate::sequence::load_file(&path, &ov).map_err(sequence_error)?;
     for w in seq
         .set
         .warnings
@@ -603,7 +613,8 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
 
 fn plan_command(args: PlanArgs) -> Result<()> {
     let path = sequence_path(&args.sequence, &args.overrides)?;
-    let seq = crate::sequence::load_file(&path, &overrides(&args.overrides))?;
+    let seq =
+        crate::sequence::load_file(&path, &overrides(&args.overrides)).map_err(sequence_error)?;
     let plan = crate::plan::plan(&seq);
     for w in crate::plan::reuse::warnings(&seq, &plan.facades) {
         eprintln!("warning: {w}");

@@ -308,6 +308,19 @@ impl From<crate::asset::AssetError> for Error {
     }
 }
 
+impl From<crate::sequence::LoadError> for Error {
+    fn from(e: crate::sequence::LoadError) -> Self {
+        use crate::sequence::LoadError;
+        match e {
+            LoadError::Input(e) => e.into(),
+            LoadError::Scene(e) => e.into(),
+            LoadError::Read(_) | LoadError::UnknownQuality { .. } | LoadError::Preset { .. } => {
+                Error::layer(e.culprit(), e)
+            }
+        }
+    }
+}
+
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Turns a serde-saphyr error into an [`InputError`] that names `file`.

@@ -43,7 +43,7 @@ pub fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
                 },
             )
         })
-        .collect::<Result<_>>()?;
+        .collect::<Result<_, _>>()?;
     let Some(first) = seqs.first() else {
         return Ok((0, 0));
     };

@@ -2,10 +2,10 @@
 
 use super::yaml::{self, ConfigFile, FrameSel, Preset, SequenceFile, ShotSpec};
 use super::{
-    CAPTURE_SEED, CameraKey, CameraPath, DEFAULT_CONFIG, FacadeChoice, FacadeDef, Sequence, Shot,
-    Validate,
+    CAPTURE_SEED, CameraKey, CameraPath, DEFAULT_CONFIG, FacadeChoice, FacadeDef, LoadError,
+    Sequence, Shot, Validate,
 };
-use crate::error::{Error, FileLoc, Result, from_yaml_error};
+use crate::error::{FileLoc, InputError, IoContext, IoOp, from_yaml_error};
 use crate::scene::yaml::SceneFile;
 use crate::settings::{
     self, CaptureSettings, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Setting, SettingError,
@@ -15,6 +15,8 @@ use serde_saphyr::Location;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+type Result<T, E = LoadError> = std::result::Result<T, E>;
 
 /// Command-line settings that win over the sequence's and the config's.
 #[derive(Debug, Clone, Default)]
@@ -30,12 +32,9 @@ pub fn config() -> ConfigFile {
 }
 
 pub fn load_file(path: &Path, overrides: &Overrides) -> Result<Sequence> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Error::input(
-            FileLoc::file_only(path),
-            format!("cannot read sequence file: {e}"),
-        )
-    })?;
+    let text = std::fs::read_to_string(path)
+        .io(IoOp::Read, path)
+        .map_err(LoadError::Read)?;
     load_str(&text, path, overrides)
 }
 
@@ -56,20 +55,19 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         (None, None) => (config.quality.clone(), None),
     };
     let Some(preset) = config.presets.get(&quality).cloned() else {
-        let names: Vec<&str> = config.presets.keys().map(|k| k.as_str()).collect();
-        let msg = format!(
-            "unknown quality preset `{quality}`; config/default.yaml has: {}",
-            names.join(", ")
-        );
+        let unknown = LoadError::UnknownQuality {
+            name: quality,
+            known: config.presets.keys().cloned().collect(),
+        };
         return Err(match at {
-            Some(l) => Error::input(cx.loc(&l), msg),
-            None => Error::argument("--quality", msg),
+            Some(l) => InputError::new(cx.loc(&l), unknown.to_string()).into(),
+            None => unknown,
         });
     };
 
     let set_path = dir.join(&file.set.value);
     if !set_path.is_file() {
-        return Err(Error::input(
+        return Err(input(
             cx.loc(&file.set.referenced),
             format!("the set {} does not exist", set_path.display()),
         ));
@@ -81,7 +79,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
     let mut names = HashSet::new();
     for f in &file.facades {
         if !names.insert(f.name.value.clone()) || f.name.value == "auto" || f.name.value == "none" {
-            return Err(Error::input(
+            return Err(input(
                 cx.loc(&f.name.referenced),
                 format!(
                     "the Facade name `{}` is taken (duplicate, or `auto`/`none`)",
@@ -96,16 +94,16 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         name: "auto".into(),
         settings: facade_settings(DVec3::ZERO, &preset.facade),
     };
-    auto_facade.settings.check().map_err(|e| {
-        Error::Internal(format!(
-            "config/default.yaml, preset `{quality}`: {}: {}",
-            e.setting.describe(),
-            e.message
-        ))
-    })?;
+    auto_facade
+        .settings
+        .check()
+        .map_err(|source| LoadError::Preset {
+            quality: quality.clone(),
+            source,
+        })?;
     let resolution = match &file.resolution {
         Some(r) if r.value[0] == 0 || r.value[1] == 0 => {
-            return Err(Error::input(
+            return Err(input(
                 cx.loc(&r.referenced),
                 "expected a resolution of at least 1x1",
             ));
@@ -119,7 +117,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
     let mut slugs = HashSet::new();
     for s in std::mem::take(&mut file.shots) {
         if !shot_names.insert(s.name.value.clone()) {
-            return Err(Error::input(
+            return Err(input(
                 cx.loc(&s.name.referenced),
                 format!("duplicate shot name `{}`", s.name.value),
             ));
@@ -127,7 +125,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         let at = s.name.referenced;
         let shot = cx.shot(s, &preset, resolution, &facades)?;
         if !slugs.insert(shot.slug.clone()) {
-            return Err(Error::input(
+            return Err(input(
                 cx.loc(&at),
                 format!(
                     "shot `{}` would share the output folder `{}` with another shot",
@@ -138,7 +136,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         shots.push(shot);
     }
     if shots.is_empty() {
-        return Err(Error::input(
+        return Err(input(
             FileLoc::new(path, 1, 1),
             "a sequence needs at least one shot under `shots:`",
         ));
@@ -174,6 +172,10 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
     })
 }
 
+fn input(loc: FileLoc, message: impl Into<String>) -> LoadError {
+    InputError::new(loc, message).into()
+}
+
 struct Cx<'a> {
     path: &'a Path,
 }
@@ -188,7 +190,7 @@ impl Cx<'_> {
     }
 
     fn err<T>(&self, l: &Location, m: impl Into<String>) -> Result<T> {
-        Err(Error::input(self.loc(l), m))
+        Err(input(self.loc(l), m))
     }
 
     /// An explicit Facade: the preset's settings overridden key by key, checked once; a
@@ -205,7 +207,7 @@ impl Cx<'_> {
             };
             self.loc(written.unwrap_or(&f.name.referenced))
         };
-        let bad = |e: SettingError| Error::input(key(e.setting), e.message);
+        let bad = |e: SettingError| InputError::new(key(e.setting), e.message);
         let mut s = facade_settings(v3(&f.at.value), &preset.facade);
         if let Some(r) = &f.resolution {
             s.capture.resolution = r.value;

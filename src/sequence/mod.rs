@@ -7,9 +7,10 @@ pub mod yaml;
 
 pub use load::{Overrides, load_file, load_str};
 
+use crate::error::{Culprit, InputError, IoError};
 use crate::hash::ContentHash;
 use crate::scene::{FacadeMode, Scene};
-use crate::settings::FacadeSettings;
+use crate::settings::{FacadeSettings, SettingError};
 use glam::DVec3;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -20,6 +21,46 @@ pub const CAPTURE_SEED: u64 = 0x0fac_ade5;
 
 /// config/default.yaml, compiled in.
 pub const DEFAULT_CONFIG: &str = include_str!("../../config/default.yaml");
+
+/// Why a sequence could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The sequence is wrong at a place in its file.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// The sequence file itself could not be read.
+    #[error(transparent)]
+    Read(IoError),
+    /// The set, or a shot's foreground, is not a scene that loads.
+    #[error(transparent)]
+    Scene(#[from] crate::scene::LoadError),
+    /// The quality asked for from outside the file (an override) names no preset; a
+    /// `quality:` written in the file is an [`LoadError::Input`] at its line.
+    #[error(
+        "unknown quality preset `{name}`; config/default.yaml has: {}",
+        known.join(", ")
+    )]
+    UnknownQuality { name: String, known: Vec<String> },
+    /// A preset of the embedded config/default.yaml fails its check (a bug of the build).
+    #[error("config/default.yaml, preset `{quality}`: {}: {source}", source.setting.describe())]
+    Preset {
+        quality: String,
+        #[source]
+        source: SettingError,
+    },
+}
+
+impl LoadError {
+    pub fn culprit(&self) -> Culprit {
+        match self {
+            LoadError::Input(_)
+            | LoadError::Read(_)
+            | LoadError::Scene(_)
+            | LoadError::UnknownQuality { .. } => Culprit::Input,
+            LoadError::Preset { .. } => Culprit::Machine,
+        }
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct Sequence {
@@ -155,6 +196,32 @@ mod tests {
         assert_eq!(slug("../../etc/passwd"), ".._.._etc_passwd");
         assert_eq!(slug(".."), "_2");
         assert_eq!(slug("a b/c"), "a_b_c");
+    }
+
+    #[test]
+    fn an_unknown_quality_override_lists_the_presets() {
+        let text = "sequence: t\nset: set.yaml\nquality: final\nshots: []\n";
+        let overrides = Overrides {
+            quality: Some("best".into()),
+            ..Default::default()
+        };
+        let e = load_str(text, std::path::Path::new("seq.yaml"), &overrides).unwrap_err();
+        let LoadError::UnknownQuality { name, known } = &e else {
+            panic!("expected UnknownQuality, got {e:?}");
+        };
+        assert_eq!(name, "best");
+        let presets: Vec<String> = load::config().presets.into_keys().collect();
+        assert!(presets.len() >= 2 && *known == presets, "{known:?}");
+        let message = e.to_string();
+        assert!(
+            message.contains("`best`") && presets.iter().all(|p| message.contains(p.as_str())),
+            "{message}"
+        );
+        assert!(
+            !message.contains("--"),
+            "library messages name no flag: {message}"
+        );
+        assert_eq!(e.culprit(), Culprit::Input);
     }
 
     #[test]
