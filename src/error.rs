@@ -321,6 +321,12 @@ impl From<crate::sequence::LoadError> for Error {
     }
 }
 
+impl From<crate::cache::CacheError> for Error {
+    fn from(e: crate::cache::CacheError) -> Self {
+        Error::layer(e.culprit(), e)
+    }
+}
+
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Turns a serde-saphyr error into an [`InputError`] that names `file`.

@@ -600,7 +600,8 @@ fn sequences_share_a_cache_and_a_run_holds_its_lock() {
     let _held = cache.lock().unwrap();
     let o = facade_exits(&dir, &["run", "seq.yaml", "--output", "out"], 2);
     assert!(
-        o.stderr.contains("another facade run is using the cache"),
+        o.stderr.contains("another facade run is using the cache")
+            && !o.stderr.contains("invalid argument"),
         "{}",
         o.stderr
     );

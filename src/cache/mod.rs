@@ -19,7 +19,7 @@
 //! lock                           held by the run using the cache
 //! ```
 
-use crate::error::{Error, IoContext, IoError, IoOp, Result};
+use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::hash::{ContentHash, FileHash, TaskKey, file_hash};
 use crate::plan::TaskKind;
 use serde::{Deserialize, Serialize};
@@ -27,6 +27,61 @@ use std::collections::{BTreeMap, HashSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Why the cache could not do what was asked.
+#[derive(Debug, thiserror::Error)]
+pub enum CacheError {
+    /// The cache folder can't be created or written (it is the user's to choose).
+    #[error("cannot use the cache folder {}: {source}", root.display())]
+    Unusable {
+        root: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Another run holds the cache's lock.
+    #[error(
+        "another facade run is using the cache {} (it holds {}); wait for it or use another cache folder",
+        root.display(),
+        lock.display()
+    )]
+    Busy { root: PathBuf, lock: PathBuf },
+    /// No task with this key was planned into the cache.
+    #[error("the cache {} has no task {key}; plan or run its sequence first", root.display())]
+    NoSpec { key: TaskKey, root: PathBuf },
+    /// A task's spec is in the cache but does not read as one.
+    #[error("the task spec {} does not read: {source}", path.display())]
+    BadSpec {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// There is no entry for a key whose outputs were asked for.
+    #[error("the cache {} has no entry {}", root.display(), key.short())]
+    NoEntry { key: TaskKey, root: PathBuf },
+    /// An entry does not match its manifest, or changed while it was read.
+    #[error("the cache entry {} is corrupt: {reason}", key.short())]
+    Corrupt { key: TaskKey, reason: String },
+    /// Reading, writing or renaming inside the cache failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+impl CacheError {
+    pub fn culprit(&self) -> Culprit {
+        match self {
+            // The user named the folder, started the other run, or named the key.
+            CacheError::Unusable { .. } | CacheError::Busy { .. } | CacheError::NoSpec { .. } => {
+                Culprit::Input
+            }
+            CacheError::BadSpec { .. }
+            | CacheError::NoEntry { .. }
+            | CacheError::Corrupt { .. }
+            | CacheError::Io(_) => Culprit::Machine,
+        }
+    }
+}
+
+type Result<T, E = CacheError> = std::result::Result<T, E>;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EntryManifest {
@@ -77,25 +132,18 @@ static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
 impl Cache {
     pub fn open(root: &Path) -> Result<Cache> {
+        let unusable = |source| CacheError::Unusable {
+            root: root.to_path_buf(),
+            source,
+        };
         for sub in ["entries", "content", "specs", "tmp", "trash"] {
-            let d = root.join(sub);
-            fs::create_dir_all(&d).map_err(|e| {
-                Error::argument(
-                    "--cache",
-                    format!("cannot use the cache folder {}: {e}", root.display()),
-                )
-            })?;
+            fs::create_dir_all(root.join(sub)).map_err(unusable)?;
         }
         // Writable? (A read-only cache is a bad input, not a crash halfway through a run.)
         let probe = root
             .join("tmp")
             .join(format!(".probe-{}", std::process::id()));
-        fs::write(&probe, b"").map_err(|e| {
-            Error::argument(
-                "--cache",
-                format!("the cache folder {} is not writable: {e}", root.display()),
-            )
-        })?;
+        fs::write(&probe, b"").map_err(unusable)?;
         let _ = fs::remove_file(&probe);
         Ok(Cache {
             root: root.to_path_buf(),
@@ -114,18 +162,18 @@ impl Cache {
             .truncate(false)
             .write(true)
             .open(&path)
-            .map_err(|e| Error::output(&path, e))?;
+            .io(IoOp::Lock, &path)?;
         // SAFETY: flock on a file descriptor we own.
         let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
         if rc != 0 {
-            return Err(Error::argument(
-                "--cache",
-                format!(
-                    "another facade run is using the cache {} (it holds {}); wait for it or use another --cache",
-                    self.root.display(),
-                    path.display()
-                ),
-            ));
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::WouldBlock {
+                return Err(CacheError::Busy {
+                    root: self.root.clone(),
+                    lock: path,
+                });
+            }
+            return Err(IoError::new(IoOp::Lock, &path, e).into());
         }
         Ok(CacheLock { _file: file })
     }
@@ -216,27 +264,23 @@ impl Cache {
         let m = match self.verify(key) {
             Verification::Verified(m) => m,
             Verification::Missing => {
-                return Err(Error::Internal(format!(
-                    "the cache {} has no entry {}",
-                    self.root.display(),
-                    key.short()
-                )));
+                return Err(CacheError::NoEntry {
+                    key: *key,
+                    root: self.root.clone(),
+                });
             }
-            Verification::Corrupt(why) => {
-                return Err(Error::Internal(format!(
-                    "the cache entry {} is corrupt: {why}",
-                    key.short()
-                )));
+            Verification::Corrupt(reason) => {
+                return Err(CacheError::Corrupt { key: *key, reason });
             }
         };
         for (name, hash) in &m.outputs {
             let src = self.output(key, name);
             let bytes = fs::read(&src).io(IoOp::Read, &src)?;
             if file_hash(&bytes) != *hash {
-                return Err(Error::Internal(format!(
-                    "the cache entry {} changed while it was copied (`{name}`)",
-                    key.short()
-                )));
+                return Err(CacheError::Corrupt {
+                    key: *key,
+                    reason: format!("output `{name}` changed while it was copied"),
+                });
             }
             let dst = dir.join(name);
             if let Some(parent) = dst.parent() {
@@ -254,7 +298,8 @@ impl Cache {
             .root
             .join("tmp")
             .join(format!("{}.{}.{n}", key.hex(), std::process::id()));
-        fs::create_dir_all(dir.join("out")).map_err(|e| Error::output(&dir, e))?;
+        let out = dir.join("out");
+        fs::create_dir_all(&out).io(IoOp::Create, &out)?;
         Ok(dir)
     }
 
@@ -275,8 +320,8 @@ impl Cache {
                 }
             }
         }
-        let json =
-            serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Internal(e.to_string()))?;
+        let json = serde_json::to_vec_pretty(&manifest)
+            .expect("a manifest serialises: its maps have string keys");
         let mpath = tmp.join("manifest.json");
         crate::atomic::write_bytes_atomically(&mpath, &json).io(IoOp::Write, &mpath)?;
         Ok(())
@@ -353,10 +398,18 @@ impl Cache {
             let src = self.output(&from.key, name);
             let dst = tmp.join("out").join(name);
             if let Some(p) = dst.parent() {
-                fs::create_dir_all(p).map_err(|e| Error::output(p, e))?;
+                fs::create_dir_all(p).io(IoOp::Create, p)?;
             }
             if fs::hard_link(&src, &dst).is_err() {
-                fs::copy(&src, &dst).map_err(|e| Error::output(&dst, e))?;
+                // Copied by hand, so a read failure says read and a changed output is seen.
+                let bytes = fs::read(&src).io(IoOp::Read, &src)?;
+                if Some(&file_hash(&bytes)) != from.outputs.get(name) {
+                    return Err(CacheError::Corrupt {
+                        key: from.key,
+                        reason: format!("output `{name}` changed while it was copied"),
+                    });
+                }
+                fs::write(&dst, &bytes).io(IoOp::Write, &dst)?;
             }
         }
         let m = EntryManifest {
@@ -372,24 +425,29 @@ impl Cache {
         self.commit(&tmp, m)
     }
 
+    /// Writes the spec of the task `key`.
+    ///
+    /// # Panics
+    /// If `spec` does not serialise to JSON (a map with keys that aren't strings): the
+    /// spec types are the program's, so that is a bug, not something to report.
     pub fn write_spec<T: Serialize>(&self, key: &TaskKey, spec: &T) -> Result<()> {
         let p = self.root.join("specs").join(format!("{}.json", key.hex()));
-        let json = serde_json::to_vec_pretty(spec).map_err(|e| Error::Internal(e.to_string()))?;
-        crate::atomic::write_bytes_atomically(&p, &json).map_err(|e| Error::output(&p, e))
+        let json = serde_json::to_vec_pretty(spec)
+            .expect("a task spec serialises: its maps have string keys");
+        crate::atomic::write_bytes_atomically(&p, &json).io(IoOp::Write, &p)?;
+        Ok(())
     }
 
     pub fn read_spec<T: for<'de> Deserialize<'de>>(&self, key: &TaskKey) -> Result<T> {
         let p = self.root.join("specs").join(format!("{}.json", key.hex()));
-        let b = fs::read(&p).map_err(|_| {
-            Error::argument(
-                "KEY",
-                format!(
-                    "the cache {} has no task {key} (plan or run its sequence first)",
-                    self.root.display()
-                ),
-            )
+        let b = fs::read(&p).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => CacheError::NoSpec {
+                key: *key,
+                root: self.root.clone(),
+            },
+            _ => IoError::new(IoOp::Read, &p, e).into(),
         })?;
-        serde_json::from_slice(&b).map_err(|e| Error::Internal(format!("{}: {e}", p.display())))
+        serde_json::from_slice(&b).map_err(|source| CacheError::BadSpec { path: p, source })
     }
 
     /// Every spec in the cache that reads as a `T` (what ran before, to explain rebuilds).
@@ -427,8 +485,8 @@ impl Cache {
         let mut removed = 0;
         for k in self.entry_keys() {
             if !keep.contains(&k) {
-                fs::remove_dir_all(self.entry_dir(&k))
-                    .map_err(|e| Error::output(&self.entry_dir(&k), e))?;
+                let dir = self.entry_dir(&k);
+                fs::remove_dir_all(&dir).io(IoOp::Remove, &dir)?;
                 let _ = fs::remove_file(self.root.join("specs").join(format!("{}.json", k.hex())));
                 removed += 1;
             }
@@ -436,7 +494,7 @@ impl Cache {
         for sub in ["tmp", "trash"] {
             let d = self.root.join(sub);
             let _ = fs::remove_dir_all(&d);
-            fs::create_dir_all(&d).map_err(|e| Error::output(&d, e))?;
+            fs::create_dir_all(&d).io(IoOp::Create, &d)?;
         }
         for e in fs::read_dir(self.root.join("content"))
             .into_iter()
@@ -537,6 +595,37 @@ mod tests {
 
     fn trash_len(c: &Cache) -> usize {
         fs::read_dir(c.root().join("trash")).unwrap().count()
+    }
+
+    #[test]
+    fn a_second_lock_finds_the_cache_busy_and_says_so_without_a_flag() {
+        let c = temp_cache("busy");
+        let held = c.lock().unwrap();
+        let e = match c.lock() {
+            Err(e) => e,
+            Ok(_) => panic!("a second lock on a locked cache succeeded"),
+        };
+        let CacheError::Busy { root, lock } = &e else {
+            panic!("expected Busy, got {e:?}");
+        };
+        assert_eq!(
+            (root.as_path(), lock.as_path()),
+            (c.root(), &*c.root().join("lock"))
+        );
+        let message = e.to_string();
+        assert!(
+            message.contains("another facade run is using the cache")
+                && message.contains(&c.root().join("lock").display().to_string()),
+            "{message}"
+        );
+        assert!(
+            !message.contains("--"),
+            "library messages name no flag: {message}"
+        );
+        assert_eq!(e.culprit(), Culprit::Input);
+        drop(held);
+        c.lock().expect("the lock is free once dropped");
+        let _ = fs::remove_dir_all(c.root());
     }
 
     #[test]

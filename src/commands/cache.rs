@@ -49,5 +49,5 @@ pub fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
     };
     let c = Cache::open(&first.cache)?;
     let _lock = c.lock()?;
-    c.gc(&needed_keys(&seqs))
+    Ok(c.gc(&needed_keys(&seqs))?)
 }

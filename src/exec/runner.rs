@@ -245,6 +245,7 @@ pub fn run_one(
     .inspect_err(|_| {
         let _ = std::fs::remove_dir_all(&tmp);
     })
+    .map_err(Error::from)
 }
 
 /// A task's upstream entries as a task run alone finds them in the cache: the direct
