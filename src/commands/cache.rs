@@ -43,11 +43,11 @@ pub fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
                 },
             )
         })
-        .collect::<Result<_>>()?;
+        .collect::<Result<_, _>>()?;
     let Some(first) = seqs.first() else {
         return Ok((0, 0));
     };
     let c = Cache::open(&first.cache)?;
     let _lock = c.lock()?;
-    c.gc(&needed_keys(&seqs))
+    Ok(c.gc(&needed_keys(&seqs))?)
 }

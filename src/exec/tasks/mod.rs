@@ -18,7 +18,7 @@ mod validation_render;
 pub use validation_render::{camera_of, render_scene};
 
 use crate::asset::{AssetError, FaceCapture};
-use crate::cache::{Cache, EntryManifest};
+use crate::cache::{Cache, CacheError, EntryManifest};
 use crate::cubemap::Face;
 use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
@@ -97,7 +97,7 @@ pub enum TaskError {
     #[error(transparent)]
     Facade(#[from] FacadeError),
     #[error(transparent)]
-    Cache(#[from] crate::error::Error),
+    Cache(#[from] CacheError),
     #[error(transparent)]
     Upstream(#[from] super::runner::UpstreamError),
     #[error("cannot encode a PNG: {0}")]
@@ -116,13 +116,7 @@ impl TaskError {
             TaskError::Asset(e) => e.culprit(),
             TaskError::Render(e) => e.culprit(),
             TaskError::Facade(e) => e.culprit(),
-            TaskError::Cache(e) => {
-                if e.exit_code() == crate::error::exit_code::BAD_INPUT {
-                    Culprit::Input
-                } else {
-                    Culprit::Machine
-                }
-            }
+            TaskError::Cache(e) => e.culprit(),
             _ => Culprit::Machine,
         }
     }
