@@ -2,7 +2,7 @@
 //! this module and `main.rs` print.
 
 use crate::commands::{self, plan_view::PlanFormat};
-use crate::error::{Error, Result};
+use crate::error::{Culprit, InputError, IoContext, IoError, IoOp};
 use crate::exec::runner::{self, Status};
 use crate::facade::FacadeError;
 use crate::facade::bake::{self, BakeSettings};
@@ -14,6 +14,76 @@ use crate::settings::{
 };
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
+
+/// A command line that failed: a command's or a layer's error, with the settings and
+/// overrides that came from flags mapped back to those flags (the library names settings,
+/// never flags).
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("invalid argument {flag}: {message}")]
+    Argument { flag: &'static str, message: String },
+    #[error(transparent)]
+    Command(#[from] commands::Error),
+    #[error(transparent)]
+    Scene(#[from] scene::LoadError),
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    #[error(transparent)]
+    Facade(#[from] FacadeError),
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error("{count} task(s) failed; their dependents were skipped")]
+    TasksFailed { count: usize },
+}
+
+impl Error {
+    fn argument(flag: &'static str, message: impl Into<String>) -> Self {
+        Error::Argument {
+            flag,
+            message: message.into(),
+        }
+    }
+
+    fn culprit(&self) -> Culprit {
+        match self {
+            Error::Argument { .. } => Culprit::Input,
+            Error::Command(e) => e.culprit(),
+            Error::Scene(e) => e.culprit(),
+            Error::Render(e) => e.culprit(),
+            Error::Facade(e) => e.culprit(),
+            Error::Io(_) | Error::TasksFailed { .. } => Culprit::Machine,
+        }
+    }
+
+    /// The process exit code (documented in the README): 2 bad input, 1 anything else.
+    pub fn exit_code(&self) -> i32 {
+        self.culprit().exit_code()
+    }
+
+    fn input_error(&self) -> Option<&InputError> {
+        match self {
+            Error::Command(e) => e.input_error(),
+            Error::Scene(e) => e.input_error(),
+            _ => None,
+        }
+    }
+
+    /// The full text for a terminal: the message, then the input's excerpt if any.
+    pub fn report(&self) -> String {
+        match self.input_error().and_then(|e| e.snippet.as_deref()) {
+            Some(snippet) => format!("error: {self}\n{snippet}"),
+            None => format!("error: {self}"),
+        }
+    }
+}
+
+impl From<crate::sequence::LoadError> for Error {
+    fn from(e: crate::sequence::LoadError) -> Self {
+        Error::Command(e.into())
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// The example scene compiled into the binary (Mitsuba 3's Cornell box).
 pub const EMBEDDED_SCENE: &str = include_str!("../examples/cornell-box/scene.yaml");
@@ -325,7 +395,7 @@ fn facade_error(e: FacadeError) -> Error {
     match e {
         FacadeError::Setting(e) => setting_error(e),
         FacadeError::Render(e) => render_error(e),
-        e => e.into(),
+        e => Error::Facade(e),
     }
 }
 
@@ -439,7 +509,7 @@ fn render_error(e: RenderError) -> Error {
     match e {
         RenderError::NoSuchCamera { .. } => Error::argument("--camera", e.to_string()),
         RenderError::TileOutside { .. } => Error::argument("--tile", e.to_string()),
-        e => e.into(),
+        e => Error::Render(e),
     }
 }
 
@@ -507,10 +577,9 @@ fn render_to_file(
             stats.nonfinite_samples_dropped
         );
     }
-    let json = serde_json::to_string_pretty(&stats).map_err(|e| Error::Internal(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&stats).expect("render statistics serialise");
     let sp = stats_path(out);
-    crate::atomic::write_bytes_atomically(&sp, json.as_bytes())
-        .map_err(|e| Error::output(&sp, e))?;
+    crate::atomic::write_bytes_atomically(&sp, json.as_bytes()).io(IoOp::Write, &sp)?;
     if print_stats {
         eprintln!("{stats}");
     }
@@ -540,7 +609,7 @@ fn sequence_error(e: crate::sequence::LoadError) -> Error {
         crate::sequence::LoadError::UnknownQuality { .. } => {
             Error::argument("--quality", e.to_string())
         }
-        e => e.into(),
+        e => Error::from(e),
     }
 }
 
@@ -548,12 +617,12 @@ fn sequence_error(e: crate::sequence::LoadError) -> Error {
 fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     match given {
         Some(p) => Ok(p.clone()),
-        None => commands::demo::materialise_demo(
+        None => Ok(commands::demo::materialise_demo(
             &o.output
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("facade-out"))
                 .join("demo-sequence"),
-        ),
+        )?),
     }
 }
 
@@ -601,10 +670,9 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
                     .map_or(String::new(), |l| format!(" (log: {})", l.display()))
             );
         }
-        return Err(Error::Internal(format!(
-            "{} task(s) failed; their dependents were skipped",
-            r.failed.len()
-        )));
+        return Err(Error::TasksFailed {
+            count: r.failed.len(),
+        });
     }
     eprintln!("report: {}", r.report_dir.join("report.md").display());
     eprintln!("run record: {}", seq.output.join("run.json").display());

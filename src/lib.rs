@@ -17,8 +17,8 @@
 //! - `cli`: command lines resolved into library calls; it maps a setting or an error back
 //!   to the flag that set it (the layers below name settings, not flags).
 //!
-//! `error::Error` is the orchestrator's older catch-all; the lower layers' errors convert
-//! into it until the orchestrator has its own.
+//! docs/architecture.md describes each module, the layering (checked by
+//! tests/architecture.rs) and the path of one sequence from YAML to report.
 
 pub mod asset;
 pub mod atomic;

@@ -24,7 +24,7 @@ pub fn shared() -> PathBuf {
 pub fn load_yaml(yaml: &str, dir: &Path) -> Scene {
     let path = dir.join("scene.yaml");
     std::fs::write(&path, yaml).unwrap();
-    scene::load_file(&path).unwrap_or_else(|e| panic!("{}", facade::error::Error::from(e).report()))
+    scene::load_file(&path).unwrap_or_else(|e| panic!("{}", facade::cli::Error::from(e).report()))
 }
 
 pub fn render_scene(scene: &Scene, settings: &RenderSettings) -> (Image, RenderStats) {

@@ -49,7 +49,7 @@ fn load(dir: &Path, file: &str) -> sequence::Sequence {
             ..Default::default()
         },
     )
-    .unwrap_or_else(|e| panic!("{}", facade::error::Error::from(e).report()))
+    .unwrap_or_else(|e| panic!("{}", facade::cli::Error::from(e).report()))
 }
 
 fn keys(dir: &Path, file: &str) -> BTreeMap<String, facade::hash::TaskKey> {
@@ -409,7 +409,7 @@ fn the_documented_job_files_plan() {
     for f in ["minimal", "shared-facade", "animated-camera"] {
         let p = repo().join(format!("jobs/examples/{f}.yaml"));
         let seq = sequence::load_file(&p, &Overrides::default())
-            .unwrap_or_else(|e| panic!("{f}: {}", facade::error::Error::from(e).report()));
+            .unwrap_or_else(|e| panic!("{f}: {}", facade::cli::Error::from(e).report()));
         let plan = plan::plan(&seq);
         assert!(plan.counts()[&TaskKind::CaptureTile] > 0, "{f}");
     }

@@ -1,7 +1,7 @@
 //! Bad scene input: each error names file:line:column and what was expected.
 
 use crate::common::*;
-use facade::error::Error;
+use facade::scene::LoadError;
 use std::path::Path;
 
 const CAMERA: &str =
@@ -11,16 +11,26 @@ const CAMERA: &str =
 fn error_of(yaml: &str, dir: &Path) -> (String, u64, u64, String) {
     let path = dir.join("scene.yaml");
     std::fs::write(&path, yaml).unwrap();
-    match facade::scene::load_file(&path).map_err(Error::from) {
+    let (loc, message) = match facade::scene::load_file(&path) {
         Ok(_) => panic!("expected an error for:\n{yaml}"),
-        Err(Error::Input { loc, message, .. }) => (
-            loc.file.file_name().unwrap().to_string_lossy().into_owned(),
-            loc.line,
-            loc.column,
-            message,
-        ),
-        Err(other) => panic!("expected an input error, got {other}"),
-    }
+        Err(LoadError::Input(e)) => (e.loc, e.message),
+        // These print their place first, then what is wrong there.
+        Err(e @ (LoadError::EnvironmentMap { .. } | LoadError::Facade { .. })) => {
+            let (LoadError::EnvironmentMap { loc, .. } | LoadError::Facade { loc, .. }) = &e else {
+                unreachable!()
+            };
+            let text = e.to_string();
+            let message = text.strip_prefix(&format!("{loc}: ")).unwrap_or(&text);
+            (loc.clone(), message.to_string())
+        }
+        Err(other) => panic!("expected an error with a place, got {other}"),
+    };
+    (
+        loc.file.file_name().unwrap().to_string_lossy().into_owned(),
+        loc.line,
+        loc.column,
+        message,
+    )
 }
 
 /// 1-based line and column of the first occurrence of `needle` in `text`.

@@ -1,7 +1,7 @@
 //! `facade cache du` and `facade cache gc SEQ.yaml...`.
 
+use super::Result;
 use crate::cache::Cache;
-use crate::error::Result;
 use crate::hash::TaskKey;
 use crate::plan;
 use crate::sequence::{self, Overrides, Sequence};

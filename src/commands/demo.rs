@@ -1,7 +1,8 @@
 //! The demo sequence compiled into the binary (`jobs/demo/`), what `facade run` and
 //! `facade plan` use without a sequence file.
 
-use crate::error::{IoContext, IoOp, Result};
+use super::Result;
+use crate::error::{IoContext, IoOp};
 use std::path::{Path, PathBuf};
 
 pub const DEMO_SEQUENCE: &str = include_str!("../../jobs/demo/sequence.yaml");

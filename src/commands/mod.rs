@@ -10,3 +10,68 @@ pub mod plan_view;
 pub mod report;
 pub mod run;
 pub mod task;
+
+use crate::cache::CacheError;
+use crate::error::{Culprit, FileLoc, InputError, IoError};
+use crate::exec::runner::UpstreamError;
+use crate::exec::tasks::TaskError;
+use crate::hash::TaskKey;
+use crate::sequence::LoadError;
+use std::path::PathBuf;
+
+/// Why a command failed. Each variant keeps what caused it; `cli` adds flag names.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Sequence(#[from] LoadError),
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    #[error(transparent)]
+    Task(#[from] TaskError),
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// A file the user named (`run.json`, `report.json`) is missing or malformed.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// The output folder can't be created or written.
+    #[error("cannot use the output folder {}: {source}", path.display())]
+    Output {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A task run alone finds an upstream entry missing or corrupt.
+    #[error("task {}: {source}", key.short())]
+    Upstream {
+        key: TaskKey,
+        #[source]
+        source: UpstreamError,
+    },
+    /// The set a stored task read is not the set its sequence names now.
+    #[error("{set}: the set changed since task {task} was planned; plan the sequence again")]
+    SetChanged { set: FileLoc, task: String },
+}
+
+impl Error {
+    pub fn culprit(&self) -> Culprit {
+        match self {
+            Error::Sequence(e) => e.culprit(),
+            Error::Cache(e) => e.culprit(),
+            Error::Task(e) => e.culprit(),
+            Error::Io(_) => Culprit::Machine,
+            Error::Input(_) | Error::Output { .. } | Error::SetChanged { .. } => Culprit::Input,
+            Error::Upstream { .. } => Culprit::Input,
+        }
+    }
+
+    /// The input error inside, if any (its excerpt is printed under the message).
+    pub fn input_error(&self) -> Option<&InputError> {
+        match self {
+            Error::Sequence(e) => e.input_error(),
+            Error::Input(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,8 +1,8 @@
 //! `facade plan`: every task of a plan with its key, whether the cache has it and, if
 //! not, why it must run; as text, JSON or Graphviz dot.
 
+use super::Result;
 use crate::cache::Cache;
-use crate::error::Result;
 use crate::exec::runner::TaskSpec;
 use crate::hash::TaskKey;
 use crate::plan::{FacadeUse, KeyInput, Plan, TaskKind};

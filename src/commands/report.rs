@@ -3,8 +3,9 @@
 
 use super::run::{RunRecord, read_json};
 use super::task::{Stored, stored};
+use super::{Error, Result};
 use crate::cache::Cache;
-use crate::error::{Error, FileLoc, Result};
+use crate::error::{FileLoc, InputError};
 use crate::exec::runner::{self, Commit};
 use crate::report::summary::Report;
 use std::fmt::Write as _;
@@ -16,7 +17,7 @@ use std::path::{Path, PathBuf};
 pub fn rebuild_report(output: &Path) -> Result<PathBuf> {
     let run = RunRecord::read(output)?;
     let key = run.report_key().ok_or_else(|| {
-        Error::input(
+        InputError::new(
             FileLoc::file_only(&output.join("run.json")),
             "the run has no report task",
         )
@@ -24,12 +25,8 @@ pub fn rebuild_report(output: &Path) -> Result<PathBuf> {
     let cache = Cache::open(&run.cache)?;
     let _lock = cache.lock()?;
     let Stored { spec, seq } = stored(&cache, &key)?;
-    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec).map_err(|e| {
-        Error::Internal(format!(
-            "cannot rebuild the report from the cache {}: {e}",
-            cache.root().display()
-        ))
-    })?;
+    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)
+        .map_err(|source| Error::Upstream { key, source })?;
     runner::run_one(
         &seq,
         &cache,

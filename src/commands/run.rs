@@ -1,8 +1,9 @@
 //! `facade run`: runs a planned sequence on local workers and writes `OUTPUT/run.json`
 //! ([`RunRecord`]) and `OUTPUT/report/`.
 
+use super::{Error, Result};
 use crate::cache::Cache;
-use crate::error::{Error, FileLoc, IoContext, IoOp, Result};
+use crate::error::{FileLoc, InputError, IoContext, IoOp};
 use crate::exec::runner::{self, Reporter, RunOptions, RunSummary, Status, TaskRecord};
 use crate::hash::TaskKey;
 use crate::plan::{FacadeUse, Plan, TaskKind};
@@ -80,7 +81,7 @@ impl RunRecord {
 
     pub fn write(&self, output: &Path) -> Result<PathBuf> {
         let path = output.join("run.json");
-        let json = serde_json::to_vec_pretty(self).map_err(|e| Error::Internal(e.to_string()))?;
+        let json = serde_json::to_vec_pretty(self).expect("run records serialise");
         crate::atomic::write_bytes_atomically(&path, &json).io(IoOp::Write, &path)?;
         Ok(path)
     }
@@ -98,16 +99,16 @@ impl RunRecord {
 /// or malformed file is bad input, with its place.
 pub(super) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path, hint: &str) -> Result<T> {
     let b = std::fs::read(path).map_err(|e| {
-        Error::input(
+        InputError::new(
             FileLoc::file_only(path),
             format!("cannot read: {e} ({hint})"),
         )
     })?;
     serde_json::from_slice(&b).map_err(|e| {
-        Error::input(
+        Error::from(InputError::new(
             FileLoc::new(path, e.line() as u64, e.column() as u64),
             format!("malformed JSON: {e}"),
-        )
+        ))
     })
 }
 
@@ -121,25 +122,13 @@ pub struct RunResult {
 /// Runs `plan` (the plan of `seq`) into the sequence's cache, telling `reporter` what
 /// happens; writes OUTPUT/run.json and, if the report task completed, OUTPUT/report/.
 pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) -> Result<RunResult> {
-    std::fs::create_dir_all(&seq.output).map_err(|e| {
-        Error::argument(
-            "--output",
-            format!(
-                "cannot create the output folder {}: {e}",
-                seq.output.display()
-            ),
-        )
-    })?;
+    let unusable = |source| Error::Output {
+        path: seq.output.clone(),
+        source,
+    };
+    std::fs::create_dir_all(&seq.output).map_err(unusable)?;
     let probe = seq.output.join(format!(".probe-{}", std::process::id()));
-    std::fs::write(&probe, b"").map_err(|e| {
-        Error::argument(
-            "--output",
-            format!(
-                "the output folder {} is not writable: {e}",
-                seq.output.display()
-            ),
-        )
-    })?;
+    std::fs::write(&probe, b"").map_err(unusable)?;
     let _ = std::fs::remove_file(&probe);
     let cache = Cache::open(&seq.cache)?;
     let _lock = cache.lock()?;

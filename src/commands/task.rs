@@ -1,8 +1,9 @@
 //! `facade task run KEY --cache DIR`: one task alone, from its spec and the upstream
 //! entries in the cache (how a farm node runs it), through the scheduler's own code.
 
+use super::{Error, Result};
 use crate::cache::Cache;
-use crate::error::{Error, FileLoc, Result};
+use crate::error::FileLoc;
 use crate::exec::runner::{self, Commit, Status, TaskRecord, TaskSpec};
 use crate::hash::TaskKey;
 use crate::sequence::{self, Overrides, Sequence};
@@ -27,13 +28,10 @@ pub fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
     if let Some(h) = spec.key_input.inputs.get("set")
         && *h != seq.set_hash
     {
-        return Err(Error::input(
-            FileLoc::file_only(&seq.set_path),
-            format!(
-                "the set changed since task {} was planned; plan the sequence again",
-                spec.id
-            ),
-        ));
+        return Err(Error::SetChanged {
+            set: FileLoc::file_only(&seq.set_path),
+            task: spec.id,
+        });
     }
     Ok(Stored { spec, seq })
 }
@@ -43,7 +41,7 @@ pub fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result<TaskRe
     let cache = Cache::open(cache_dir)?;
     let Stored { spec, seq } = stored(&cache, &key)?;
     let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)
-        .map_err(|e| Error::argument("KEY", e.to_string()))?;
+        .map_err(|source| Error::Upstream { key, source })?;
     let m = runner::run_one(
         &seq,
         &cache,

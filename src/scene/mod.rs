@@ -47,6 +47,16 @@ pub enum LoadError {
 }
 
 impl LoadError {
+    /// The input error inside, if any (its excerpt is printed under the message).
+    pub fn input_error(&self) -> Option<&InputError> {
+        match self {
+            LoadError::Input(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl LoadError {
     pub fn culprit(&self) -> Culprit {
         Culprit::Input
     }

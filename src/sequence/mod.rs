@@ -51,6 +51,17 @@ pub enum LoadError {
 }
 
 impl LoadError {
+    /// The input error inside, if any (its excerpt is printed under the message).
+    pub fn input_error(&self) -> Option<&InputError> {
+        match self {
+            LoadError::Input(e) => Some(e),
+            LoadError::Scene(e) => e.input_error(),
+            _ => None,
+        }
+    }
+}
+
+impl LoadError {
     pub fn culprit(&self) -> Culprit {
         match self {
             LoadError::Input(_)
