@@ -16,7 +16,7 @@ use crate::cubemap::Face;
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::scene::FacadeMode;
 use crate::sequence::{FacadeDef, Sequence};
-use crate::settings::{CaptureSettings, FacadeSettings, MeshSettings};
+use crate::settings::{CaptureSettings, FacadeSettings, MeshSettings, Spp};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -129,7 +129,7 @@ pub struct RenderParams {
     pub variant: Variant,
     pub mode: FacadeMode,
     pub camera: CameraParams,
-    pub spp: u32,
+    pub spp: Spp,
     pub seed: u64,
 }
 

@@ -300,13 +300,13 @@ impl Cx<'_> {
                 format!("expected a resolution scale in (0, 4], found {scale}"),
             );
         }
-        let spp = v.and_then(|v| v.spp.as_ref()).map_or(d.spp, |s| s.value);
-        if spp == 0 {
-            return self.err(
-                &v.unwrap().spp.as_ref().unwrap().referenced,
-                "expected at least 1 sample per pixel",
-            );
-        }
+        let spp = match v.and_then(|v| v.spp.as_ref()) {
+            None => d.spp,
+            Some(n) => match settings::check_spp(n.value) {
+                Ok(spp) => spp,
+                Err(e) => return self.err(&n.referenced, e.message),
+            },
+        };
         let budget = v
             .and_then(|v| v.error_budget.as_ref())
             .map_or(d.error_budget, |b| b.value.0);

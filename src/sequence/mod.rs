@@ -10,7 +10,7 @@ pub use load::{Overrides, load_file, load_str};
 use crate::error::{Culprit, InputError, IoError};
 use crate::hash::ContentHash;
 use crate::scene::{FacadeMode, Scene};
-use crate::settings::{FacadeSettings, SettingError};
+use crate::settings::{FacadeSettings, SettingError, Spp};
 use glam::DVec3;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -133,7 +133,7 @@ pub struct Validate {
     pub frames: Vec<i64>,
     pub width: u32,
     pub height: u32,
-    pub spp: u32,
+    pub spp: Spp,
     pub error_budget: f64,
 }
 

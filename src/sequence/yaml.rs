@@ -187,7 +187,7 @@ pub struct FacadeDefaults {
 pub struct ValidateDefaults {
     pub frames: Vec<FrameSel>,
     pub resolution_scale: f64,
-    pub spp: u32,
+    pub spp: Spp,
     pub error_budget: f64,
 }
 

@@ -75,10 +75,9 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let prepared = Prepared::at(&scene, camera_of(&p));
     // Two independent half-sample renders: their mean is the image, their difference
     // estimates its Monte Carlo noise (so the report can separate the Facade's bias).
-    let spp = Spp::new(p.spp)
-        .ok_or_else(|| TaskError::Plan("a validation render of 0 samples per pixel".into()))?;
-    let spp_a = Spp::new(p.spp.div_ceil(2)).expect("spp >= 1");
-    let spp_b = Spp::new(p.spp - spp_a.get());
+    let spp = p.spp;
+    let spp_a = Spp::new(spp.get().div_ceil(2)).expect("spp >= 1");
+    let spp_b = Spp::new(spp.get() - spp_a.get());
     let half = |spp: Spp, seed: u64| {
         render::render(
             &prepared,
@@ -101,8 +100,8 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     if let Some(spp_b) = spp_b {
         let (b, sb) = half(spp_b, p.seed ^ 0x9e37_79b9_7f4a_7c15)?;
         let (wa, wb) = (
-            spp_a.get() as f32 / p.spp as f32,
-            spp_b.get() as f32 / p.spp as f32,
+            spp_a.get() as f32 / spp.get() as f32,
+            spp_b.get() as f32 / spp.get() as f32,
         );
         for (m, q) in image.rgba.iter_mut().zip(&b.rgba) {
             for c in 0..4 {
