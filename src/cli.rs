@@ -83,7 +83,7 @@ impl From<crate::sequence::LoadError> for Error {
     }
 }
 
-pub type Result<T, E = Error> = std::result::Result<T, E>;
+pub(crate) type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// The example scene compiled into the binary (Mitsuba 3's Cornell box).
 pub const EMBEDDED_SCENE: &str = include_str!("../examples/cornell-box/scene.yaml");

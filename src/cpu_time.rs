@@ -2,7 +2,7 @@
 
 /// Seconds of CPU time the calling thread has used so far (CLOCK_THREAD_CPUTIME_ID): a
 /// task's own cost, whatever else runs in the process at the same time.
-pub fn thread_cpu_seconds() -> f64 {
+pub(crate) fn thread_cpu_seconds() -> f64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,

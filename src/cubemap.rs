@@ -50,16 +50,16 @@ impl Face {
         }
     }
 
-    pub fn from_name(s: &str) -> Option<Face> {
+    pub(crate) fn from_name(s: &str) -> Option<Face> {
         Face::ALL.into_iter().find(|f| f.name() == s)
     }
 
-    pub fn index(self) -> usize {
+    pub(crate) fn index(self) -> usize {
         self as usize
     }
 
     /// (forward, up, right) unit vectors; right = forward x up.
-    pub fn frame(self) -> (DVec3, DVec3, DVec3) {
+    pub(crate) fn frame(self) -> (DVec3, DVec3, DVec3) {
         let (f, u) = match self {
             Face::PX => (DVec3::X, DVec3::Y),
             Face::NX => (DVec3::NEG_X, DVec3::Y),
@@ -99,14 +99,14 @@ impl<'de> Deserialize<'de> for Face {
 /// c(k) = (2k - R) / R: the cube-face coordinate of grid line k, odd-symmetric
 /// (c(R - k) == -c(k) exactly) so shared edges agree bit for bit.
 #[inline]
-pub fn grid_coordinate(k: u32, resolution: u32) -> f64 {
+pub(crate) fn grid_coordinate(k: u32, resolution: u32) -> f64 {
     (2.0 * k as f64 - resolution as f64) / resolution as f64
 }
 
 /// The cube point (forward component 1) of corner (i, j) of a face's pixel grid. A point
 /// at axis depth z along it is `capture point + cube_point * z`.
 #[inline]
-pub fn corner_cube_point(face: Face, i: u32, j: u32, resolution: u32) -> DVec3 {
+pub(crate) fn corner_cube_point(face: Face, i: u32, j: u32, resolution: u32) -> DVec3 {
     let (f, u, r) = face.frame();
     f + r * grid_coordinate(i, resolution) - u * grid_coordinate(j, resolution)
 }

@@ -19,7 +19,7 @@ pub struct FileLoc {
 }
 
 impl FileLoc {
-    pub fn new(file: &Path, line: u64, column: u64) -> Self {
+    pub(crate) fn new(file: &Path, line: u64, column: u64) -> Self {
         FileLoc {
             file: file.to_path_buf(),
             line,
@@ -28,7 +28,7 @@ impl FileLoc {
     }
 
     /// The location of a whole file, when no finer position is known.
-    pub fn file_only(file: &Path) -> Self {
+    pub(crate) fn file_only(file: &Path) -> Self {
         FileLoc {
             file: file.to_path_buf(),
             line: 0,
@@ -58,7 +58,7 @@ pub struct InputError {
 }
 
 impl InputError {
-    pub fn new(loc: FileLoc, message: impl Into<String>) -> Self {
+    pub(crate) fn new(loc: FileLoc, message: impl Into<String>) -> Self {
         InputError {
             loc,
             message: message.into(),
@@ -67,7 +67,7 @@ impl InputError {
     }
 
     /// The full text for a terminal: the one-line message, then the snippet if any.
-    pub fn report(&self) -> String {
+    pub(crate) fn report(&self) -> String {
         match &self.snippet {
             Some(s) => format!("error: {self}\n{s}"),
             None => format!("error: {self}"),
@@ -113,7 +113,7 @@ pub struct IoError {
 }
 
 impl IoError {
-    pub fn new(op: IoOp, path: &Path, source: std::io::Error) -> Self {
+    pub(crate) fn new(op: IoOp, path: &Path, source: std::io::Error) -> Self {
         IoError {
             op,
             path: path.to_path_buf(),
@@ -123,7 +123,7 @@ impl IoError {
 }
 
 /// `.io(IoOp::Read, path)?` on any `std::io::Result`.
-pub trait IoContext<T> {
+pub(crate) trait IoContext<T> {
     fn io(self, op: IoOp, path: &Path) -> std::result::Result<T, IoError>;
 }
 
@@ -135,7 +135,7 @@ impl<T> IoContext<T> for std::io::Result<T> {
 
 /// Who is at fault for an error, which decides the exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Culprit {
+pub(crate) enum Culprit {
     /// The input: a malformed or inconsistent file, a missing input, a bad flag (exit 2).
     Input,
     /// The machine or the program: I/O on outputs, a crashed task, a bug (exit 1).
@@ -143,7 +143,7 @@ pub enum Culprit {
 }
 
 impl Culprit {
-    pub fn exit_code(self) -> i32 {
+    pub(crate) fn exit_code(self) -> i32 {
         match self {
             Culprit::Input => exit_code::BAD_INPUT,
             Culprit::Machine => exit_code::FAILURE,
@@ -152,15 +152,15 @@ impl Culprit {
 }
 
 /// Exit codes, documented in the README.
-pub mod exit_code {
+pub(crate) mod exit_code {
     /// A failure that is not the input's fault (I/O on output, internal error).
-    pub const FAILURE: i32 = 1;
+    pub(crate) const FAILURE: i32 = 1;
     /// Bad input: a malformed or inconsistent scene file, a missing input file, a bad flag.
-    pub const BAD_INPUT: i32 = 2;
+    pub(crate) const BAD_INPUT: i32 = 2;
 }
 
 /// Turns a serde-saphyr error into an [`InputError`] that names `file`.
-pub fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> InputError {
+pub(crate) fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> InputError {
     let (line, column) = err
         .location()
         .map(|l| (l.line(), l.column()))

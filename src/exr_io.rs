@@ -73,7 +73,7 @@ pub fn write(path: &Path, window: Window, channels: Vec<OutChannel>) -> std::io:
 }
 
 /// R, G, B, A and Z, all float32: the layout of captured faces and validation renders.
-pub fn write_rgbaz(
+pub(crate) fn write_rgbaz(
     path: &Path,
     window: Window,
     rgba: &[[f32; 4]],

@@ -16,11 +16,11 @@ macro_rules! digest_type {
             pub fn hex(&self) -> String {
                 to_hex(&self.0)
             }
-            pub fn parse(s: &str) -> Option<Self> {
+            pub(crate) fn parse(s: &str) -> Option<Self> {
                 from_hex(s).map($name)
             }
             /// The first 12 hex digits, for display.
-            pub fn short(&self) -> String {
+            pub(crate) fn short(&self) -> String {
                 self.hex()[..12].to_string()
             }
         }
@@ -90,18 +90,18 @@ fn from_hex(s: &str) -> Option<[u8; 32]> {
     Some(out)
 }
 
-pub fn sha256(bytes: &[u8]) -> [u8; 32] {
+pub(crate) fn sha256(bytes: &[u8]) -> [u8; 32] {
     Sha256::digest(bytes).into()
 }
 
-pub fn file_hash(bytes: &[u8]) -> FileHash {
+pub(crate) fn file_hash(bytes: &[u8]) -> FileHash {
     FileHash(sha256(bytes))
 }
 
 /// Hashes a value through its canonical JSON (struct fields in declaration order, maps
 /// as BTreeMaps): the value is the explicit list of what goes into the digest. -0.0 is
 /// written as 0.0, as [`Canonical::f64`] hashes it: the same number, the same key.
-pub fn hash_json<T: Serialize>(value: &T) -> [u8; 32] {
+pub(crate) fn hash_json<T: Serialize>(value: &T) -> [u8; 32] {
     let mut bytes = Vec::with_capacity(256);
     value
         .serialize(&mut serde_json::Serializer::with_formatter(
@@ -127,7 +127,7 @@ impl serde_json::ser::Formatter for CanonicalFloats {
 }
 
 /// A streaming hasher for canonical binary forms (geometry).
-pub struct Canonical(Sha256);
+pub(crate) struct Canonical(Sha256);
 
 impl Default for Canonical {
     fn default() -> Self {
@@ -136,30 +136,30 @@ impl Default for Canonical {
 }
 
 impl Canonical {
-    pub fn tag(&mut self, s: &str) -> &mut Self {
+    pub(crate) fn tag(&mut self, s: &str) -> &mut Self {
         self.0.update((s.len() as u64).to_le_bytes());
         self.0.update(s.as_bytes());
         self
     }
-    pub fn u64(&mut self, v: u64) -> &mut Self {
+    pub(crate) fn u64(&mut self, v: u64) -> &mut Self {
         self.0.update(v.to_le_bytes());
         self
     }
-    pub fn f64(&mut self, v: f64) -> &mut Self {
+    pub(crate) fn f64(&mut self, v: f64) -> &mut Self {
         // -0.0 and 0.0 mean the same position.
         let v = if v == 0.0 { 0.0 } else { v };
         self.0.update(v.to_bits().to_le_bytes());
         self
     }
-    pub fn f32(&mut self, v: f32) -> &mut Self {
+    pub(crate) fn f32(&mut self, v: f32) -> &mut Self {
         self.f64(v as f64)
     }
-    pub fn bytes(&mut self, b: &[u8]) -> &mut Self {
+    pub(crate) fn bytes(&mut self, b: &[u8]) -> &mut Self {
         self.u64(b.len() as u64);
         self.0.update(b);
         self
     }
-    pub fn finish(self) -> ContentHash {
+    pub(crate) fn finish(self) -> ContentHash {
         ContentHash(self.0.finalize().into())
     }
 }

@@ -8,7 +8,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 
 /// Progress on stderr: bars on a terminal, timestamped lines otherwise.
-pub struct Progress {
+pub(crate) struct Progress {
     plain: bool,
     /// The bars, from `RunStarted` to `RunFinished` (on a terminal).
     bars: Option<Bars>,
@@ -35,7 +35,7 @@ impl Default for Progress {
 }
 
 impl Progress {
-    pub fn new() -> Progress {
+    pub(crate) fn new() -> Progress {
         Progress {
             plain: !std::io::stderr().is_terminal(),
             bars: None,

@@ -27,7 +27,7 @@ pub enum Setting {
 
 impl Setting {
     /// The name a person reads in a message ("face resolution").
-    pub fn describe(self) -> &'static str {
+    pub(crate) fn describe(self) -> &'static str {
         match self {
             Setting::CapturePoint => "capture point",
             Setting::Resolution => "face resolution",
@@ -49,7 +49,7 @@ pub struct SettingError {
 }
 
 impl SettingError {
-    pub fn new(setting: Setting, message: impl Into<String>) -> Self {
+    pub(crate) fn new(setting: Setting, message: impl Into<String>) -> Self {
         SettingError {
             setting,
             message: message.into(),
@@ -82,7 +82,7 @@ impl MaxDepth {
     }
 
     /// Mitsuba's integer: -1 for unbounded.
-    pub fn to_mitsuba(self) -> i64 {
+    pub(crate) fn to_mitsuba(self) -> i64 {
         match self {
             MaxDepth::Unbounded => -1,
             MaxDepth::Segments(n) => n.get() as i64,
@@ -91,7 +91,7 @@ impl MaxDepth {
 
     /// Whether a path that has `segments` segments may add another.
     #[inline]
-    pub fn allows_more_than(self, segments: u32) -> bool {
+    pub(crate) fn allows_more_than(self, segments: u32) -> bool {
         match self {
             MaxDepth::Unbounded => true,
             MaxDepth::Segments(n) => segments < n.get(),
@@ -228,7 +228,7 @@ pub struct CaptureSettings {
 }
 
 impl CaptureSettings {
-    pub fn check(&self) -> Result<(), SettingError> {
+    pub(crate) fn check(&self) -> Result<(), SettingError> {
         if !self.at.is_finite() {
             return Err(SettingError::new(
                 Setting::CapturePoint,
@@ -263,7 +263,7 @@ pub struct MeshSettings {
 
 impl MeshSettings {
     /// Checks the mode against the face resolution it will mesh.
-    pub fn check(&self, resolution: u32) -> Result<(), SettingError> {
+    pub(crate) fn check(&self, resolution: u32) -> Result<(), SettingError> {
         match self.mode {
             MeshMode::Uniform { grid } if grid == 0 || !resolution.is_multiple_of(grid) => {
                 Err(SettingError::new(
@@ -293,14 +293,14 @@ pub struct FacadeSettings {
 }
 
 impl FacadeSettings {
-    pub fn check(&self) -> Result<(), SettingError> {
+    pub(crate) fn check(&self) -> Result<(), SettingError> {
         self.capture.check()?;
         self.mesh.check(self.capture.resolution)
     }
 }
 
 /// Samples per pixel from a count that may be zero.
-pub fn check_spp(n: u32) -> Result<Spp, SettingError> {
+pub(crate) fn check_spp(n: u32) -> Result<Spp, SettingError> {
     Spp::new(n).ok_or_else(|| {
         SettingError::new(
             Setting::Spp,
@@ -310,7 +310,7 @@ pub fn check_spp(n: u32) -> Result<Spp, SettingError> {
 }
 
 /// Checks an explicit sky distance (where sky vertices go).
-pub fn check_sky_distance(d: f64) -> Result<f64, SettingError> {
+pub(crate) fn check_sky_distance(d: f64) -> Result<f64, SettingError> {
     if d.is_finite() && d > 0.0 {
         Ok(d)
     } else {
@@ -326,11 +326,11 @@ mod dvec3 {
     use glam::DVec3;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-    pub fn serialize<S: Serializer>(v: &DVec3, s: S) -> Result<S::Ok, S::Error> {
+    pub(crate) fn serialize<S: Serializer>(v: &DVec3, s: S) -> Result<S::Ok, S::Error> {
         v.to_array().serialize(s)
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DVec3, D::Error> {
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DVec3, D::Error> {
         Ok(DVec3::from_array(<[f64; 3]>::deserialize(d)?))
     }
 }

@@ -7,7 +7,7 @@ use crate::error::{IoContext, IoOp};
 use glam::{DVec3, Vec3};
 use std::path::Path;
 
-pub const MESH_MAGIC: &[u8; 8] = b"FACADEM1";
+pub(crate) const MESH_MAGIC: &[u8; 8] = b"FACADEM1";
 const MESH_VERSION: u32 = 1;
 
 /// One face's mesh. Positions are relative to the capture point (kept apart in f64), so

@@ -16,8 +16,8 @@
 //! The directory is written under a temporary name and renamed into place, so a reader
 //! never sees half an asset.
 
-pub mod mesh;
-pub mod text;
+pub(crate) mod mesh;
+pub(crate) mod text;
 
 pub use mesh::{FaceMesh, read_binary, write_binary};
 
@@ -33,7 +33,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-pub const MANIFEST: &str = "manifest.json";
+pub(crate) const MANIFEST: &str = "manifest.json";
 
 /// Why an asset could not be written or used.
 #[derive(Debug, thiserror::Error)]
@@ -86,7 +86,7 @@ pub enum AssetError {
 impl AssetError {
     /// An asset that can't be read or is malformed is the input's fault; failing to write
     /// one is the machine's.
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             AssetError::Io(e) if e.op != IoOp::Read => Culprit::Machine,
             _ => Culprit::Input,
@@ -109,16 +109,16 @@ pub struct FaceCapture {
 
 impl FaceCapture {
     #[inline]
-    pub fn corner(&self, i: u32, j: u32) -> f32 {
+    pub(crate) fn corner(&self, i: u32, j: u32) -> f32 {
         self.corners[(j * (self.resolution + 1) + i) as usize]
     }
 }
 
-pub fn face_image_name(face: Face) -> String {
+pub(crate) fn face_image_name(face: Face) -> String {
     format!("face_{}.exr", face.name())
 }
 
-pub fn corners_name(face: Face) -> String {
+pub(crate) fn corners_name(face: Face) -> String {
     format!("corners_{}.exr", face.name())
 }
 
@@ -159,12 +159,12 @@ pub struct Manifest {
 }
 
 impl Manifest {
-    pub const FORMAT: &str = "facade-asset";
+    pub(crate) const FORMAT: &str = "facade-asset";
     /// 2: `settings` replaced the capture and mesh fields; `bake_seconds` was removed.
-    pub const VERSION: u32 = 2;
+    pub(crate) const VERSION: u32 = 2;
 
     /// The manifest of an asset made with `settings`, `faces` in cube-map order.
-    pub fn new(
+    pub(crate) fn new(
         settings: &FacadeSettings,
         sky_distance: f64,
         depth_range: Option<[f64; 2]>,
@@ -185,7 +185,7 @@ impl Manifest {
     }
 }
 
-pub fn sha256_hex(bytes: &[u8]) -> String {
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
     let digest = Sha256::digest(bytes);
     let mut s = String::with_capacity(64);
     for b in digest {
@@ -195,14 +195,14 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 /// Everything needed to write an asset.
-pub struct AssetContent<'a> {
+pub(crate) struct AssetContent<'a> {
     pub captures: &'a [FaceCapture],
     pub meshes: &'a [FaceMesh],
     pub manifest: Manifest,
 }
 
 /// Writes the asset to `dir` (replacing an older one there) through a temporary sibling.
-pub fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest, AssetError> {
+pub(crate) fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest, AssetError> {
     let AssetContent {
         captures,
         meshes,

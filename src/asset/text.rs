@@ -11,7 +11,7 @@ fn usd_float(v: f32) -> String {
 
 /// USD ASCII: the six meshes under one Xform at the capture point, each bound to its own
 /// emissive UsdPreviewSurface textured by its face image.
-pub fn usda(at: DVec3, meshes: &[FaceMesh]) -> String {
+pub(crate) fn usda(at: DVec3, meshes: &[FaceMesh]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -138,7 +138,7 @@ pub fn usda(at: DVec3, meshes: &[FaceMesh]) -> String {
 }
 
 /// Wavefront OBJ of the six meshes in world space (one group per face), with UVs.
-pub fn obj(at: DVec3, meshes: &[FaceMesh]) -> String {
+pub(crate) fn obj(at: DVec3, meshes: &[FaceMesh]) -> String {
     let mut s = String::from("# Facade meshes, world space; one group per face\n");
     let mut base = 1usize;
     for m in meshes {

@@ -67,7 +67,7 @@ pub enum CacheError {
 }
 
 impl CacheError {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             // The user named the folder, started the other run, or named the key.
             CacheError::Unusable { .. } | CacheError::Busy { .. } | CacheError::NoSpec { .. } => {
@@ -84,7 +84,7 @@ impl CacheError {
 type Result<T, E = CacheError> = std::result::Result<T, E>;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EntryManifest {
+pub(crate) struct EntryManifest {
     pub key: TaskKey,
     pub id: String,
     pub kind: TaskKind,
@@ -102,7 +102,7 @@ pub struct EntryManifest {
 
 impl EntryManifest {
     /// A digest of the outputs alone, what dependents' early-cutoff keys are made of.
-    pub fn outputs_digest(&self) -> ContentHash {
+    pub(crate) fn outputs_digest(&self) -> ContentHash {
         ContentHash(crate::hash::hash_json(&self.outputs))
     }
 }
@@ -119,7 +119,7 @@ pub struct CacheLock {
 
 /// What [`Cache::verify`] found for a key.
 #[derive(Debug)]
-pub enum Verification {
+pub(crate) enum Verification {
     /// The entry is whole: every output matches its manifest.
     Verified(EntryManifest),
     /// There is no entry.
@@ -150,7 +150,7 @@ impl Cache {
         })
     }
 
-    pub fn root(&self) -> &Path {
+    pub(crate) fn root(&self) -> &Path {
         &self.root
     }
 
@@ -184,7 +184,7 @@ impl Cache {
     }
 
     /// An entry's manifest (a task's log, for people to read).
-    pub fn manifest_path(&self, key: &TaskKey) -> PathBuf {
+    pub(crate) fn manifest_path(&self, key: &TaskKey) -> PathBuf {
         self.entry_dir(key).join("manifest.json")
     }
 
@@ -204,7 +204,7 @@ impl Cache {
     }
 
     /// The entry for `key`, re-hashed against its manifest. Changes nothing.
-    pub fn verify(&self, key: &TaskKey) -> Verification {
+    pub(crate) fn verify(&self, key: &TaskKey) -> Verification {
         let dir = self.entry_dir(key);
         if !dir.exists() {
             return Verification::Missing;
@@ -234,7 +234,7 @@ impl Cache {
 
     /// Moves the entry for `key` (a corrupt one, about to be rebuilt) to `trash/`, with
     /// `reason` beside it. Nothing to move is not an error.
-    pub fn quarantine(&self, key: &TaskKey, reason: &str) -> Result<()> {
+    pub(crate) fn quarantine(&self, key: &TaskKey, reason: &str) -> Result<()> {
         let dir = self.entry_dir(key);
         if !dir.exists() {
             return Ok(());
@@ -260,7 +260,7 @@ impl Cache {
     /// Copies the outputs of the entry for `key` into `dir` (each written to a temporary
     /// name and renamed), checking every byte against the manifest as it goes. Fails,
     /// without changing the cache, if the entry is missing or corrupt.
-    pub fn copy_outputs_to(&self, key: &TaskKey, dir: &Path) -> Result<EntryManifest> {
+    pub(crate) fn copy_outputs_to(&self, key: &TaskKey, dir: &Path) -> Result<EntryManifest> {
         let m = match self.verify(key) {
             Verification::Verified(m) => m,
             Verification::Missing => {
@@ -292,7 +292,7 @@ impl Cache {
     }
 
     /// A fresh temporary entry directory with an empty `out/`.
-    pub fn begin(&self, key: &TaskKey) -> Result<PathBuf> {
+    pub(crate) fn begin(&self, key: &TaskKey) -> Result<PathBuf> {
         let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
         let dir = self
             .root
@@ -338,7 +338,7 @@ impl Cache {
     /// place. `manifest.outputs` is filled in here. If an entry for the key is there
     /// already (an earlier attempt, a farm node finished first), it is kept and `tmp`
     /// discarded.
-    pub fn commit(&self, tmp: &Path, mut manifest: EntryManifest) -> Result<EntryManifest> {
+    pub(crate) fn commit(&self, tmp: &Path, mut manifest: EntryManifest) -> Result<EntryManifest> {
         self.seal(tmp, &mut manifest)?;
         let dir = self.entry_dir(&manifest.key);
         if dir.exists() {
@@ -353,7 +353,7 @@ impl Cache {
     /// As [`Cache::commit`], but the new entry replaces one already there: the two are
     /// exchanged in one step (renameat2 RENAME_EXCHANGE), and only then is the old one
     /// moved to `trash/`. At every moment the key has a whole entry, old or new.
-    pub fn commit_replacing(
+    pub(crate) fn commit_replacing(
         &self,
         tmp: &Path,
         mut manifest: EntryManifest,
@@ -383,7 +383,7 @@ impl Cache {
     }
 
     /// Early cutoff: the valid entry, if any, produced from exactly these inputs.
-    pub fn by_content(&self, content: &ContentHash) -> Option<EntryManifest> {
+    pub(crate) fn by_content(&self, content: &ContentHash) -> Option<EntryManifest> {
         let s = fs::read_to_string(self.root.join("content").join(content.hex())).ok()?;
         match self.verify(&TaskKey::parse(s.trim())?) {
             Verification::Verified(m) => Some(m),
@@ -392,7 +392,7 @@ impl Cache {
     }
 
     /// Makes `key` an entry with the same outputs as `from` (hard links where possible).
-    pub fn alias(&self, from: &EntryManifest, key: &TaskKey, id: &str) -> Result<EntryManifest> {
+    pub(crate) fn alias(&self, from: &EntryManifest, key: &TaskKey, id: &str) -> Result<EntryManifest> {
         let tmp = self.begin(key)?;
         for name in from.outputs.keys() {
             let src = self.output(&from.key, name);
@@ -430,7 +430,7 @@ impl Cache {
     /// # Panics
     /// If `spec` does not serialise to JSON (a map with keys that aren't strings): the
     /// spec types are the program's, so that is a bug, not something to report.
-    pub fn write_spec<T: Serialize>(&self, key: &TaskKey, spec: &T) -> Result<()> {
+    pub(crate) fn write_spec<T: Serialize>(&self, key: &TaskKey, spec: &T) -> Result<()> {
         let p = self.root.join("specs").join(format!("{}.json", key.hex()));
         let json = serde_json::to_vec_pretty(spec)
             .expect("a task spec serialises: its maps have string keys");
@@ -438,7 +438,7 @@ impl Cache {
         Ok(())
     }
 
-    pub fn read_spec<T: for<'de> Deserialize<'de>>(&self, key: &TaskKey) -> Result<T> {
+    pub(crate) fn read_spec<T: for<'de> Deserialize<'de>>(&self, key: &TaskKey) -> Result<T> {
         let p = self.root.join("specs").join(format!("{}.json", key.hex()));
         let b = fs::read(&p).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => CacheError::NoSpec {
@@ -451,7 +451,7 @@ impl Cache {
     }
 
     /// Every spec in the cache that reads as a `T` (what ran before, to explain rebuilds).
-    pub fn specs<T: for<'de> Deserialize<'de>>(&self) -> Vec<T> {
+    pub(crate) fn specs<T: for<'de> Deserialize<'de>>(&self) -> Vec<T> {
         fs::read_dir(self.root.join("specs"))
             .into_iter()
             .flatten()
@@ -461,7 +461,7 @@ impl Cache {
     }
 
     /// Bytes held per area of the cache.
-    pub fn disk_usage(&self) -> BTreeMap<String, u64> {
+    pub(crate) fn disk_usage(&self) -> BTreeMap<String, u64> {
         let mut out = BTreeMap::new();
         for sub in ["entries", "content", "specs", "tmp", "trash"] {
             out.insert(sub.to_string(), dir_size(&self.root.join(sub)));
@@ -480,7 +480,7 @@ impl Cache {
 
     /// Removes every entry (and spec) not in `keep`, leftovers of interrupted runs, and
     /// the trash. Returns (entries removed, bytes freed).
-    pub fn gc(&self, keep: &HashSet<TaskKey>) -> Result<(usize, u64)> {
+    pub(crate) fn gc(&self, keep: &HashSet<TaskKey>) -> Result<(usize, u64)> {
         let before: u64 = self.disk_usage().values().sum();
         let mut removed = 0;
         for k in self.entry_keys() {

@@ -8,13 +8,13 @@ use crate::sequence::{self, Overrides, Sequence};
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
-pub struct DiskUsage {
+pub(crate) struct DiskUsage {
     /// Bytes per area of the cache (entries, content, specs, tmp, trash).
     pub bytes: BTreeMap<String, u64>,
     pub entries: usize,
 }
 
-pub fn du(cache_dir: &Path) -> Result<DiskUsage> {
+pub(crate) fn du(cache_dir: &Path) -> Result<DiskUsage> {
     let c = Cache::open(cache_dir)?;
     Ok(DiskUsage {
         bytes: c.disk_usage(),
@@ -23,7 +23,7 @@ pub fn du(cache_dir: &Path) -> Result<DiskUsage> {
 }
 
 /// Keys a set of sequences needs.
-pub fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
+pub(crate) fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
     seqs.iter()
         .flat_map(|s| plan::plan(s).tasks.into_iter().map(|t| t.key))
         .collect()
@@ -31,7 +31,7 @@ pub fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
 
 /// Removes from the cache of the first sequence (or `cache`) every entry none of the
 /// sequences needs; returns (entries removed, bytes freed).
-pub fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
+pub(crate) fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
     let seqs: Vec<Sequence> = sequences
         .iter()
         .map(|p| {

@@ -5,8 +5,8 @@ use super::Result;
 use crate::error::{IoContext, IoOp};
 use std::path::{Path, PathBuf};
 
-pub const DEMO_SEQUENCE: &str = include_str!("../../jobs/demo/sequence.yaml");
-pub const DEMO_SET: &str = include_str!("../../jobs/demo/street.yaml");
+pub(crate) const DEMO_SEQUENCE: &str = include_str!("../../jobs/demo/sequence.yaml");
+pub(crate) const DEMO_SET: &str = include_str!("../../jobs/demo/street.yaml");
 
 /// Writes the embedded demo into `dir` (unchanged files are left alone) and returns the
 /// sequence path.

@@ -4,12 +4,12 @@
 //! [`plan_view`] (`facade plan`: status, why, text/JSON/dot), [`task`] (`facade task
 //! run`), [`report`] (`facade report`: rebuild, compare), [`cache`] (`facade cache`).
 
-pub mod cache;
+pub(crate) mod cache;
 pub mod demo;
-pub mod plan_view;
-pub mod report;
+pub(crate) mod plan_view;
+pub(crate) mod report;
 pub mod run;
-pub mod task;
+pub(crate) mod task;
 
 use crate::cache::CacheError;
 use crate::error::{Culprit, FileLoc, InputError, IoError};
@@ -53,7 +53,7 @@ pub enum Error {
 }
 
 impl Error {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             Error::Sequence(e) => e.culprit(),
             Error::Cache(e) => e.culprit(),
@@ -65,7 +65,7 @@ impl Error {
     }
 
     /// The input error inside, if any (its excerpt is printed under the message).
-    pub fn input_error(&self) -> Option<&InputError> {
+    pub(crate) fn input_error(&self) -> Option<&InputError> {
         match self {
             Error::Sequence(e) => e.input_error(),
             Error::Input(e) => Some(e),
@@ -74,4 +74,4 @@ impl Error {
     }
 }
 
-pub type Result<T, E = Error> = std::result::Result<T, E>;
+pub(crate) type Result<T, E = Error> = std::result::Result<T, E>;

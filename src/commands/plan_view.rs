@@ -22,7 +22,7 @@ pub enum PlanFormat {
 
 /// Whether a planned task's entry is in the cache.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum TaskStatus {
+pub(crate) enum TaskStatus {
     #[serde(rename = "cached")]
     Cached,
     #[serde(rename = "to run")]
@@ -30,7 +30,7 @@ pub enum TaskStatus {
 }
 
 impl TaskStatus {
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             TaskStatus::Cached => "cached",
             TaskStatus::ToRun => "to run",
@@ -40,7 +40,7 @@ impl TaskStatus {
 
 /// How a task stands before a run: cached, or to run and why.
 #[derive(Debug, Serialize)]
-pub struct PlannedTask {
+pub(crate) struct PlannedTask {
     pub id: String,
     pub kind: TaskKind,
     pub key: TaskKey,
@@ -89,7 +89,7 @@ fn why(now: &KeyInput, before: Option<&KeyInput>) -> String {
 }
 
 /// Each task of `plan` against the sequence's cache (if there is one yet).
-pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
+pub(crate) fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
     let cache = if seq.cache.exists() {
         Some(Cache::open(&seq.cache)?)
     } else {
@@ -128,7 +128,7 @@ pub fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask>> {
 }
 
 /// The plan of `seq` as `facade plan` prints it.
-pub fn format_plan(seq: &Sequence, plan: &Plan, format: PlanFormat) -> Result<String> {
+pub(crate) fn format_plan(seq: &Sequence, plan: &Plan, format: PlanFormat) -> Result<String> {
     let status = plan_status(seq, plan)?;
     Ok(match format {
         PlanFormat::Json => json(seq, plan, &status),

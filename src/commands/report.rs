@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// `facade report OUTPUT`: runs the run's report task again from the cached metrics and
 /// copies it to OUTPUT/report/. The new entry replaces the cached one only once it is
 /// whole: if the rebuild fails, the cache keeps the old report.
-pub fn rebuild_report(output: &Path) -> Result<PathBuf> {
+pub(crate) fn rebuild_report(output: &Path) -> Result<PathBuf> {
     let run = RunRecord::read(output)?;
     let key = run.report_key().ok_or_else(|| {
         InputError::new(
@@ -61,7 +61,7 @@ fn delta(x: Option<f64>, y: Option<f64>, p: usize) -> String {
 }
 
 /// `facade report --compare RUN_A RUN_B`: per-shot cost and error deltas.
-pub fn compare_reports(a: &Path, b: &Path) -> Result<String> {
+pub(crate) fn compare_reports(a: &Path, b: &Path) -> Result<String> {
     let (ra, rb) = (read_report(a)?, read_report(b)?);
     let mut s = String::new();
     let _ = writeln!(s, "{} vs {}", a.display(), b.display());

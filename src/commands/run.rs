@@ -12,13 +12,13 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-pub fn cores() -> usize {
+pub(crate) fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 /// `run.json`: what other tools read of a run (schema in docs/orchestrator.md).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct RunRecord {
+pub(crate) struct RunRecord {
     pub sequence: String,
     pub tasks: Counts,
     /// Per task kind, by name.
@@ -31,7 +31,7 @@ pub struct RunRecord {
 }
 
 #[derive(Debug, Serialize, Deserialize, Default, Clone, Copy, PartialEq, Eq)]
-pub struct Counts {
+pub(crate) struct Counts {
     pub planned: usize,
     pub run: usize,
     pub cached: usize,
@@ -52,7 +52,7 @@ impl Counts {
 }
 
 impl RunRecord {
-    pub fn new(seq: &Sequence, plan: &Plan, summary: &RunSummary) -> RunRecord {
+    pub(crate) fn new(seq: &Sequence, plan: &Plan, summary: &RunSummary) -> RunRecord {
         let mut tasks = Counts::default();
         let mut by_kind: BTreeMap<String, Counts> = TaskKind::ALL
             .iter()
@@ -74,12 +74,12 @@ impl RunRecord {
     }
 
     /// The `run.json` of a run's output folder.
-    pub fn read(output: &Path) -> Result<RunRecord> {
+    pub(crate) fn read(output: &Path) -> Result<RunRecord> {
         let path = output.join("run.json");
         read_json(&path, "is this a run's output folder?")
     }
 
-    pub fn write(&self, output: &Path) -> Result<PathBuf> {
+    pub(crate) fn write(&self, output: &Path) -> Result<PathBuf> {
         let path = output.join("run.json");
         let json = serde_json::to_vec_pretty(self).expect("run records serialise");
         crate::atomic::write_bytes_atomically(&path, &json).io(IoOp::Write, &path)?;
@@ -87,7 +87,7 @@ impl RunRecord {
     }
 
     /// The key of the run's report task.
-    pub fn report_key(&self) -> Option<TaskKey> {
+    pub(crate) fn report_key(&self) -> Option<TaskKey> {
         self.records
             .iter()
             .find(|r| r.kind == TaskKind::Report)

@@ -11,12 +11,12 @@ use std::path::Path;
 
 /// A task as the cache describes it, with the sequence it was planned from, loaded as it
 /// was then (same quality) and checked to read the same set.
-pub struct Stored {
+pub(crate) struct Stored {
     pub spec: TaskSpec,
     pub seq: Sequence,
 }
 
-pub fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
+pub(crate) fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
     let spec: TaskSpec = cache.read_spec(key)?;
     let seq = sequence::load_file(
         &spec.sequence,
@@ -37,7 +37,7 @@ pub fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
 }
 
 /// `facade task run KEY --cache DIR`.
-pub fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result<TaskRecord> {
+pub(crate) fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result<TaskRecord> {
     let cache = Cache::open(cache_dir)?;
     let Stored { spec, seq } = stored(&cache, &key)?;
     let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)

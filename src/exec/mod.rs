@@ -2,4 +2,4 @@
 //! Execution only sends events; reporting turns them into progress and records.
 
 pub mod runner;
-pub mod tasks;
+pub(crate) mod tasks;

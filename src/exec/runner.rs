@@ -19,7 +19,7 @@ use std::time::Instant;
 /// Everything `facade task run KEY` needs to run a task alone (written to the cache as
 /// the plan is run; a farm node needs only this and the cache).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct TaskSpec {
+pub(crate) struct TaskSpec {
     pub key: TaskKey,
     pub id: String,
     pub key_input: KeyInput,
@@ -117,7 +117,7 @@ impl Reporter for Silent {
 
 /// How a finished task's entry goes into the cache.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Commit {
+pub(crate) enum Commit {
     /// A new entry; if one appeared meanwhile (an earlier attempt, a farm node), it stays.
     New,
     /// The new entry replaces the one there, in one step (`facade report` rebuilding).
@@ -133,7 +133,7 @@ pub enum UpstreamError {
     Corrupt(TaskKey, String),
 }
 
-pub struct RunOptions {
+pub(crate) struct RunOptions {
     pub workers: usize,
     pub retries: u32,
     /// Threads inside each task (render pools): workers x threads stays near the cores.
@@ -158,19 +158,19 @@ extern "C" fn on_sigint(_: libc::c_int) {
 
 /// Ctrl-C stops a run cleanly: no new task starts, the running ones finish and are
 /// stored, the rest are recorded as skipped.
-pub fn stop_on_ctrl_c() {
+pub(crate) fn stop_on_ctrl_c() {
     INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
     // SAFETY: installing a handler that only stores to an atomic.
     unsafe { libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t) };
 }
 
-pub fn interrupted() -> bool {
+pub(crate) fn interrupted() -> bool {
     INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
 }
 
 /// The key early cutoff matches on: what the task reads, with upstream *outputs* in place
 /// of upstream keys, so a task whose upstream reran to identical bytes is not rerun.
-pub fn content_key(input: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash {
+pub(crate) fn content_key(input: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash {
     let mut outs: Vec<ContentHash> = upstream.iter().map(|m| m.outputs_digest()).collect();
     outs.sort();
     ContentHash(hash_json(&(
@@ -183,7 +183,7 @@ pub fn content_key(input: &KeyInput, upstream: &[&EntryManifest]) -> ContentHash
 }
 
 /// Runs one task into the cache: the code path of both the scheduler and `task run`.
-pub fn run_one(
+pub(crate) fn run_one(
     seq: &Sequence,
     cache: &Cache,
     spec: &TaskSpec,
@@ -247,7 +247,7 @@ pub fn run_one(
 
 /// A task's upstream entries as a task run alone finds them in the cache: the direct
 /// ones (with their kinds and parameters) and every transitive one, each verified.
-pub fn inputs_from_cache(
+pub(crate) fn inputs_from_cache(
     cache: &Cache,
     spec: &TaskSpec,
 ) -> std::result::Result<(Vec<Upstream>, Vec<EntryManifest>), UpstreamError> {
@@ -289,7 +289,7 @@ fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
     out
 }
 
-pub fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
+pub(crate) fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
     let t = &plan.tasks[i];
     TaskSpec {
         key: t.key,
@@ -362,7 +362,7 @@ struct JobResult {
     result: Option<Result<EntryManifest, TaskError>>,
 }
 
-pub fn run_plan(
+pub(crate) fn run_plan(
     seq: &Sequence,
     plan: &Plan,
     cache: &Cache,

@@ -35,7 +35,7 @@ pub struct Baked {
 }
 
 /// Default sky distance as a multiple of the farthest finite captured depth.
-pub const SKY_FACTOR: f64 = 10.0;
+pub(crate) const SKY_FACTOR: f64 = 10.0;
 
 /// Nearest and farthest finite corner depth over the faces.
 pub fn depth_range(captures: &[FaceCapture]) -> Option<[f64; 2]> {

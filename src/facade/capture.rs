@@ -14,7 +14,7 @@ use glam::{DVec3, Vec3A};
 type Result<T, E = FacadeError> = std::result::Result<T, E>;
 
 /// The pixel rectangle of tile (tx, ty): the face split as evenly as possible.
-pub fn tile_rect(s: &CaptureSettings, tx: u32, ty: u32) -> Rect {
+pub(crate) fn tile_rect(s: &CaptureSettings, tx: u32, ty: u32) -> Rect {
     let edge = |k: u32| (k as u64 * s.resolution as u64 / s.tiles as u64) as u32;
     Rect {
         x: edge(tx),
@@ -26,7 +26,7 @@ pub fn tile_rect(s: &CaptureSettings, tx: u32, ty: u32) -> Rect {
 
 /// The renderer camera of `face` at `at`: 90 degrees, square, `resolution` pixels a side,
 /// oriented as the cube map's table says (`cubemap`).
-pub fn camera(face: Face, at: DVec3, resolution: u32, near: f64, far: f64) -> Camera {
+pub(crate) fn camera(face: Face, at: DVec3, resolution: u32, near: f64, far: f64) -> Camera {
     let (forward, up, right) = face.frame();
     Camera {
         name: format!("facade-{}", face.name()),
@@ -44,7 +44,7 @@ pub fn camera(face: Face, at: DVec3, resolution: u32, near: f64, far: f64) -> Ca
 }
 
 /// One captured tile of one face.
-pub struct FaceTile {
+pub(crate) struct FaceTile {
     pub face: Face,
     pub rect: Rect,
     pub rgba: Vec<[f32; 4]>,
@@ -78,7 +78,7 @@ impl<'s> Rig<'s> {
     }
 
     /// Renders tile (tx, ty) of `face`: the tile, and what rendering it did and cost.
-    pub fn capture_tile(
+    pub(crate) fn capture_tile(
         &mut self,
         face: Face,
         tx: u32,
@@ -159,7 +159,7 @@ impl<'s> Rig<'s> {
 
 /// Puts tiles together into a face. Every pixel must be covered exactly once; corners
 /// shared by neighbouring tiles are identical and taken from either.
-pub fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceCapture> {
+pub(crate) fn assemble(face: Face, resolution: u32, tiles: &[FaceTile]) -> Result<FaceCapture> {
     let r = resolution as usize;
     let mut rgba = vec![[0f32; 4]; r * r];
     let mut z = vec![0f32; r * r];

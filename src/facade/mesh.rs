@@ -29,8 +29,8 @@ use crate::cubemap::corner_cube_point;
 use crate::settings::{Discontinuity, MeshMode, MeshSettings, check_sky_distance};
 use glam::DVec3;
 
-pub const GRAZING_DEGREES: f64 = 85.0;
-pub const MIN_DEPTH_FRACTION: f64 = 1e-9;
+pub(crate) const GRAZING_DEGREES: f64 = 85.0;
+pub(crate) const MIN_DEPTH_FRACTION: f64 = 1e-9;
 
 /// The depth a vertex at corner (i, j) is displaced to.
 #[inline]
@@ -241,7 +241,7 @@ pub struct MeshError {
 }
 
 /// The manifest's line for one face: its mesh, what meshing found, how well it fits.
-pub fn face_summary(mesh: &FaceMesh, stats: MeshStats, error: MeshError) -> FaceSummary {
+pub(crate) fn face_summary(mesh: &FaceMesh, stats: MeshStats, error: MeshError) -> FaceSummary {
     FaceSummary {
         face: mesh.face,
         vertices: mesh.positions.len(),

@@ -41,7 +41,7 @@ pub enum FacadeError {
 }
 
 impl FacadeError {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             FacadeError::Setting(_) => Culprit::Input,
             FacadeError::Render(e) => e.culprit(),

@@ -10,7 +10,7 @@
 //! and its upstream tasks' keys, sorted. A capture tile reads the set and its capture
 //! settings, so no shot can change its key; a shot's render reads that shot only.
 
-pub mod reuse;
+pub(crate) mod reuse;
 
 use crate::cubemap::Face;
 use crate::hash::{ContentHash, TaskKey, hash_json};
@@ -33,7 +33,7 @@ pub enum TaskKind {
 }
 
 impl TaskKind {
-    pub const ALL: [TaskKind; 7] = [
+    pub(crate) const ALL: [TaskKind; 7] = [
         TaskKind::CaptureTile,
         TaskKind::AssembleFace,
         TaskKind::MeshFace,
@@ -43,7 +43,7 @@ impl TaskKind {
         TaskKind::Report,
     ];
 
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             TaskKind::CaptureTile => "capture_tile",
             TaskKind::AssembleFace => "assemble_face",
@@ -57,7 +57,7 @@ impl TaskKind {
 
     /// Bump when the kind's code changes what it produces: every key of that kind (and
     /// downstream) changes with it.
-    pub fn version(self) -> u32 {
+    pub(crate) fn version(self) -> u32 {
         1
     }
 }
@@ -74,13 +74,13 @@ pub struct KeyInput {
 }
 
 impl KeyInput {
-    pub fn key(&self) -> TaskKey {
+    pub(crate) fn key(&self) -> TaskKey {
         TaskKey(hash_json(self))
     }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct CaptureTileParams {
+pub(crate) struct CaptureTileParams {
     pub capture: CaptureSettings,
     pub face: Face,
     pub tx: u32,
@@ -88,25 +88,25 @@ pub struct CaptureTileParams {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct FaceParams {
+pub(crate) struct FaceParams {
     pub face: Face,
     pub resolution: u32,
     pub tiles: u32,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct MeshParams {
+pub(crate) struct MeshParams {
     pub face: Face,
     pub mesh: MeshSettings,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct AssetParams {
+pub(crate) struct AssetParams {
     pub settings: FacadeSettings,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct CameraParams {
+pub(crate) struct CameraParams {
     pub position: [f64; 3],
     pub look_at: [f64; 3],
     pub up: [f64; 3],
@@ -117,7 +117,7 @@ pub struct CameraParams {
 
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
-pub enum Variant {
+pub(crate) enum Variant {
     /// The full set plus the foreground: the reference.
     Full,
     /// The Facade (upstream) plus the foreground.
@@ -125,7 +125,7 @@ pub enum Variant {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct RenderParams {
+pub(crate) struct RenderParams {
     pub variant: Variant,
     pub mode: FacadeMode,
     pub camera: CameraParams,
@@ -134,7 +134,7 @@ pub struct RenderParams {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct MetricsParams {
+pub(crate) struct MetricsParams {
     pub frames: u64,
     pub validated: Vec<i64>,
     pub error_budget: f64,
@@ -144,7 +144,7 @@ pub struct MetricsParams {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ReportParams {
+pub(crate) struct ReportParams {
     pub sequence: String,
     pub price_per_core_hour: Option<f64>,
     /// Shot names and their Facades, in the order of the upstream metrics tasks.
@@ -153,7 +153,7 @@ pub struct ReportParams {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ReportShot {
+pub(crate) struct ReportShot {
     pub name: String,
     pub facade: Option<String>,
 }

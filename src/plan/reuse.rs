@@ -20,7 +20,7 @@ use crate::sequence::{FacadeChoice, FacadeDef, Sequence, Shot};
 use glam::DVec3;
 
 /// Nearest distance from `p` to the set's triangles (infinite for an empty set).
-pub fn nearest_surface(seq: &Sequence, p: DVec3) -> f64 {
+pub(crate) fn nearest_surface(seq: &Sequence, p: DVec3) -> f64 {
     let mut best = f64::INFINITY;
     for m in &seq.set.meshes {
         for t in &m.triangles {
@@ -95,7 +95,7 @@ fn radius(seq: &Sequence, shot: &Shot, d: f64) -> f64 {
     seq.run.parallax_pixels * d * fov / shot.validate.width.max(1) as f64
 }
 
-pub fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
+pub(crate) fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
     let mut out: Vec<(FacadeDef, FacadeUse)> = Vec::new();
     for f in &seq.facades {
         let shots: Vec<String> = seq
@@ -180,7 +180,7 @@ pub fn assign(seq: &Sequence) -> Vec<(FacadeDef, FacadeUse)> {
 /// diagonals) first meet the back side of a surface. (Most, not all: sets overlap, like
 /// a box sunk a centimetre into the floor.) A Facade captured there would see mostly
 /// the inside of that object.
-pub fn inside_closed_object(seq: &Sequence, p: DVec3) -> bool {
+pub(crate) fn inside_closed_object(seq: &Sequence, p: DVec3) -> bool {
     let mut dirs = vec![
         DVec3::X,
         DVec3::NEG_X,
@@ -223,7 +223,7 @@ pub fn inside_closed_object(seq: &Sequence, p: DVec3) -> bool {
 }
 
 /// Warnings about the planned Facades (capture points inside closed objects).
-pub fn warnings(seq: &Sequence, uses: &[FacadeUse]) -> Vec<String> {
+pub(crate) fn warnings(seq: &Sequence, uses: &[FacadeUse]) -> Vec<String> {
     uses.iter()
         .filter(|u| inside_closed_object(seq, DVec3::from_array(u.at)))
         .map(|u| format!("the capture point of Facade `{}` ({:.3}, {:.3}, {:.3}) is inside a closed object of the set: the Facade would see only that object's inside", u.facade, u.at[0], u.at[1], u.at[2]))

@@ -4,7 +4,7 @@
 use crate::scene::{Camera, FovAxis};
 use glam::Vec3A;
 
-pub struct CameraRays {
+pub(crate) struct CameraRays {
     left: Vec3A,
     up: Vec3A,
     forward: Vec3A,
@@ -20,7 +20,7 @@ pub struct CameraRays {
 
 impl CameraRays {
     /// `scale` is the geometry's local units per world unit (see `Geometry::scale`).
-    pub fn new(c: &Camera, scale: f64) -> Self {
+    pub(crate) fn new(c: &Camera, scale: f64) -> Self {
         let (w, h) = (c.width as f64, c.height as f64);
         let t = (c.fov_degrees.to_radians() / 2.0).tan();
         let along_x = match c.fov_axis {
@@ -51,7 +51,7 @@ impl CameraRays {
     /// the top): its unit direction and the [tmin, tmax] that clip it to [near, far]
     /// along the view axis.
     #[inline]
-    pub fn ray(&self, x: f32, y: f32) -> (Vec3A, f32, f32) {
+    pub(crate) fn ray(&self, x: f32, y: f32) -> (Vec3A, f32, f32) {
         let sx = (x * self.two_over_width - 1.0) * self.tan_x;
         let sy = (1.0 - y * self.two_over_height) * self.tan_y;
         let v = self.forward - self.left * sx + self.up * sy;
@@ -65,7 +65,7 @@ impl CameraRays {
 
     /// World distance along the view axis of a point at local `t` along unit direction `d`.
     #[inline]
-    pub fn depth(&self, d: Vec3A, t: f32) -> f32 {
+    pub(crate) fn depth(&self, d: Vec3A, t: f32) -> f32 {
         t * d.dot(self.forward) * self.world_per_local
     }
 }

@@ -3,7 +3,7 @@
 
 /// A discrete distribution over `n` bins with a continuous extension on [0, 1).
 #[derive(Debug, Clone)]
-pub struct Distribution1D {
+pub(crate) struct Distribution1D {
     /// Number of bins.
     n: usize,
     /// Normalised cumulative sums, `cdf[0] = 0`, `cdf[n] = 1`.
@@ -16,7 +16,7 @@ impl Distribution1D {
     /// uniform (callers that need "no light at all" check `total()` themselves). They are
     /// f64 so that powers of extreme emitters (radiance near f32::MAX times area) neither
     /// overflow nor lose the small ones beside them.
-    pub fn new(weights: Vec<f64>) -> Self {
+    pub(crate) fn new(weights: Vec<f64>) -> Self {
         let n = weights.len();
         assert!(n > 0, "a distribution needs at least one bin");
         let mut cdf = Vec::with_capacity(n + 1);
@@ -41,15 +41,15 @@ impl Distribution1D {
         Distribution1D { n, cdf, total }
     }
 
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.n
     }
 
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.n == 0
     }
 
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.total
     }
 
@@ -63,14 +63,14 @@ impl Distribution1D {
 
     /// Probability of choosing bin `i`.
     #[inline]
-    pub fn pmf(&self, i: usize) -> f32 {
+    pub(crate) fn pmf(&self, i: usize) -> f32 {
         (self.cdf[i + 1] - self.cdf[i]) as f32
     }
 
     /// A bin chosen in proportion to its weight, its probability, and `u` remapped to
     /// [0, 1) inside the bin (so it can be reused).
     #[inline]
-    pub fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
+    pub(crate) fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
         let u = u as f64;
         let i = self.find(u);
         let (lo, hi) = (self.cdf[i], self.cdf[i + 1]);
@@ -84,7 +84,7 @@ impl Distribution1D {
 
     /// A point in [0, 1) with density proportional to the weights, its density, and bin.
     #[inline]
-    pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
+    pub(crate) fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
         let (i, pmf, du) = self.sample_discrete(u);
         let n = self.n as f32;
         let x = ((i as f32 + du) / n).min(1.0 - f32::EPSILON);
@@ -93,7 +93,7 @@ impl Distribution1D {
 
     /// Density at a point of [0, 1) (the continuous extension).
     #[inline]
-    pub fn pdf_continuous(&self, x: f32) -> f32 {
+    pub(crate) fn pdf_continuous(&self, x: f32) -> f32 {
         let n = self.n;
         let i = ((x * n as f32) as usize).min(n - 1);
         self.pmf(i) * n as f32
@@ -103,13 +103,13 @@ impl Distribution1D {
 /// A piecewise-constant density on [0,1)^2 over a `width` x `height` grid: a marginal
 /// over rows, then a conditional per row.
 #[derive(Debug, Clone)]
-pub struct Distribution2D {
+pub(crate) struct Distribution2D {
     rows: Vec<Distribution1D>,
     marginal: Distribution1D,
 }
 
 impl Distribution2D {
-    pub fn new(weights: &[f64], width: usize, height: usize) -> Self {
+    pub(crate) fn new(weights: &[f64], width: usize, height: usize) -> Self {
         assert_eq!(weights.len(), width * height);
         let rows: Vec<Distribution1D> = weights
             .chunks_exact(width)
@@ -119,18 +119,18 @@ impl Distribution2D {
         Distribution2D { rows, marginal }
     }
 
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.marginal.total()
     }
 
     /// (u, v) in [0,1)^2 and the density there.
-    pub fn sample(&self, u0: f32, u1: f32) -> ([f32; 2], f32) {
+    pub(crate) fn sample(&self, u0: f32, u1: f32) -> ([f32; 2], f32) {
         let (v, pdf_v, row) = self.marginal.sample_continuous(u1);
         let (u, pdf_u, _) = self.rows[row].sample_continuous(u0);
         ([u, v], pdf_u * pdf_v)
     }
 
-    pub fn pdf(&self, u: f32, v: f32) -> f32 {
+    pub(crate) fn pdf(&self, u: f32, v: f32) -> f32 {
         let h = self.rows.len();
         let row = ((v * h as f32) as usize).min(h - 1);
         self.marginal.pdf_continuous(v) * self.rows[row].pdf_continuous(u)

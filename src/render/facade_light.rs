@@ -33,7 +33,7 @@ pub struct FacadeLight {
 }
 
 /// A point on the Facade chosen by [`FacadeLight::sample`].
-pub struct FacadePoint {
+pub(crate) struct FacadePoint {
     pub prim: u32,
     pub p: Vec3A,
     pub radiance: Vec3A,
@@ -42,7 +42,7 @@ pub struct FacadePoint {
 }
 
 impl FacadeLight {
-    pub fn build(asset: &FacadeAsset, g: &Geometry) -> Option<FacadeLight> {
+    pub(crate) fn build(asset: &FacadeAsset, g: &Geometry) -> Option<FacadeLight> {
         if g.triangle_count() == 0 {
             return None;
         }
@@ -125,7 +125,7 @@ impl FacadeLight {
 
     /// Emitted radiance at barycentrics (b1, b2) of triangle `prim`.
     #[inline]
-    pub fn radiance(&self, prim: u32, b1: f32, b2: f32) -> Vec3A {
+    pub(crate) fn radiance(&self, prim: u32, b1: f32, b2: f32) -> Vec3A {
         let [a, b, c] = self.uvs[prim as usize];
         self.lookup(
             self.face[prim as usize],
@@ -158,7 +158,7 @@ impl FacadeLight {
 
     /// A point of the Facade, found through a direction from the capture point.
     #[inline]
-    pub fn sample(&self, g: &Geometry, u0: f32, u1: f32, u2: f32) -> Option<FacadePoint> {
+    pub(crate) fn sample(&self, g: &Geometry, u0: f32, u1: f32, u2: f32) -> Option<FacadePoint> {
         let (face, _, _) = self.faces.sample_discrete(u0);
         let ([x, y], _) = self.texels[face].sample(u1, u2);
         let (f, u, r) = self.frames[face];
@@ -175,7 +175,7 @@ impl FacadeLight {
 
     /// Density per unit area with which `sample` picks point `q` of triangle `prim`.
     #[inline]
-    pub fn area_pdf(&self, g: &Geometry, prim: u32, q: Vec3A) -> f32 {
+    pub(crate) fn area_pdf(&self, g: &Geometry, prim: u32, q: Vec3A) -> f32 {
         let d = q - self.centre;
         let d2 = d.length_squared();
         if d2 <= 0.0 {

@@ -14,7 +14,7 @@ use obvhs::cwbvh::CwBvh;
 use obvhs::triangle::Triangle;
 use std::time::{Duration, Instant};
 
-pub const NO_INDEX: u32 = u32::MAX;
+pub(crate) const NO_INDEX: u32 = u32::MAX;
 
 /// Per-triangle shading data, indexed by triangle (the scene's order, degenerate ones left out).
 #[derive(Debug, Clone, Copy)]
@@ -98,7 +98,7 @@ fn next_float_down(v: f32) -> f32 {
 /// Moves `p` off its surface along the normal, to the side `w` points to, by at least its
 /// error bound, so a ray leaving from there can't hit the surface it starts on.
 #[inline]
-pub fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A {
+pub(crate) fn offset_ray_origin(p: Vec3A, p_error: Vec3A, n: Vec3A, w: Vec3A) -> Vec3A {
     let d = n.abs().dot(p_error);
     let mut offset = n * d;
     if w.dot(n) < 0.0 {
@@ -178,7 +178,7 @@ fn build_params(triangles: usize) -> BvhBuildParams {
 impl Geometry {
     /// The local scale (see [`Geometry::scale`]) for all geometry of `scene`, its Facade
     /// included, seen from `origin`.
-    pub fn scale_for(scene: &Scene, origin: DVec3) -> f64 {
+    pub(crate) fn scale_for(scene: &Scene, origin: DVec3) -> f64 {
         let mut extent = scene
             .meshes
             .iter()
@@ -201,12 +201,12 @@ impl Geometry {
 
     /// Builds the BVH over every mesh of `scene`, re-centred on `origin`. Emissive
     /// triangles are numbered in order: the k-th one has `light == k`.
-    pub fn build(scene: &Scene, origin: DVec3) -> Geometry {
+    pub(crate) fn build(scene: &Scene, origin: DVec3) -> Geometry {
         Self::build_meshes(&scene.meshes, origin, Self::scale_for(scene, origin))
     }
 
     /// The BVH of a Facade's six meshes (mesh index = face index), for the same frame.
-    pub fn build_facade(asset: &crate::asset::FacadeAsset, origin: DVec3, scale: f64) -> Geometry {
+    pub(crate) fn build_facade(asset: &crate::asset::FacadeAsset, origin: DVec3, scale: f64) -> Geometry {
         let meshes: Vec<crate::scene::Mesh> = asset
             .meshes
             .iter()
@@ -225,7 +225,7 @@ impl Geometry {
         Self::build_meshes(&meshes, origin, scale)
     }
 
-    pub fn build_meshes(meshes: &[crate::scene::Mesh], origin: DVec3, scale: f64) -> Geometry {
+    pub(crate) fn build_meshes(meshes: &[crate::scene::Mesh], origin: DVec3, scale: f64) -> Geometry {
         let start = Instant::now();
         let triangle_count: usize = meshes.iter().map(|m| m.triangles.len()).sum();
         let mut tris = Vec::with_capacity(triangle_count);
@@ -321,7 +321,7 @@ impl Geometry {
     /// the offset origin keeps it off the surface, but the Moller-Trumbore test has no
     /// error bound on t, so at grazing angles it could report the triangle itself.
     #[inline]
-    pub fn intersect_from(
+    pub(crate) fn intersect_from(
         &self,
         origin: Vec3A,
         dir: Vec3A,

@@ -21,7 +21,7 @@ use std::f32::consts::FRAC_1_PI;
 /// applies once it reaches this: after the fifth bounce's direction is sampled.
 const RR_DEPTH: u32 = 5;
 
-pub struct SceneView<'a> {
+pub(crate) struct SceneView<'a> {
     pub geometry: &'a Geometry,
     pub facade: Option<&'a Geometry>,
     /// Camera rays see the Facade (`visible` mode).
@@ -32,7 +32,7 @@ pub struct SceneView<'a> {
 }
 
 impl<'a> SceneView<'a> {
-    pub fn new(p: &'a super::Prepared) -> Self {
+    pub(crate) fn new(p: &'a super::Prepared) -> Self {
         let materials: &[Material] = &p.scene.materials;
         SceneView {
             geometry: &p.geometry,
@@ -51,7 +51,7 @@ impl<'a> SceneView<'a> {
 
 /// Rays traced, per kind (each counted once when it is cast).
 #[derive(Debug, Default, Clone, Copy)]
-pub struct RayCounts {
+pub(crate) struct RayCounts {
     pub camera: u64,
     pub extension: u64,
     pub shadow: u64,
@@ -66,7 +66,7 @@ impl std::ops::AddAssign for RayCounts {
 }
 
 /// What one camera sample found.
-pub struct PathSample {
+pub(crate) struct PathSample {
     pub radiance: Vec3A,
     /// The camera ray hit a surface (used for alpha).
     pub hit: bool,
@@ -107,7 +107,7 @@ fn weight_over_pdf(p: f32, q: f32) -> f32 {
     if d.is_finite() { p / d } else { 1.0 / p }
 }
 
-pub fn trace(
+pub(crate) fn trace(
     view: &SceneView,
     rng: &mut Rng,
     dir: Vec3A,

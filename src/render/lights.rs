@@ -59,7 +59,7 @@ pub struct Lights {
 
 /// A sampled light direction as seen from a shading point.
 #[derive(Debug, Clone, Copy)]
-pub struct LightSample {
+pub(crate) struct LightSample {
     pub wi: Vec3A,
     /// Distance to the sampled point; infinite for distant lights.
     pub dist: f32,
@@ -68,13 +68,13 @@ pub struct LightSample {
 }
 
 #[inline]
-pub fn luminance(c: Vec3A) -> f32 {
+pub(crate) fn luminance(c: Vec3A) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 /// An orthonormal basis around unit `n` (Duff et al. 2017).
 #[inline]
-pub fn basis(n: Vec3A) -> (Vec3A, Vec3A) {
+pub(crate) fn basis(n: Vec3A) -> (Vec3A, Vec3A) {
     let sign = 1f32.copysign(n.z);
     let a = -1.0 / (sign + n.z);
     let b = n.x * n.y * a;
@@ -89,7 +89,7 @@ fn triangle_area(v: [Vec3A; 3]) -> f32 {
 }
 
 impl Lights {
-    pub fn build(scene: &Scene, geometry: &Geometry, facade: Option<&Geometry>) -> Lights {
+    pub(crate) fn build(scene: &Scene, geometry: &Geometry, facade: Option<&Geometry>) -> Lights {
         let area = {
             let mut prims = Vec::new();
             let mut emission = Vec::new();
@@ -207,14 +207,14 @@ impl Lights {
         }
     }
 
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.strategies == 0
     }
 
     /// Samples a light as seen from `p` with three uniforms. `facade` is the Facade's
     /// geometry when the scene has one.
     #[inline]
-    pub fn sample(&self, facade: Option<&Geometry>, p: Vec3A, u: [f32; 3]) -> Option<LightSample> {
+    pub(crate) fn sample(&self, facade: Option<&Geometry>, p: Vec3A, u: [f32; 3]) -> Option<LightSample> {
         if self.strategies == 0 {
             return None;
         }
@@ -262,7 +262,7 @@ impl Lights {
     /// Solid-angle pdf with which `sample` would have chosen the point `q` on Facade
     /// triangle `prim`, seen from `p`.
     #[inline]
-    pub fn facade_pdf(&self, g: &Geometry, prim: u32, p: Vec3A, q: Vec3A) -> f32 {
+    pub(crate) fn facade_pdf(&self, g: &Geometry, prim: u32, p: Vec3A, q: Vec3A) -> f32 {
         let Some(f) = &self.facade else { return 0.0 };
         let d = q - p;
         let d2 = d.length_squared();
@@ -361,7 +361,7 @@ impl Lights {
     /// Solid-angle pdf with which `sample` would have chosen the point `q` on area-light
     /// triangle `light` (its index in the light list), seen from `p`.
     #[inline]
-    pub fn area_pdf(&self, light: u32, p: Vec3A, q: Vec3A) -> f32 {
+    pub(crate) fn area_pdf(&self, light: u32, p: Vec3A, q: Vec3A) -> f32 {
         let Some(a) = &self.area else { return 0.0 };
         let k = light as usize;
         let d = q - p;
@@ -376,7 +376,7 @@ impl Lights {
 
     /// Emitted radiance of light `light` (index in the light list).
     #[inline]
-    pub fn area_emission(&self, light: u32) -> Vec3A {
+    pub(crate) fn area_emission(&self, light: u32) -> Vec3A {
         self.area
             .as_ref()
             .map_or(Vec3A::ZERO, |a| a.tris[light as usize].emission)
@@ -384,7 +384,7 @@ impl Lights {
 
     /// Radiance of the environment in direction `d`, and the pdf of sampling it.
     #[inline]
-    pub fn env(&self, d: Vec3A) -> Option<(Vec3A, f32)> {
+    pub(crate) fn env(&self, d: Vec3A) -> Option<(Vec3A, f32)> {
         match self.env.as_ref()? {
             EnvLight::Constant(c) => Some((*c, self.select_pdf / (4.0 * PI))),
             EnvLight::Map(m) => {
@@ -407,7 +407,7 @@ impl Lights {
 
     /// Radiance of the sun in direction `d` (zero outside its disk), and the pdf.
     #[inline]
-    pub fn sun(&self, d: Vec3A) -> Option<(Vec3A, f32)> {
+    pub(crate) fn sun(&self, d: Vec3A) -> Option<(Vec3A, f32)> {
         let s = self.sun.as_ref()?;
         (d.dot(s.dir) >= s.cos_max).then(|| (s.radiance, self.select_pdf * s.pdf()))
     }

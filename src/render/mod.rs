@@ -4,14 +4,14 @@
 //! pixels are independent, and each pixel's samples are summed in order, so any region
 //! of the image renders to the same bits whatever the tiling or the thread count.
 
-pub mod camera;
-pub mod distribution;
-pub mod facade_light;
+pub(crate) mod camera;
+pub(crate) mod distribution;
+pub(crate) mod facade_light;
 pub mod geometry;
-pub mod integrator;
-pub mod lights;
+pub(crate) mod integrator;
+pub(crate) mod lights;
 pub mod sampler;
-pub mod stats;
+pub(crate) mod stats;
 mod traversal;
 
 use crate::error::{Culprit, IoContext, IoError, IoOp};
@@ -45,7 +45,7 @@ pub enum RenderError {
 }
 
 impl RenderError {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             RenderError::NoSuchCamera { .. }
             | RenderError::NoCamera { .. }
@@ -143,7 +143,7 @@ impl<'s> Prepared<'s> {
     }
 
     /// Prepares `scene` for an explicit camera (not necessarily one of the scene's).
-    pub fn at(scene: &'s Scene, camera: crate::scene::Camera) -> Self {
+    pub(crate) fn at(scene: &'s Scene, camera: crate::scene::Camera) -> Self {
         // Re-centre on the camera: its rays start at the origin, where f32 is densest.
         let geometry = Geometry::build(scene, camera.position);
         let facade = scene
@@ -174,7 +174,7 @@ fn texture_bytes(scene: &Scene) -> u64 {
     ((env + facade) * 12) as u64
 }
 
-pub fn check_tile(tile: Rect, width: u32, height: u32) -> Result<(), RenderError> {
+pub(crate) fn check_tile(tile: Rect, width: u32, height: u32) -> Result<(), RenderError> {
     if tile.width == 0
         || tile.height == 0
         || tile.x as u64 + tile.width as u64 > width as u64
@@ -199,7 +199,7 @@ pub fn render(
 
 /// As [`render`], calling `on_rows(k)` as each batch of `k` rows finishes (from worker
 /// threads, in no particular order): for progress bars.
-pub fn render_with_progress(
+pub(crate) fn render_with_progress(
     prepared: &Prepared,
     settings: &RenderSettings,
     on_rows: &(dyn Fn(u64) + Sync),
@@ -370,7 +370,7 @@ fn render_row(
 
 /// Writes R, G, B, A (f32, or half if `half`), Z (always f32) and any AOVs to `path`.
 /// Returns how many values were too large for half floats (written as +inf).
-pub fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64, RenderError> {
+pub(crate) fn write_exr(image: &Image, path: &Path, half: bool) -> Result<u64, RenderError> {
     let mut overflow = 0u64;
     let color = |c: usize, overflow: &mut u64| -> ChannelSamples {
         let v: Vec<f32> = image.rgba.iter().map(|p| p[c]).collect();

@@ -34,7 +34,7 @@ impl Rng {
     }
 
     #[inline]
-    pub fn next_u32(&mut self) -> u32 {
+    pub(crate) fn next_u32(&mut self) -> u32 {
         let old = self.state;
         self.state = old.wrapping_mul(6364136223846793005).wrapping_add(self.inc);
         let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
@@ -55,7 +55,7 @@ impl Rng {
 /// sin^2 + cos^2 = 1 to rounding (callers rely on that to skip normalising), with no
 /// call: libm's sincosf was 3.5% of the Cornell box's render time.
 #[inline]
-pub fn sin_cos_turns(u: f32) -> (f32, f32) {
+pub(crate) fn sin_cos_turns(u: f32) -> (f32, f32) {
     let quarter = (u * 4.0).round();
     let r = (u - quarter * 0.25) * std::f32::consts::TAU;
     let r2 = r * r;

@@ -25,7 +25,7 @@ use obvhs::ray::Ray;
 /// within f32::EPSILON of zero get +-1/EPSILON, so boxes never see inf * 0), in one
 /// vector division instead of three scalar ones.
 #[inline(always)]
-pub fn ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
+pub(crate) fn ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
     let tiny = direction.abs().cmple(Vec3A::splat(f32::EPSILON));
     let inv_direction = Vec3A::select(
         tiny,
@@ -259,7 +259,7 @@ unsafe fn node_hits_avx2(
 /// each), so every coordinate of a block is at a constant offset and one pointer reaches
 /// them all (a stride kept in a register made the 8-wide test spill).
 #[derive(Default)]
-pub struct Triangles {
+pub(crate) struct Triangles {
     blocks: Vec<[[f32; LANES]; 12]>,
 }
 
@@ -267,7 +267,7 @@ const LANES: usize = 8;
 
 impl Triangles {
     /// `by_slot[i]` = the vertices of the triangle in BVH slot i.
-    pub fn new(by_slot: impl ExactSizeIterator<Item = [Vec3A; 3]>) -> Triangles {
+    pub(crate) fn new(by_slot: impl ExactSizeIterator<Item = [Vec3A; 3]>) -> Triangles {
         let len = by_slot.len();
         let mut blocks = vec![[[0f32; LANES]; 12]; len.div_ceil(LANES)];
         for (i, [a, b, c]) in by_slot.enumerate() {
@@ -282,14 +282,14 @@ impl Triangles {
         Triangles { blocks }
     }
 
-    pub fn memory_bytes(&self) -> usize {
+    pub(crate) fn memory_bytes(&self) -> usize {
         self.blocks.len() * std::mem::size_of::<[[f32; LANES]; 12]>()
     }
 }
 
 /// A ray's nearest hit among some triangles.
 #[derive(Debug, Clone, Copy)]
-pub struct TriangleHit {
+pub(crate) struct TriangleHit {
     pub slot: u32,
     pub t: f32,
     /// Barycentric weights of the triangle's second and third vertex.
@@ -482,7 +482,7 @@ fn test_block(
 /// The closest triangle the ray hits in [ray.tmin, ray.tmax], skipping the one in BVH slot
 /// `skip`.
 #[inline]
-pub fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Option<TriangleHit> {
+pub(crate) fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     traverse(bvh, ray, |base, group, tmax| {
         match test_group(tris, ray, tmax, base, group, skip, false) {
@@ -499,7 +499,7 @@ pub fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Optio
 /// Whether any triangle but the one in slot `skip` blocks the ray within
 /// [ray.tmin, ray.tmax]. Stops at the first blocker found.
 #[inline]
-pub fn occluded(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> bool {
+pub(crate) fn occluded(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> bool {
     let mut blocked = false;
     traverse(bvh, ray, |base, group, tmax| {
         if test_group(tris, ray, tmax, base, group, skip, true).is_some() {

@@ -131,7 +131,7 @@ fn legend() -> String {
 }
 
 /// `pictures[i]`: per validated frame of shot i, the (reference, Facade, heatmap) files.
-pub fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
+pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
     let t = &r.totals;
     let mut s = format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{} - facade report</title><style>{CSS}</style></head>\n<body data-images=\"pending\">\n",

@@ -2,20 +2,20 @@
 //! made in memory (the tasks write them).
 
 /// The pictures of a validated frame, in the order the report shows them.
-pub const PICTURES: [&str; 3] = ["reference", "facade", "heatmap"];
+pub(crate) const PICTURES: [&str; 3] = ["reference", "facade", "heatmap"];
 
 /// The file a shot_metrics task writes one of a frame's [`PICTURES`] to.
-pub fn frame_picture(frame: i64, what: &str) -> String {
+pub(crate) fn frame_picture(frame: i64, what: &str) -> String {
     format!("frame_{frame}_{what}.png")
 }
 
 /// The name the report gives a shot's frame picture (in `img/` beside index.html).
-pub fn report_picture(shot: &str, frame: i64, what: &str) -> String {
+pub(crate) fn report_picture(shot: &str, frame: i64, what: &str) -> String {
     format!("{}_{frame}_{what}.png", crate::sequence::slug(shot))
 }
 
 /// An 8-bit RGB image as PNG bytes.
-pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
+pub(crate) fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
     let mut bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut bytes, width, height);
@@ -43,7 +43,7 @@ fn luminance(p: &[f32; 4]) -> f32 {
 
 /// An exposure that maps the 95th-percentile luminance of `image` to 0.8: applied to both
 /// the reference and the Facade render so they compare.
-pub fn exposure(image: &[[f32; 4]]) -> f32 {
+pub(crate) fn exposure(image: &[[f32; 4]]) -> f32 {
     let mut l: Vec<f32> = image
         .iter()
         .map(luminance)
@@ -58,7 +58,7 @@ pub fn exposure(image: &[[f32; 4]]) -> f32 {
 }
 
 /// sRGB 8-bit; unless `background`, uncovered pixels (alpha 0) blend to neutral grey.
-pub fn tonemap(image: &[[f32; 4]], exposure: f32, background: bool) -> Vec<u8> {
+pub(crate) fn tonemap(image: &[[f32; 4]], exposure: f32, background: bool) -> Vec<u8> {
     let mut out = Vec::with_capacity(image.len() * 3);
     for p in image {
         let a = if background { 1.0 } else { p[3] };
@@ -72,7 +72,7 @@ pub fn tonemap(image: &[[f32; 4]], exposure: f32, background: bool) -> Vec<u8> {
 }
 
 /// The colour of t in [0, 1] on a perceptually ordered ramp (dark blue -> yellow).
-pub fn ramp(t: f32) -> [u8; 3] {
+pub(crate) fn ramp(t: f32) -> [u8; 3] {
     const STOPS: [[f32; 3]; 5] = [
         [0.05, 0.03, 0.25],
         [0.25, 0.15, 0.55],
@@ -93,7 +93,7 @@ pub fn ramp(t: f32) -> [u8; 3] {
 
 /// Per-pixel relative squared error (x - y)^2 / (y^2 + 0.01), channel mean, on a log scale
 /// from 10^lo to 10^hi; pixels outside `mask` grey.
-pub fn heatmap(
+pub(crate) fn heatmap(
     x: &[[f32; 4]],
     y: &[[f32; 4]],
     mask: impl Fn(usize) -> bool,

@@ -7,7 +7,7 @@ use crate::scene::FacadeMode;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct FrameMetrics {
+pub(crate) struct FrameMetrics {
     pub frame: i64,
     /// relMSE of the Facade render against the full-set render: bias and noise together.
     pub relmse: f64,
@@ -26,7 +26,7 @@ pub struct FrameMetrics {
 
 impl FrameMetrics {
     /// A frame rendered with the full set only (a shot without a Facade).
-    pub fn unpaired(frame: i64, cpu_full_s: f64) -> FrameMetrics {
+    pub(crate) fn unpaired(frame: i64, cpu_full_s: f64) -> FrameMetrics {
         FrameMetrics {
             frame,
             relmse: 0.0,
@@ -42,7 +42,7 @@ impl FrameMetrics {
     }
 
     /// A frame's Facade render compared with its full-set render, and the noise of both.
-    pub fn compared(
+    pub(crate) fn compared(
         frame: i64,
         c: &Compared,
         noise_relmse: f64,
@@ -65,7 +65,7 @@ impl FrameMetrics {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ShotMetrics {
+pub(crate) struct ShotMetrics {
     pub mode: FacadeMode,
     pub frames: u64,
     pub validated: Vec<FrameMetrics>,
@@ -90,7 +90,7 @@ pub struct ShotMetrics {
     pub memory_facade_bytes: Option<u64>,
 }
 
-pub struct Compared {
+pub(crate) struct Compared {
     pub relmse: f64,
     pub psnr_db: f64,
     pub smape: f64,
@@ -99,7 +99,7 @@ pub struct Compared {
 }
 
 /// Errors of `x` against `y` (RGB), over the pixels `mask` selects.
-pub fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: impl Fn(usize) -> bool) -> Compared {
+pub(crate) fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: impl Fn(usize) -> bool) -> Compared {
     let (mut rel, mut se, mut smape, mut max, mut n, mut peak) =
         (0.0, 0.0, 0.0, 0f64, 0usize, 0f64);
     for i in 0..x.len().min(y.len()) {
@@ -137,15 +137,15 @@ pub fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: impl Fn(usize) -> bool) -> 
 }
 
 /// The heatmaps' scale: log10 of the per-pixel relative squared error.
-pub const HEAT_LO: f32 = -4.0;
-pub const HEAT_HI: f32 = 0.0;
+pub(crate) const HEAT_LO: f32 = -4.0;
+pub(crate) const HEAT_HI: f32 = 0.0;
 
 /// A render's two independent half-sample images, when it has them.
-pub type Halves<'a> = Option<(&'a [[f32; 4]], &'a [[f32; 4]])>;
+pub(crate) type Halves<'a> = Option<(&'a [[f32; 4]], &'a [[f32; 4]])>;
 
 /// Noise of the difference of two renders, each the mean of two independent halves a, b:
 /// Var(mean) ~ (a - b)^2 / 4 per render, relative to the reference as relMSE is.
-pub fn noise_relmse(
+pub(crate) fn noise_relmse(
     facade: Halves,
     full: Halves,
     reference: &[[f32; 4]],
@@ -171,7 +171,7 @@ pub fn noise_relmse(
 }
 
 /// What a shot's metrics are made of besides its frames.
-pub struct ShotCosts {
+pub(crate) struct ShotCosts {
     /// Whether the shot has Facade renders.
     pub has_facade: bool,
     /// CPU seconds of every task that built its Facade, if it has one.
@@ -182,7 +182,7 @@ pub struct ShotCosts {
 
 /// A shot's metrics from its validated frames: measured per-frame costs, projected shot
 /// costs (with its share of the Facade build), the mean error and the budget's verdict.
-pub fn shot_metrics(
+pub(crate) fn shot_metrics(
     p: &MetricsParams,
     validated: Vec<FrameMetrics>,
     costs: ShotCosts,

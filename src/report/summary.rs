@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ReportShotRow {
+pub(crate) struct ReportShotRow {
     pub name: String,
     pub facade: Option<String>,
     #[serde(flatten)]
@@ -17,7 +17,7 @@ pub struct ReportShotRow {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct FacadeRow {
+pub(crate) struct FacadeRow {
     pub name: String,
     pub at: [f64; 3],
     pub auto: bool,
@@ -27,7 +27,7 @@ pub struct FacadeRow {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Totals {
+pub(crate) struct Totals {
     pub projected_cost_full_core_s: f64,
     pub projected_cost_with_facades_core_s: f64,
     pub savings_percent: f64,
@@ -42,7 +42,7 @@ pub struct Totals {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Report {
+pub(crate) struct Report {
     pub sequence: String,
     pub totals: Totals,
     pub facades: Vec<FacadeRow>,
@@ -52,7 +52,7 @@ pub struct Report {
 }
 
 /// The report of a sequence from its shots' metrics, in the order of `p.shots`.
-pub fn build(p: &ReportParams, metrics: Vec<ShotMetrics>) -> Report {
+pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>) -> Report {
     let shots: Vec<ReportShotRow> = p
         .shots
         .iter()
@@ -129,7 +129,7 @@ pub(super) fn shot_figures(m: &ShotMetrics, missing: &str) -> [String; 6] {
     ]
 }
 
-pub fn markdown(r: &Report) -> String {
+pub(crate) fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# {}\n", r.sequence);
     let t = &r.totals;
@@ -213,7 +213,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-pub fn csv(r: &Report) -> String {
+pub(crate) fn csv(r: &Report) -> String {
     let mut s = String::from(
         "shot,facade,mode,frames,cost_per_frame_full_core_s,cost_per_frame_facade_core_s,projected_cost_full_core_s,projected_cost_facade_core_s,savings_percent,bias_relmse,noise_relmse,error_relmse,error_budget,within_budget\n",
     );

@@ -31,7 +31,7 @@ pub fn load_str(text: &str, path: &Path) -> Result<Scene> {
 
 /// Resolves an already parsed scene (or a fragment of one embedded in another file,
 /// such as a shot's foreground): `path` is the file its locations refer to.
-pub fn resolve_file(file: SceneFile, path: &Path) -> Result<Scene> {
+pub(crate) fn resolve_file(file: SceneFile, path: &Path) -> Result<Scene> {
     Resolver {
         path,
         dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),

@@ -6,11 +6,11 @@
 //! kept in f64 here; the renderer re-centres them on its camera before converting to f32
 //! (see `render::geometry`), which is what keeps sets far from the origin precise.
 
-pub mod load;
-pub mod obj;
-pub mod primitives;
-pub mod transform;
-pub mod yaml;
+pub(crate) mod load;
+pub(crate) mod obj;
+pub(crate) mod primitives;
+pub(crate) mod transform;
+pub(crate) mod yaml;
 
 pub use load::{load_file, load_str};
 
@@ -18,7 +18,7 @@ use crate::asset::AssetError;
 use crate::error::{Culprit, FileLoc, InputError, IoError};
 use glam::{DMat3, DVec3, Vec3};
 use std::path::PathBuf;
-pub use yaml::{FacadeMode, FovAxis};
+pub(crate) use yaml::{FacadeMode, FovAxis};
 
 /// Why a scene could not be loaded: always the input's fault (exit code 2).
 #[derive(Debug, thiserror::Error)]
@@ -48,7 +48,7 @@ pub enum LoadError {
 
 impl LoadError {
     /// The input error inside, if any (its excerpt is printed under the message).
-    pub fn input_error(&self) -> Option<&InputError> {
+    pub(crate) fn input_error(&self) -> Option<&InputError> {
         match self {
             LoadError::Input(e) => Some(e),
             _ => None,
@@ -57,7 +57,7 @@ impl LoadError {
 }
 
 impl LoadError {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         Culprit::Input
     }
 }
@@ -98,7 +98,7 @@ impl Scene {
     /// A digest of what the scene describes (geometry, materials, lights, Facade), not of
     /// how its file is written: comments, formatting, key order, names and cameras don't
     /// change it. What a capture of the set reads, and nothing else.
-    pub fn content_hash(&self) -> crate::hash::ContentHash {
+    pub(crate) fn content_hash(&self) -> crate::hash::ContentHash {
         let mut h = crate::hash::Canonical::default();
         h.tag("facade-scene-v1");
         h.u64(self.materials.len() as u64);
@@ -168,7 +168,7 @@ impl Scene {
     }
 
     /// This scene with `other`'s materials and meshes added (a foreground in a set).
-    pub fn with_objects_of(&self, other: &Scene) -> Scene {
+    pub(crate) fn with_objects_of(&self, other: &Scene) -> Scene {
         let mut s = self.clone();
         let offset = s.materials.len() as u32;
         s.materials.extend(other.materials.iter().cloned());
@@ -180,7 +180,7 @@ impl Scene {
         s
     }
 
-    pub fn camera(&self, name: &str) -> Option<&Camera> {
+    pub(crate) fn camera(&self, name: &str) -> Option<&Camera> {
         self.cameras.iter().find(|c| c.name == name)
     }
 

@@ -7,12 +7,12 @@ use std::path::Path;
 
 /// Why an OBJ could not be used. `line` is 1-based where known.
 #[derive(Debug)]
-pub struct ObjError {
+pub(crate) struct ObjError {
     pub line: Option<u64>,
     pub message: String,
 }
 
-pub fn load(path: &Path) -> Result<TriMesh, ObjError> {
+pub(crate) fn load(path: &Path) -> Result<TriMesh, ObjError> {
     let text = std::fs::read_to_string(path).map_err(|e| ObjError {
         line: None,
         message: format!("cannot read OBJ file {}: {e}", path.display()),

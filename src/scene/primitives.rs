@@ -3,13 +3,13 @@
 
 use glam::DVec3;
 
-pub struct TriMesh {
+pub(crate) struct TriMesh {
     pub positions: Vec<DVec3>,
     pub triangles: Vec<[u32; 3]>,
 }
 
 /// The square [-1,1]^2 at z = 0 with normal +Z (Mitsuba's `rectangle`).
-pub fn rectangle() -> TriMesh {
+pub(crate) fn rectangle() -> TriMesh {
     TriMesh {
         positions: vec![
             DVec3::new(-1.0, -1.0, 0.0),
@@ -22,7 +22,7 @@ pub fn rectangle() -> TriMesh {
 }
 
 /// The cube [-1,1]^3 with outward normals (Mitsuba's `cube`): 24 vertices, 12 triangles.
-pub fn cube() -> TriMesh {
+pub(crate) fn cube() -> TriMesh {
     let mut positions = Vec::with_capacity(24);
     let mut triangles = Vec::with_capacity(12);
     // Each face: its normal axis and sign, and two in-plane axes (u, v) with u x v = normal.
@@ -49,7 +49,7 @@ pub fn cube() -> TriMesh {
 
 /// The unit sphere as an icosahedron subdivided `level` times (20 * 4^level triangles),
 /// every vertex on the sphere, normals outwards.
-pub fn sphere(level: u32) -> TriMesh {
+pub(crate) fn sphere(level: u32) -> TriMesh {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut positions: Vec<DVec3> = [
         (-1.0, t, 0.0),

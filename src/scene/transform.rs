@@ -5,7 +5,7 @@ use glam::{DMat3, DMat4, DVec3, DVec4};
 
 /// Builds the matrix of a transform spec. Errors are plain messages; the caller attaches
 /// the location of the `transform:` key.
-pub fn to_matrix(spec: &TransformSpec) -> Result<DMat4, String> {
+pub(crate) fn to_matrix(spec: &TransformSpec) -> Result<DMat4, String> {
     if let Some(m) = &spec.matrix {
         if spec.scale.is_some() || spec.rotate.is_some() || spec.translate.is_some() {
             return Err("`matrix` cannot be combined with `scale`, `rotate` or `translate`".into());
@@ -39,7 +39,7 @@ pub fn to_matrix(spec: &TransformSpec) -> Result<DMat4, String> {
 }
 
 /// A row-major 4x4 (or 3x4) affine matrix, translation in the last column.
-pub fn affine_matrix(spec: &MatrixSpec) -> Result<DMat4, String> {
+pub(crate) fn affine_matrix(spec: &MatrixSpec) -> Result<DMat4, String> {
     let rows = &spec.0;
     if !(rows.len() == 3 || rows.len() == 4) || rows.iter().any(|r| r.len() != 4) {
         let shape: Vec<usize> = rows.iter().map(|r| r.len()).collect();

@@ -12,7 +12,7 @@ use std::fmt;
 
 /// A finite number. NaN and infinities are rejected where they are written.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Num(pub f64);
+pub(crate) struct Num(pub f64);
 
 impl<'de> Deserialize<'de> for Num {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
@@ -28,11 +28,11 @@ impl<'de> Deserialize<'de> for Num {
 }
 
 /// Three finite numbers, `[x, y, z]`.
-pub type Vec3Spec = [Num; 3];
+pub(crate) type Vec3Spec = [Num; 3];
 
 /// A linear Rec.709 RGB triple: finite and non-negative.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rgb(pub [f64; 3]);
+pub(crate) struct Rgb(pub [f64; 3]);
 
 impl<'de> Deserialize<'de> for Rgb {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
@@ -51,7 +51,7 @@ impl<'de> Deserialize<'de> for Rgb {
 /// A mapping whose entries keep the order they were written in (the first camera is the
 /// default one). Duplicate keys are already rejected by the YAML reader.
 #[derive(Debug)]
-pub struct OrderedMap<V>(pub Vec<(Spanned<String>, V)>);
+pub(crate) struct OrderedMap<V>(pub Vec<(Spanned<String>, V)>);
 
 impl<V> Default for OrderedMap<V> {
     fn default() -> Self {
@@ -82,7 +82,7 @@ impl<'de, V: Deserialize<'de>> Deserialize<'de> for OrderedMap<V> {
 /// The whole scene file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SceneFile {
+pub(crate) struct SceneFile {
     #[serde(default)]
     pub materials: OrderedMap<MaterialSpec>,
     #[serde(default)]
@@ -110,7 +110,7 @@ pub enum FacadeMode {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct FacadeSpec {
+pub(crate) struct FacadeSpec {
     /// The asset directory written by `facade bake`, relative to the scene file.
     pub asset: Spanned<String>,
     #[serde(default)]
@@ -120,7 +120,7 @@ pub struct FacadeSpec {
 /// A Lambertian material.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct MaterialSpec {
+pub(crate) struct MaterialSpec {
     /// Albedo (diffuse reflectance), each channel in [0, 1].
     pub diffuse: Spanned<Rgb>,
     /// Reflect on both sides. Default: only the front side reflects, as in Mitsuba.
@@ -130,7 +130,7 @@ pub struct MaterialSpec {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum ShapeKind {
+pub(crate) enum ShapeKind {
     /// The square [-1,1]^2 at z = 0, normal +Z (Mitsuba's `rectangle`).
     Rectangle,
     /// The cube [-1,1]^3, normals outwards (Mitsuba's `cube`).
@@ -143,7 +143,7 @@ pub enum ShapeKind {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ObjectSpec {
+pub(crate) struct ObjectSpec {
     #[serde(default)]
     pub name: Option<String>,
     pub shape: Spanned<ShapeKind>,
@@ -169,7 +169,7 @@ pub struct ObjectSpec {
 /// `scale, then rotate, then translate`, or one 4x4 `matrix`.
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct TransformSpec {
+pub(crate) struct TransformSpec {
     #[serde(default)]
     pub scale: Option<Spanned<ScaleSpec>>,
     #[serde(default)]
@@ -183,7 +183,7 @@ pub struct TransformSpec {
 
 /// A uniform scale (one number) or one per axis (`[x, y, z]`).
 #[derive(Debug, Clone, Copy)]
-pub struct ScaleSpec(pub [f64; 3]);
+pub(crate) struct ScaleSpec(pub [f64; 3]);
 
 impl<'de> Deserialize<'de> for ScaleSpec {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
@@ -217,11 +217,11 @@ impl<'de> Deserialize<'de> for ScaleSpec {
 
 /// One rotation `{axis: [x, y, z], degrees: a}` or a list of them, applied in order.
 #[derive(Debug, Default)]
-pub struct RotateSpec(pub Vec<RotationSpec>);
+pub(crate) struct RotateSpec(pub Vec<RotationSpec>);
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RotationSpec {
+pub(crate) struct RotationSpec {
     pub axis: Vec3Spec,
     pub degrees: Num,
 }
@@ -253,7 +253,7 @@ impl<'de> Deserialize<'de> for RotateSpec {
 /// Rows of a 4x4 (or 3x4) matrix.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(transparent)]
-pub struct MatrixSpec(pub Vec<Vec<Num>>);
+pub(crate) struct MatrixSpec(pub Vec<Vec<Num>>);
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -269,7 +269,7 @@ pub enum FovAxis {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CameraSpec {
+pub(crate) struct CameraSpec {
     #[serde(default)]
     pub position: Option<Spanned<Vec3Spec>>,
     #[serde(default)]
@@ -297,7 +297,7 @@ pub struct CameraSpec {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct EnvironmentSpec {
+pub(crate) struct EnvironmentSpec {
     /// A uniform environment of this radiance.
     #[serde(default)]
     pub constant: Option<Rgb>,
@@ -314,7 +314,7 @@ pub struct EnvironmentSpec {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SunSpec {
+pub(crate) struct SunSpec {
     /// Direction towards the sun (need not be normalised).
     pub direction: Spanned<Vec3Spec>,
     /// Radiance of the sun's disk.

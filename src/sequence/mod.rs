@@ -3,7 +3,7 @@
 //! plain values the planner expands. Loading is the only I/O here.
 
 pub mod load;
-pub mod yaml;
+pub(crate) mod yaml;
 
 pub use load::{Overrides, load_file, load_str};
 
@@ -14,13 +14,13 @@ use crate::settings::{FacadeSettings, SettingError, Spp};
 use glam::DVec3;
 use std::path::PathBuf;
 use std::sync::Arc;
-pub use yaml::RunConfig;
+pub(crate) use yaml::RunConfig;
 
 /// The seed every orchestrated capture renders with (part of its settings, so of its key).
-pub const CAPTURE_SEED: u64 = 0x0fac_ade5;
+pub(crate) const CAPTURE_SEED: u64 = 0x0fac_ade5;
 
 /// config/default.yaml, compiled in.
-pub const DEFAULT_CONFIG: &str = include_str!("../../config/default.yaml");
+pub(crate) const DEFAULT_CONFIG: &str = include_str!("../../config/default.yaml");
 
 /// Why a sequence could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -52,7 +52,7 @@ pub enum LoadError {
 
 impl LoadError {
     /// The input error inside, if any (its excerpt is printed under the message).
-    pub fn input_error(&self) -> Option<&InputError> {
+    pub(crate) fn input_error(&self) -> Option<&InputError> {
         match self {
             LoadError::Input(e) => Some(e),
             LoadError::Scene(e) => e.input_error(),
@@ -62,7 +62,7 @@ impl LoadError {
 }
 
 impl LoadError {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             LoadError::Input(_)
             | LoadError::Read(_)
@@ -123,7 +123,7 @@ pub struct Shot {
 }
 
 impl Shot {
-    pub fn frame_count(&self) -> u64 {
+    pub(crate) fn frame_count(&self) -> u64 {
         (self.last - self.first + 1) as u64
     }
 }
@@ -154,7 +154,7 @@ pub struct CameraKey {
 }
 
 impl CameraPath {
-    pub fn at(&self, frame: i64) -> CameraKey {
+    pub(crate) fn at(&self, frame: i64) -> CameraKey {
         let k = &self.keys;
         if frame <= k[0].frame {
             return CameraKey { frame, ..k[0] };
@@ -179,7 +179,7 @@ impl CameraPath {
 
 /// A name made safe as a file name: letters, digits, `-`, `_` and `.` kept, anything else
 /// (path separators included) replaced by `_`; never `.` or `..`.
-pub fn slug(name: &str) -> String {
+pub(crate) fn slug(name: &str) -> String {
     let s: String = name
         .chars()
         .map(|c| {

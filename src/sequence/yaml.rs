@@ -10,7 +10,7 @@ use std::fmt;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SequenceFile {
+pub(crate) struct SequenceFile {
     /// The sequence's name (used for the output folder's report).
     pub sequence: Spanned<String>,
     /// The set: a scene file, relative to the sequence file.
@@ -35,7 +35,7 @@ pub struct SequenceFile {
 /// An explicit Facade; unset keys come from the quality preset.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct FacadeEntry {
+pub(crate) struct FacadeEntry {
     pub name: Spanned<String>,
     pub at: Spanned<Vec3Spec>,
     #[serde(default)]
@@ -52,7 +52,7 @@ pub struct FacadeEntry {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ShotSpec {
+pub(crate) struct ShotSpec {
     pub name: Spanned<String>,
     /// First and last frame, inclusive.
     pub frames: Spanned<[i64; 2]>,
@@ -72,7 +72,7 @@ pub struct ShotSpec {
 /// A static camera (position, look_at, fov) or keyframes (`keys`) interpolated linearly.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ShotCamera {
+pub(crate) struct ShotCamera {
     #[serde(default)]
     pub position: Option<Vec3Spec>,
     #[serde(default)]
@@ -97,7 +97,7 @@ pub struct CameraKey {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ForegroundSpec {
+pub(crate) struct ForegroundSpec {
     #[serde(default)]
     pub materials: OrderedMap<MaterialSpec>,
     #[serde(default)]
@@ -106,7 +106,7 @@ pub struct ForegroundSpec {
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ValidateSpec {
+pub(crate) struct ValidateSpec {
     #[serde(default)]
     pub frames: Option<Spanned<Vec<FrameSel>>>,
     #[serde(default)]

@@ -15,7 +15,7 @@ mod report;
 mod shot_metrics;
 mod validation_render;
 
-pub use validation_render::{camera_of, render_scene};
+pub(crate) use validation_render::{camera_of, render_scene};
 
 use crate::asset::{AssetError, FaceCapture};
 use crate::cache::{Cache, CacheError, EntryManifest};
@@ -31,13 +31,13 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// One upstream task as seen by a running task.
-pub struct Upstream {
+pub(crate) struct Upstream {
     pub kind: TaskKind,
     pub manifest: EntryManifest,
     pub params: serde_json::Value,
 }
 
-pub struct TaskInput<'a> {
+pub(crate) struct TaskInput<'a> {
     pub seq: &'a Sequence,
     pub kind: TaskKind,
     pub params: &'a serde_json::Value,
@@ -52,7 +52,7 @@ pub struct TaskInput<'a> {
 }
 
 #[derive(Debug, Default, Clone)]
-pub struct Outcome {
+pub(crate) struct Outcome {
     pub rays: u64,
     pub memory_bytes: u64,
     /// CPU seconds of helper threads (render pools), on top of the worker thread's own.
@@ -111,7 +111,7 @@ pub enum TaskError {
 }
 
 impl TaskError {
-    pub fn culprit(&self) -> Culprit {
+    pub(crate) fn culprit(&self) -> Culprit {
         match self {
             TaskError::Asset(e) => e.culprit(),
             TaskError::Render(e) => e.culprit(),
@@ -122,10 +122,10 @@ impl TaskError {
     }
 }
 
-pub type Result<T, E = TaskError> = std::result::Result<T, E>;
+pub(crate) type Result<T, E = TaskError> = std::result::Result<T, E>;
 
 /// Runs one task.
-pub fn execute(t: &TaskInput) -> Result<Outcome> {
+pub(crate) fn execute(t: &TaskInput) -> Result<Outcome> {
     match t.kind {
         TaskKind::CaptureTile => capture_tile::run(t),
         TaskKind::AssembleFace => assemble_face::run(t),

@@ -13,7 +13,7 @@ use glam::DVec3;
 use std::sync::Arc;
 
 /// The camera of a validation render.
-pub fn camera_of(p: &RenderParams) -> Camera {
+pub(crate) fn camera_of(p: &RenderParams) -> Camera {
     let c = &p.camera;
     let (pos, look, up) = (
         DVec3::from_array(c.position),
@@ -38,7 +38,7 @@ pub fn camera_of(p: &RenderParams) -> Camera {
 }
 
 /// The scene a validation render draws: the set or the Facade, plus the foreground.
-pub fn render_scene(t: &TaskInput, p: &RenderParams, foreground: &Scene) -> Result<Scene> {
+pub(crate) fn render_scene(t: &TaskInput, p: &RenderParams, foreground: &Scene) -> Result<Scene> {
     Ok(match p.variant {
         Variant::Full => t.seq.set.with_objects_of(foreground),
         Variant::Facade => {
