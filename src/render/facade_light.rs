@@ -10,6 +10,11 @@
 //! rubber sheets aside) and the pdf of a point is the pdf of its direction. Sampling by
 //! triangle power instead would miss a small bright light (the Cornell box's) inside a
 //! large flat triangle and turn it into fireflies.
+//!
+//! As a [`super::lights::Light`] it is a surface light like the emissive triangles (`l`,
+//! `pdf_li`, `sample_li` below, triangles named by the Facade geometry's index), with one
+//! quirk the integrator keeps: its mesh is intersected separately, never occludes, and
+//! camera rays see it only in `visible` mode.
 
 use super::distribution::{Distribution1D, Distribution2D};
 use super::geometry::Geometry;
@@ -171,6 +176,49 @@ impl FacadeLight {
             radiance: self.radiance(hit.prim, hit.b1, hit.b2),
             area_pdf,
         })
+    }
+
+    /// SampleLi from `p`: a point found through [`Self::sample`], as a direction, with
+    /// its solid-angle pdf times `pmf` (the probability of choosing the Facade).
+    #[inline]
+    pub fn sample_li(
+        &self,
+        g: &Geometry,
+        pmf: f32,
+        p: Vec3A,
+        u: [f32; 3],
+    ) -> Option<super::lights::LightLiSample> {
+        let q = self.sample(g, u[0], u[1], u[2])?;
+        let d = q.p - p;
+        let d2 = d.length_squared();
+        if d2 <= 0.0 || !d2.is_finite() {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let wi = d / dist;
+        let cos_light = -wi.dot(g.info[q.prim as usize].normal);
+        if cos_light <= 0.0 {
+            return None;
+        }
+        Some(super::lights::LightLiSample {
+            wi,
+            dist,
+            li: q.radiance,
+            pdf: pmf * q.area_pdf * d2 / cos_light,
+        })
+    }
+
+    /// PDF_Li: the solid-angle density, times `pmf`, with which `sample_li` from `p`
+    /// chooses point `q` of triangle `prim`.
+    #[inline]
+    pub fn pdf_li(&self, g: &Geometry, pmf: f32, p: Vec3A, prim: u32, q: Vec3A) -> f32 {
+        let d = q - p;
+        let d2 = d.length_squared();
+        let cos_light = -(d / d2.sqrt()).dot(g.info[prim as usize].normal);
+        if cos_light <= 0.0 {
+            return 0.0;
+        }
+        pmf * self.area_pdf(g, prim, q) * d2 / cos_light
     }
 
     /// Density per unit area with which `sample` picks point `q` of triangle `prim`.

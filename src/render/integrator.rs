@@ -8,9 +8,15 @@
 //!
 //! `max_depth` has Mitsuba's meaning: the number of path segments, so 1 shows only emitters
 //! seen directly, 2 adds direct lighting, and -1 is unbounded.
+//!
+//! Lights are met through one interface ([`super::lights`]): an escaped ray asks every
+//! infinite light for `le`, a ray that hits a surface light from its front (an emissive
+//! triangle, the Facade) asks that light for `l` and, to weigh it against light sampling,
+//! `pdf_li`; next-event estimation asks `Lights::sample_li`. The loop never branches on
+//! a light's kind.
 
 use super::geometry::{Geometry, NO_INDEX, offset_ray_origin};
-use super::lights::{Lights, basis};
+use super::lights::{Light, LightContext, LightPoint, Lights, basis};
 use super::sampler::{Rng, sin_cos_turns};
 use crate::scene::Material;
 use glam::Vec3A;
@@ -26,6 +32,11 @@ pub struct SceneView<'a> {
     pub facade: Option<&'a Geometry>,
     /// Camera rays see the Facade (`visible` mode).
     pub facade_visible: bool,
+    /// The light the Facade's mesh is (`lights.facade()`), looked up once: every camera
+    /// ray of a `visible` Facade asks for it (7 instructions a hit less). The area light
+    /// is looked up where a ray hits one instead: held here, its test joined the test of
+    /// every bounce (+7 instructions a bounce on the Cornell box).
+    pub facade_light: Option<&'a Light>,
     pub lights: &'a Lights,
     pub albedo: Vec<Vec3A>,
     pub two_sided: Vec<bool>,
@@ -42,6 +53,7 @@ impl<'a> SceneView<'a> {
                 .facade
                 .as_ref()
                 .is_some_and(|f| f.mode == crate::scene::FacadeMode::Visible),
+            facade_light: p.lights.facade(),
             lights: &p.lights,
             albedo: materials.iter().map(|m| Vec3A::from(m.albedo)).collect(),
             two_sided: materials.iter().map(|m| m.two_sided).collect(),
@@ -107,6 +119,27 @@ fn weight_over_pdf(p: f32, q: f32) -> f32 {
     if d.is_finite() { p / d } else { 1.0 / p }
 }
 
+/// A surface light's radiance at `at`, which a ray from `prev_p` reached from its front,
+/// and the MIS weight against the light sample that could have found it (1 for camera
+/// rays, whose `bsdf_pdf` is infinite: light sampling can't produce them).
+#[inline(always)]
+fn surface_emission(
+    light: &Light,
+    at: &LightPoint,
+    facade: Option<&Geometry>,
+    prev_p: Vec3A,
+    bsdf_pdf: f32,
+) -> (Vec3A, f32) {
+    let le = light.l(at);
+    let w = if bsdf_pdf.is_infinite() {
+        1.0
+    } else {
+        let ctx = LightContext { p: prev_p, facade };
+        power_heuristic(bsdf_pdf, light.pdf_li(ctx, at))
+    };
+    (le, w)
+}
+
 pub fn trace(
     view: &SceneView,
     rng: &mut Rng,
@@ -148,38 +181,42 @@ pub fn trace(
                 }
                 let n = fg.info[fh.prim as usize].normal;
                 if dir.dot(n) < 0.0
-                    && let Some(f) = &lights.facade
+                    && let Some(light) = view.facade_light
                 {
-                    let le = f.radiance(fh.prim, fh.b1, fh.b2);
-                    let w = if bsdf_pdf.is_infinite() {
-                        1.0
-                    } else {
-                        power_heuristic(bsdf_pdf, lights.facade_pdf(fg, fh.prim, prev_p, fh.p))
+                    let at = LightPoint {
+                        tri: fh.prim,
+                        p: fh.p,
+                        b1: fh.b1,
+                        b2: fh.b2,
                     };
+                    let (le, w) = surface_emission(light, &at, view.facade, prev_p, bsdf_pdf);
                     radiance += beta * le * w;
                 }
                 break;
             }
         }
         let Some(hit) = found else {
-            if let Some((le, pdf)) = lights.env(dir) {
-                radiance += beta * le * power_heuristic(bsdf_pdf, pdf);
-            }
-            if let Some((le, pdf)) = lights.sun(dir) {
-                radiance += beta * le * power_heuristic(bsdf_pdf, pdf);
+            for light in lights.infinite() {
+                if let Some((le, pdf)) = light.le(dir) {
+                    radiance += beta * le * power_heuristic(bsdf_pdf, pdf);
+                }
             }
             break;
         };
         let info = g.info[hit.prim as usize];
         let n = info.normal;
         let front = dir.dot(n) < 0.0;
-        if front && info.light != NO_INDEX {
-            let le = lights.area_emission(info.light);
-            let w = if bsdf_pdf.is_infinite() {
-                1.0
-            } else {
-                power_heuristic(bsdf_pdf, lights.area_pdf(info.light, prev_p, hit.p))
+        if front
+            && info.light != NO_INDEX
+            && let Some(light) = lights.area()
+        {
+            let at = LightPoint {
+                tri: info.light,
+                p: hit.p,
+                b1: hit.b1,
+                b2: hit.b2,
             };
+            let (le, w) = surface_emission(light, &at, view.facade, prev_p, bsdf_pdf);
             radiance += beta * le * w;
         }
         let reflects =
@@ -205,7 +242,11 @@ pub fn trace(
 
         // Next-event estimation.
         let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-        if let Some(ls) = lights.sample(view.facade, hit.p, u) {
+        let ctx = LightContext {
+            p: hit.p,
+            facade: view.facade,
+        };
+        if let Some(ls) = lights.sample_li(ctx, u) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
                 let t_max = if ls.dist.is_finite() {

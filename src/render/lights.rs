@@ -1,15 +1,105 @@
-//! Light sources for next-event estimation: emissive triangles (chosen in proportion to
-//! their power), the environment (constant, or a lat-long map importance-sampled by
-//! luminance) and the sun (a cone of directions). Each strategy is picked with equal
-//! probability; every pdf here is per unit solid angle and includes that choice.
+//! The scene's lights, behind one interface in the manner of pbrt-v4's `Light`: emissive
+//! triangles (chosen in proportion to their power), the environment (constant, or a
+//! lat-long map importance-sampled by luminance), the sun (a cone of directions) and the
+//! Facade ([`super::facade_light`]).
+//!
+//! The integrator meets a light in three ways, served by the same four operations on
+//! every kind (a kind answers zero or `None` where a question does not apply to it), so
+//! `trace` never asks which kind it has:
+//!
+//! - A ray escaped: every infinite light (`Lights::infinite`) gives [`Light::le`], its
+//!   radiance along the ray and the pdf of the direction together (pbrt's `Le` and
+//!   `PDF_Li`, in one call because the map's pdf needs the (u, v) its lookup computes).
+//! - A ray hit a surface light (an emissive triangle, the Facade's mesh) from its front:
+//!   [`Light::l`] gives the radiance at the [`LightPoint`] and [`Light::pdf_li`] the density
+//!   with which sampling from the previous vertex would have found it. Two calls, not one,
+//!   because camera rays need no pdf and it costs a square root and a division. Lights are
+//!   one-sided, and the integrator, which tests the side anyway to shade, asks only from
+//!   the front.
+//! - Next-event estimation: [`Lights::sample_li`] picks a light with equal probability
+//!   and asks it for [`Light::sample_li`] with the rest of the uniforms.
+//!
+//! The kinds are an enum matched in each operation: static dispatch, no vtable in the
+//! path loop, and the hot operations inline into it. On the Cornell box this costs no
+//! more than the per-kind calls it replaced (callgrind, 4 spp: 3.052e9 instructions
+//! against 3.063e9). A surface light made of triangles names a point by its index within
+//! the light (`GeomInfo::light` for area lights, the Facade geometry's own triangle
+//! index), so one [`LightPoint`] serves both.
+//!
+//! Every pdf is per unit solid angle and includes the probability of choosing the light.
+//! pbrt-v4 keeps that probability in its light sampler and multiplies it in afterwards;
+//! here each light holds it (`pmf`) and multiplies it in first, `pmf * density * d2 /
+//! cos`, because that is the order of the arithmetic the renders were made with and their
+//! bits depend on it (a pmf of 1/3 does not commute through the rounding).
+//!
+//! The Facade's mesh belongs to `Prepared` beside the lights (its BVH is also the one the
+//! integrator intersects), so operations take it through [`LightContext`] rather than the
+//! light owning a copy.
 
 use super::distribution::{Distribution1D, Distribution2D};
+use super::facade_light::FacadeLight;
 use super::geometry::{Geometry, NO_INDEX};
 use super::sampler::sin_cos_turns;
 use crate::scene::{Environment, Scene};
 use glam::{Mat3A, Vec3, Vec3A};
 use std::f32::consts::PI;
 
+/// The scene's lights, in the order the light sampler numbers them: area, environment,
+/// sun, Facade.
+pub struct Lights {
+    lights: Vec<Light>,
+    /// Where the infinite lights (environment, sun) are in `lights`.
+    infinite: std::ops::Range<usize>,
+}
+
+/// One light: what it is, and the probability with which [`Lights::sample_li`] picks it.
+pub struct Light {
+    pmf: f32,
+    kind: LightKind,
+}
+
+// A handful of lights, built once: boxing the Facade would add a pointer chase to each of
+// its queries and save nothing that matters. An explicit tag (`repr(u8)`): with a niche
+// in the Facade's fields instead, each dispatch decoded it first (+5 instructions).
+#[allow(clippy::large_enum_variant)]
+#[repr(u8)]
+enum LightKind {
+    Area(AreaLights),
+    ConstantEnvironment(Vec3A),
+    EnvironmentMap(EnvMapLight),
+    Sun(SunLight),
+    Facade(FacadeLight),
+}
+
+/// Where a light is sampled or evaluated from (pbrt-v4's `LightSampleContext`), with the
+/// scene data a light reads besides its own: the Facade's geometry, when there is one.
+#[derive(Clone, Copy)]
+pub struct LightContext<'a> {
+    pub p: Vec3A,
+    pub facade: Option<&'a Geometry>,
+}
+
+/// A point of a surface light that a ray reached: the light's triangle `tri` (its index
+/// within the light), the point, and its barycentrics there.
+#[derive(Debug, Clone, Copy)]
+pub struct LightPoint {
+    pub tri: u32,
+    pub p: Vec3A,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+/// A sampled light direction as seen from a shading point (pbrt-v4's `LightLiSample`).
+#[derive(Debug, Clone, Copy)]
+pub struct LightLiSample {
+    pub wi: Vec3A,
+    /// Distance to the sampled point; infinite for distant lights.
+    pub dist: f32,
+    pub li: Vec3A,
+    pub pdf: f32,
+}
+
+/// Every emissive triangle of the scene, one light chosen among them by power.
 pub struct AreaLights {
     /// By light index, what sampling and evaluating a light reads, in one place.
     tris: Vec<LightTriangle>,
@@ -22,11 +112,6 @@ struct LightTriangle {
     emission: Vec3A,
     /// Probability per unit area of a point on this light: pmf / area.
     density: f32,
-}
-
-pub enum EnvLight {
-    Constant(Vec3A),
-    Map(EnvMapLight),
 }
 
 pub struct EnvMapLight {
@@ -46,25 +131,6 @@ pub struct SunLight {
     one_minus_cos_max: f32,
     tangent: Vec3A,
     bitangent: Vec3A,
-}
-
-pub struct Lights {
-    pub area: Option<AreaLights>,
-    pub facade: Option<super::facade_light::FacadeLight>,
-    pub env: Option<EnvLight>,
-    pub sun: Option<SunLight>,
-    strategies: u32,
-    select_pdf: f32,
-}
-
-/// A sampled light direction as seen from a shading point.
-#[derive(Debug, Clone, Copy)]
-pub struct LightSample {
-    pub wi: Vec3A,
-    /// Distance to the sampled point; infinite for distant lights.
-    pub dist: f32,
-    pub li: Vec3A,
-    pub pdf: f32,
 }
 
 #[inline]
@@ -90,83 +156,12 @@ fn triangle_area(v: [Vec3A; 3]) -> f32 {
 
 impl Lights {
     pub fn build(scene: &Scene, geometry: &Geometry, facade: Option<&Geometry>) -> Lights {
-        let area = {
-            let mut prims = Vec::new();
-            let mut emission = Vec::new();
-            let mut area = Vec::new();
-            for (i, info) in geometry.info.iter().enumerate() {
-                if info.light == NO_INDEX {
-                    continue;
-                }
-                debug_assert_eq!(info.light as usize, prims.len());
-                let e = Vec3A::from(
-                    scene.meshes[info.mesh as usize]
-                        .emission
-                        .unwrap_or(Vec3::ZERO),
-                );
-                prims.push(i as u32);
-                emission.push(e);
-                area.push(triangle_area(geometry.vertices(i as u32)));
-            }
-            (!prims.is_empty()).then(|| {
-                let power = emission
-                    .iter()
-                    .zip(&area)
-                    .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
-                    .collect();
-                let dist = Distribution1D::new(power);
-                let tris = prims
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &prim)| LightTriangle {
-                        vertices: geometry.vertices(prim),
-                        normal: geometry.info[prim as usize].normal,
-                        emission: emission[k],
-                        density: dist.pmf(k) / area[k],
-                    })
-                    .collect();
-                AreaLights { tris, dist }
-            })
-        };
+        let area = AreaLights::build(scene, geometry);
         let env = scene.environment.as_ref().and_then(|e| match e {
             Environment::Constant(c) => {
-                (c.max_element() > 0.0).then(|| EnvLight::Constant(Vec3A::from(*c)))
+                (c.max_element() > 0.0).then(|| LightKind::ConstantEnvironment(Vec3A::from(*c)))
             }
-            Environment::Map(m) => {
-                let texels: Vec<Vec3A> = m.texels.iter().map(|t| Vec3A::from(*t)).collect();
-                let (w, h) = (m.width, m.height);
-                // Weight each texel by the brightest of its 3x3 neighbourhood: bilinear
-                // lookups reach one texel out, and the pdf must be positive wherever the
-                // radiance is.
-                let mut weights = vec![0f64; w * h];
-                for y in 0..h {
-                    let sin_theta = ((y as f64 + 0.5) / h as f64 * std::f64::consts::PI).sin();
-                    for x in 0..w {
-                        let mut m = 0f32;
-                        for dy in -1i64..=1 {
-                            let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
-                            for dx in -1i64..=1 {
-                                let xx = (x as i64 + dx).rem_euclid(w as i64) as usize;
-                                m = m.max(luminance(texels[yy * w + xx]));
-                            }
-                        }
-                        weights[y * w + x] = m as f64 * sin_theta;
-                    }
-                }
-                let dist = Distribution2D::new(&weights, w, h);
-                if dist.total() <= 0.0 {
-                    return None;
-                }
-                let to_world = Mat3A::from(m.to_world.as_mat3());
-                Some(EnvLight::Map(EnvMapLight {
-                    width: w,
-                    height: h,
-                    texels,
-                    to_world,
-                    to_local: to_world.transpose(),
-                    dist,
-                }))
-            }
+            Environment::Map(m) => EnvMapLight::build(m).map(LightKind::EnvironmentMap),
         });
         let sun = scene
             .sun
@@ -186,107 +181,180 @@ impl Lights {
                 }
             });
         let facade_light = match (&scene.facade, facade) {
-            (Some(f), Some(g)) => super::facade_light::FacadeLight::build(&f.asset, g),
+            (Some(f), Some(g)) => FacadeLight::build(&f.asset, g),
             _ => None,
         };
-        let strategies = area.is_some() as u32
-            + env.is_some() as u32
-            + sun.is_some() as u32
-            + facade_light.is_some() as u32;
-        Lights {
-            area,
-            facade: facade_light,
+        let kinds: Vec<LightKind> = [
+            area.map(LightKind::Area),
             env,
-            sun,
-            strategies,
-            select_pdf: if strategies > 0 {
-                1.0 / strategies as f32
-            } else {
-                0.0
-            },
-        }
+            sun.map(LightKind::Sun),
+            facade_light.map(LightKind::Facade),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        // Each light is picked with equal probability.
+        let pmf = 1.0 / kinds.len() as f32;
+        let lights: Vec<Light> = kinds.into_iter().map(|kind| Light { pmf, kind }).collect();
+        let first = lights.iter().position(Light::is_infinite);
+        let count = lights.iter().filter(|l| l.is_infinite()).count();
+        let infinite = first.map_or(0..0, |i| i..i + count);
+        debug_assert!(lights[infinite.clone()].iter().all(Light::is_infinite));
+        Lights { lights, infinite }
     }
 
     pub fn is_empty(&self) -> bool {
-        self.strategies == 0
+        self.lights.is_empty()
     }
 
-    /// Samples a light as seen from `p` with three uniforms. `facade` is the Facade's
-    /// geometry when the scene has one.
+    /// The lights a ray that escapes the scene reaches.
     #[inline]
-    pub fn sample(&self, facade: Option<&Geometry>, p: Vec3A, u: [f32; 3]) -> Option<LightSample> {
-        if self.strategies == 0 {
+    pub fn infinite(&self) -> &[Light] {
+        &self.lights[self.infinite.clone()]
+    }
+
+    /// The light the geometry's emissive triangles belong to (`GeomInfo::light` is the
+    /// index of a triangle within it).
+    #[inline]
+    pub fn area(&self) -> Option<&Light> {
+        self.lights
+            .first()
+            .filter(|l| matches!(l.kind, LightKind::Area(_)))
+    }
+
+    /// The light the Facade's mesh is (every triangle of the Facade geometry).
+    #[inline]
+    pub fn facade(&self) -> Option<&Light> {
+        self.lights
+            .last()
+            .filter(|l| matches!(l.kind, LightKind::Facade(_)))
+    }
+
+    /// SampleLi with a light chosen uniformly: `u[0]` picks the light and, rescaled,
+    /// serves it again (an area light's triangle, a Facade face); `u[1]` and `u[2]` choose
+    /// the point or direction.
+    #[inline]
+    pub fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
+        let n = self.lights.len();
+        if n == 0 {
             return None;
         }
-        let scaled = u[0] * self.strategies as f32;
-        let mut k = (scaled as u32).min(self.strategies - 1);
+        let scaled = u[0] * n as f32;
+        // In usize, so that `k < n` is evident and the index needs no bounds check.
+        let k = (scaled as u32 as usize).min(n - 1);
         let u_rest = (scaled - k as f32).min(1.0 - f32::EPSILON);
-        if let Some(a) = &self.area {
-            if k == 0 {
-                return self.sample_area(a, p, u_rest, u[1], u[2]);
+        self.lights[k].sample_li(ctx, [u_rest, u[1], u[2]])
+    }
+}
+
+impl Light {
+    /// Whether the light is at infinity (reached by rays that escape), not a surface.
+    pub fn is_infinite(&self) -> bool {
+        matches!(
+            self.kind,
+            LightKind::ConstantEnvironment(_) | LightKind::EnvironmentMap(_) | LightKind::Sun(_)
+        )
+    }
+
+    /// Le: the radiance an infinite light sends back along an escaped ray of direction
+    /// `w` (unit), with the pdf of sampling `w`. `None` where it sends none (outside the
+    /// sun's disk) and for surface lights.
+    #[inline]
+    pub fn le(&self, w: Vec3A) -> Option<(Vec3A, f32)> {
+        match &self.kind {
+            LightKind::ConstantEnvironment(c) => Some((*c, self.pmf / (4.0 * PI))),
+            LightKind::EnvironmentMap(m) => Some(m.le(self.pmf, w)),
+            LightKind::Sun(s) => s.le(self.pmf, w),
+            LightKind::Area(_) | LightKind::Facade(_) => None,
+        }
+    }
+
+    /// L: the radiance leaving point `at` of a surface light, front side (zero for
+    /// infinite lights).
+    #[inline]
+    pub fn l(&self, at: &LightPoint) -> Vec3A {
+        match &self.kind {
+            LightKind::Area(a) => a.tris[at.tri as usize].emission,
+            LightKind::Facade(f) => f.radiance(at.tri, at.b1, at.b2),
+            _ => Vec3A::ZERO,
+        }
+    }
+
+    /// PDF_Li: the solid-angle density with which `sample_li` from `ctx.p` chooses point
+    /// `at` of a surface light (zero for infinite lights).
+    #[inline]
+    pub fn pdf_li(&self, ctx: LightContext, at: &LightPoint) -> f32 {
+        match &self.kind {
+            LightKind::Area(a) => a.pdf_li(self.pmf, ctx.p, at.tri, at.p),
+            LightKind::Facade(f) => ctx
+                .facade
+                .map_or(0.0, |g| f.pdf_li(g, self.pmf, ctx.p, at.tri, at.p)),
+            _ => 0.0,
+        }
+    }
+
+    /// SampleLi: a direction towards the light from `ctx.p`, with three uniforms.
+    #[inline]
+    pub fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
+        match &self.kind {
+            LightKind::Area(a) => a.sample_li(self.pmf, ctx.p, u),
+            LightKind::ConstantEnvironment(c) => {
+                Some(sample_constant_environment(*c, self.pmf, u[1], u[2]))
             }
-            k -= 1;
+            LightKind::EnvironmentMap(m) => m.sample_li(self.pmf, u[1], u[2]),
+            LightKind::Sun(s) => Some(s.sample_li(self.pmf, u[1], u[2])),
+            LightKind::Facade(f) => f.sample_li(ctx.facade?, self.pmf, ctx.p, u),
         }
-        if let Some(e) = &self.env {
-            if k == 0 {
-                return self.sample_env(e, u[1], u[2]);
+    }
+}
+
+impl AreaLights {
+    fn build(scene: &Scene, geometry: &Geometry) -> Option<AreaLights> {
+        let mut prims = Vec::new();
+        let mut emission = Vec::new();
+        let mut area = Vec::new();
+        for (i, info) in geometry.info.iter().enumerate() {
+            if info.light == NO_INDEX {
+                continue;
             }
-            k -= 1;
+            debug_assert_eq!(info.light as usize, prims.len());
+            let e = Vec3A::from(
+                scene.meshes[info.mesh as usize]
+                    .emission
+                    .unwrap_or(Vec3::ZERO),
+            );
+            prims.push(i as u32);
+            emission.push(e);
+            area.push(triangle_area(geometry.vertices(i as u32)));
         }
-        if let Some(s) = &self.sun
-            && k == 0
-        {
-            return Some(self.sample_sun(s, u[1], u[2]));
-        }
-        let (f, g) = (self.facade.as_ref()?, facade?);
-        let q = f.sample(g, u_rest, u[1], u[2])?;
-        let d = q.p - p;
-        let d2 = d.length_squared();
-        if d2 <= 0.0 || !d2.is_finite() {
-            return None;
-        }
-        let dist = d2.sqrt();
-        let wi = d / dist;
-        let cos_light = -wi.dot(g.info[q.prim as usize].normal);
-        if cos_light <= 0.0 {
-            return None;
-        }
-        Some(LightSample {
-            wi,
-            dist,
-            li: q.radiance,
-            pdf: self.select_pdf * q.area_pdf * d2 / cos_light,
+        (!prims.is_empty()).then(|| {
+            let power = emission
+                .iter()
+                .zip(&area)
+                .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
+                .collect();
+            let dist = Distribution1D::new(power);
+            let tris = prims
+                .iter()
+                .enumerate()
+                .map(|(k, &prim)| LightTriangle {
+                    vertices: geometry.vertices(prim),
+                    normal: geometry.info[prim as usize].normal,
+                    emission: emission[k],
+                    density: dist.pmf(k) / area[k],
+                })
+                .collect();
+            AreaLights { tris, dist }
         })
     }
 
-    /// Solid-angle pdf with which `sample` would have chosen the point `q` on Facade
-    /// triangle `prim`, seen from `p`.
     #[inline]
-    pub fn facade_pdf(&self, g: &Geometry, prim: u32, p: Vec3A, q: Vec3A) -> f32 {
-        let Some(f) = &self.facade else { return 0.0 };
-        let d = q - p;
-        let d2 = d.length_squared();
-        let cos_light = -(d / d2.sqrt()).dot(g.info[prim as usize].normal);
-        if cos_light <= 0.0 {
-            return 0.0;
-        }
-        self.select_pdf * f.area_pdf(g, prim, q) * d2 / cos_light
-    }
-
-    #[inline]
-    fn sample_area(
-        &self,
-        a: &AreaLights,
-        p: Vec3A,
-        u0: f32,
-        u1: f32,
-        u2: f32,
-    ) -> Option<LightSample> {
-        let (k, _, _) = a.dist.sample_discrete(u0);
-        let light = &a.tris[k];
+    fn sample_li(&self, pmf: f32, p: Vec3A, u: [f32; 3]) -> Option<LightLiSample> {
+        let (k, _, _) = self.dist.sample_discrete(u[0]);
+        let light = &self.tris[k];
         let [v0, v1, v2] = light.vertices;
-        let su = u1.sqrt();
-        let (b0, b1) = (1.0 - su, u2 * su);
+        let su = u[1].sqrt();
+        let (b0, b1) = (1.0 - su, u[2] * su);
         let q = v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1);
         let d = q - p;
         let d2 = d.length_squared();
@@ -299,8 +367,8 @@ impl Lights {
         if cos_light <= 0.0 {
             return None;
         }
-        let pdf = self.select_pdf * light.density * d2 / cos_light;
-        Some(LightSample {
+        let pdf = pmf * light.density * d2 / cos_light;
+        Some(LightLiSample {
             wi,
             dist,
             li: light.emission,
@@ -308,119 +376,107 @@ impl Lights {
         })
     }
 
-    fn sample_env(&self, e: &EnvLight, u1: f32, u2: f32) -> Option<LightSample> {
-        match e {
-            EnvLight::Constant(c) => {
-                let z = 1.0 - 2.0 * u1;
-                let r = (1.0 - z * z).max(0.0).sqrt();
-                let (sin_phi, cos_phi) = sin_cos_turns(u2);
-                let wi = Vec3A::new(r * cos_phi, r * sin_phi, z);
-                Some(LightSample {
-                    wi,
-                    dist: f32::INFINITY,
-                    li: *c,
-                    pdf: self.select_pdf / (4.0 * PI),
-                })
-            }
-            EnvLight::Map(m) => {
-                let ([u, v], pdf_uv) = m.dist.sample(u1, u2);
-                let theta = v * PI;
-                let sin_theta = theta.sin();
-                if pdf_uv <= 0.0 || sin_theta <= 0.0 {
-                    return None;
-                }
-                let phi = u * 2.0 * PI;
-                let local = Vec3A::new(sin_theta * phi.sin(), theta.cos(), -sin_theta * phi.cos());
-                let wi = (m.to_world * local).normalize();
-                let pdf = self.select_pdf * pdf_uv / (2.0 * PI * PI * sin_theta);
-                Some(LightSample {
-                    wi,
-                    dist: f32::INFINITY,
-                    li: m.lookup(u, v),
-                    pdf,
-                })
-            }
-        }
-    }
-
-    fn sample_sun(&self, s: &SunLight, u1: f32, u2: f32) -> LightSample {
-        let one_minus_cos = u1 * s.one_minus_cos_max;
-        let cos_theta = 1.0 - one_minus_cos;
-        let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
-        let (sin_phi, cos_phi) = sin_cos_turns(u2);
-        let wi = (s.dir * cos_theta + (s.tangent * cos_phi + s.bitangent * sin_phi) * sin_theta)
-            .normalize();
-        LightSample {
-            wi,
-            dist: f32::INFINITY,
-            li: s.radiance,
-            pdf: self.select_pdf * s.pdf(),
-        }
-    }
-
-    /// Solid-angle pdf with which `sample` would have chosen the point `q` on area-light
-    /// triangle `light` (its index in the light list), seen from `p`.
+    /// Solid-angle pdf with which `sample_li` chooses the point `q` of triangle `k`, seen
+    /// from `p`.
     #[inline]
-    pub fn area_pdf(&self, light: u32, p: Vec3A, q: Vec3A) -> f32 {
-        let Some(a) = &self.area else { return 0.0 };
-        let k = light as usize;
+    fn pdf_li(&self, pmf: f32, p: Vec3A, k: u32, q: Vec3A) -> f32 {
         let d = q - p;
         let d2 = d.length_squared();
-        let light = &a.tris[k];
+        let light = &self.tris[k as usize];
         let cos_light = -(d / d2.sqrt()).dot(light.normal);
         if cos_light <= 0.0 {
             return 0.0;
         }
-        self.select_pdf * light.density * d2 / cos_light
-    }
-
-    /// Emitted radiance of light `light` (index in the light list).
-    #[inline]
-    pub fn area_emission(&self, light: u32) -> Vec3A {
-        self.area
-            .as_ref()
-            .map_or(Vec3A::ZERO, |a| a.tris[light as usize].emission)
-    }
-
-    /// Radiance of the environment in direction `d`, and the pdf of sampling it.
-    #[inline]
-    pub fn env(&self, d: Vec3A) -> Option<(Vec3A, f32)> {
-        match self.env.as_ref()? {
-            EnvLight::Constant(c) => Some((*c, self.select_pdf / (4.0 * PI))),
-            EnvLight::Map(m) => {
-                let local = m.to_local * d;
-                let u = (local.x.atan2(-local.z) / (2.0 * PI)).rem_euclid(1.0);
-                let v = local.y.clamp(-1.0, 1.0).acos() / PI;
-                let sin_theta = (1.0 - local.y * local.y).max(0.0).sqrt();
-                let pdf = if sin_theta > 0.0 {
-                    self.select_pdf
-                        * m.dist
-                            .pdf(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON))
-                        / (2.0 * PI * PI * sin_theta)
-                } else {
-                    0.0
-                };
-                Some((m.lookup(u, v), pdf))
-            }
-        }
-    }
-
-    /// Radiance of the sun in direction `d` (zero outside its disk), and the pdf.
-    #[inline]
-    pub fn sun(&self, d: Vec3A) -> Option<(Vec3A, f32)> {
-        let s = self.sun.as_ref()?;
-        (d.dot(s.dir) >= s.cos_max).then(|| (s.radiance, self.select_pdf * s.pdf()))
+        pmf * light.density * d2 / cos_light
     }
 }
 
-impl SunLight {
-    #[inline]
-    fn pdf(&self) -> f32 {
-        1.0 / (2.0 * PI * self.one_minus_cos_max)
+fn sample_constant_environment(c: Vec3A, pmf: f32, u1: f32, u2: f32) -> LightLiSample {
+    let z = 1.0 - 2.0 * u1;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (sin_phi, cos_phi) = sin_cos_turns(u2);
+    let wi = Vec3A::new(r * cos_phi, r * sin_phi, z);
+    LightLiSample {
+        wi,
+        dist: f32::INFINITY,
+        li: c,
+        pdf: pmf / (4.0 * PI),
     }
 }
 
 impl EnvMapLight {
+    fn build(m: &crate::scene::EnvironmentMap) -> Option<EnvMapLight> {
+        let texels: Vec<Vec3A> = m.texels.iter().map(|t| Vec3A::from(*t)).collect();
+        let (w, h) = (m.width, m.height);
+        // Weight each texel by the brightest of its 3x3 neighbourhood: bilinear lookups
+        // reach one texel out, and the pdf must be positive wherever the radiance is.
+        let mut weights = vec![0f64; w * h];
+        for y in 0..h {
+            let sin_theta = ((y as f64 + 0.5) / h as f64 * std::f64::consts::PI).sin();
+            for x in 0..w {
+                let mut m = 0f32;
+                for dy in -1i64..=1 {
+                    let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
+                    for dx in -1i64..=1 {
+                        let xx = (x as i64 + dx).rem_euclid(w as i64) as usize;
+                        m = m.max(luminance(texels[yy * w + xx]));
+                    }
+                }
+                weights[y * w + x] = m as f64 * sin_theta;
+            }
+        }
+        let dist = Distribution2D::new(&weights, w, h);
+        if dist.total() <= 0.0 {
+            return None;
+        }
+        let to_world = Mat3A::from(m.to_world.as_mat3());
+        Some(EnvMapLight {
+            width: w,
+            height: h,
+            texels,
+            to_world,
+            to_local: to_world.transpose(),
+            dist,
+        })
+    }
+
+    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> Option<LightLiSample> {
+        let ([u, v], pdf_uv) = self.dist.sample(u1, u2);
+        let theta = v * PI;
+        let sin_theta = theta.sin();
+        if pdf_uv <= 0.0 || sin_theta <= 0.0 {
+            return None;
+        }
+        let phi = u * 2.0 * PI;
+        let local = Vec3A::new(sin_theta * phi.sin(), theta.cos(), -sin_theta * phi.cos());
+        let wi = (self.to_world * local).normalize();
+        let pdf = pmf * pdf_uv / (2.0 * PI * PI * sin_theta);
+        Some(LightLiSample {
+            wi,
+            dist: f32::INFINITY,
+            li: self.lookup(u, v),
+            pdf,
+        })
+    }
+
+    /// Radiance in direction `d`, and the pdf of sampling it.
+    #[inline]
+    fn le(&self, pmf: f32, d: Vec3A) -> (Vec3A, f32) {
+        let local = self.to_local * d;
+        let u = (local.x.atan2(-local.z) / (2.0 * PI)).rem_euclid(1.0);
+        let v = local.y.clamp(-1.0, 1.0).acos() / PI;
+        let sin_theta = (1.0 - local.y * local.y).max(0.0).sqrt();
+        let pdf = if sin_theta > 0.0 {
+            pmf * self
+                .dist
+                .pdf(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON))
+                / (2.0 * PI * PI * sin_theta)
+        } else {
+            0.0
+        };
+        (self.lookup(u, v), pdf)
+    }
+
     /// Bilinear lookup at (u, v) in [0,1]^2; texel centres at half-integers, u wraps.
     #[inline]
     fn lookup(&self, u: f32, v: f32) -> Vec3A {
@@ -436,5 +492,34 @@ impl EnvMapLight {
         let top = t(xi(x0), yi(y0)) * (1.0 - fx) + t(xi(x0 + 1), yi(y0)) * fx;
         let bottom = t(xi(x0), yi(y0 + 1)) * (1.0 - fx) + t(xi(x0 + 1), yi(y0 + 1)) * fx;
         top * (1.0 - fy) + bottom * fy
+    }
+}
+
+impl SunLight {
+    #[inline]
+    fn pdf(&self) -> f32 {
+        1.0 / (2.0 * PI * self.one_minus_cos_max)
+    }
+
+    /// Radiance in direction `d` (none outside the disk), and the pdf.
+    #[inline]
+    fn le(&self, pmf: f32, d: Vec3A) -> Option<(Vec3A, f32)> {
+        (d.dot(self.dir) >= self.cos_max).then(|| (self.radiance, pmf * self.pdf()))
+    }
+
+    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> LightLiSample {
+        let one_minus_cos = u1 * self.one_minus_cos_max;
+        let cos_theta = 1.0 - one_minus_cos;
+        let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
+        let (sin_phi, cos_phi) = sin_cos_turns(u2);
+        let wi = (self.dir * cos_theta
+            + (self.tangent * cos_phi + self.bitangent * sin_phi) * sin_theta)
+            .normalize();
+        LightLiSample {
+            wi,
+            dist: f32::INFINITY,
+            li: self.radiance,
+            pdf: pmf * self.pdf(),
+        }
     }
 }
