@@ -6,8 +6,8 @@
 //! It never occludes (shadow rays test the foreground only): it stands for a set that has
 //! been removed. In `lighting` mode camera rays pass through it.
 //!
-//! `max_depth` has Mitsuba's meaning: the number of path segments, so 1 shows only emitters
-//! seen directly, 2 adds direct lighting, and -1 is unbounded.
+//! `max_depth` ([`MaxDepth`]) has Mitsuba's meaning: the number of path segments, so 1
+//! shows only emitters seen directly, 2 adds direct lighting.
 //!
 //! Lights are met through one interface ([`super::lights`]): an escaped ray asks every
 //! infinite light for `le`, a ray that hits a surface light from its front (an emissive
@@ -19,6 +19,7 @@ use super::geometry::{Geometry, NO_INDEX, offset_ray_origin};
 use super::lights::{Light, LightContext, LightPoint, Lights, basis};
 use super::sampler::{Rng, sin_cos_turns};
 use crate::scene::Material;
+use crate::settings::MaxDepth;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
 
@@ -146,11 +147,17 @@ pub fn trace(
     dir: Vec3A,
     tmin: f32,
     tmax: f32,
-    max_depth: i32,
+    max_depth: MaxDepth,
     rays: &mut RayCounts,
 ) -> PathSample {
     let g = view.geometry;
     let lights = view.lights;
+    // The path ends when `depth` reaches this. A u32 can't count past u32::MAX segments
+    // (it would overflow first), so that stands for unbounded: one comparison per bounce.
+    let max_segments = match max_depth {
+        MaxDepth::Unbounded => u32::MAX,
+        MaxDepth::Segments(n) => n.get(),
+    };
     let mut radiance = Vec3A::ZERO;
     let mut beta = Vec3A::ONE;
     let mut origin = Vec3A::ZERO;
@@ -229,7 +236,7 @@ pub fn trace(
             first.normal = if front { n } else { -n };
         }
         depth += 1;
-        if (max_depth >= 0 && depth >= max_depth as u32) || !reflects {
+        if depth >= max_segments || !reflects {
             break;
         }
         let albedo = view.albedo[info.material as usize];

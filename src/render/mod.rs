@@ -205,6 +205,9 @@ pub fn render_with_progress(
 
     let wall = Instant::now();
     let view = SceneView::new(prepared);
+    // Once per render (RenderSettings.max_depth is still Mitsuba's integer here).
+    let max_depth = crate::settings::MaxDepth::from_mitsuba(settings.max_depth as i64)
+        .map_err(|e| Error::argument("--max-depth", e.message))?;
     let rays_gen = CameraRays::new(cam, prepared.geometry.scale);
     // CPU time is summed per row from each thread's own clock, so a render's cost is
     // its own even when other work shares the process (the orchestrator's workers).
@@ -213,7 +216,8 @@ pub fn render_with_progress(
             .into_par_iter()
             .map(|y| {
                 let t0 = crate::cpu_time::thread_cpu_seconds();
-                let (row, rays, dropped) = render_row(&view, &rays_gen, settings, tile, y);
+                let (row, rays, dropped) =
+                    render_row(&view, &rays_gen, settings, max_depth, tile, y);
                 on_rows(1);
                 (
                     row,
@@ -296,6 +300,7 @@ fn render_row(
     view: &SceneView,
     cam: &CameraRays,
     s: &RenderSettings,
+    max_depth: crate::settings::MaxDepth,
     tile: Rect,
     y: u32,
 ) -> (RowOut, RayCounts, u64) {
@@ -312,7 +317,7 @@ fn render_row(
             let mut rng = Rng::for_sample(x, y, i, s.seed);
             let (fx, fy) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
             let (d, tmin, tmax) = cam.ray(fx, fy);
-            let p = trace(view, &mut rng, d, tmin, tmax, s.max_depth, &mut rays);
+            let p = trace(view, &mut rng, d, tmin, tmax, max_depth, &mut rays);
             hits += p.hit as u32;
             albedo += p.albedo;
             normal += p.normal;
