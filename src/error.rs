@@ -65,14 +65,6 @@ impl InputError {
             snippet: None,
         }
     }
-
-    /// The full text for a terminal: the one-line message, then the snippet if any.
-    pub(crate) fn report(&self) -> String {
-        match &self.snippet {
-            Some(s) => format!("error: {self}\n{s}"),
-            None => format!("error: {self}"),
-        }
-    }
 }
 
 /// What was being done to a path.

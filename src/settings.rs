@@ -88,15 +88,6 @@ impl MaxDepth {
             MaxDepth::Segments(n) => n.get() as i64,
         }
     }
-
-    /// Whether a path that has `segments` segments may add another.
-    #[inline]
-    pub(crate) fn allows_more_than(self, segments: u32) -> bool {
-        match self {
-            MaxDepth::Unbounded => true,
-            MaxDepth::Segments(n) => segments < n.get(),
-        }
-    }
 }
 
 impl fmt::Display for MaxDepth {
@@ -349,9 +340,7 @@ mod tests {
                 Setting::MaxDepth
             );
         }
-        assert!(MaxDepth::Unbounded.allows_more_than(u32::MAX - 1));
         let two = MaxDepth::from_mitsuba(2).unwrap();
-        assert!(two.allows_more_than(1) && !two.allows_more_than(2));
         let json = serde_json::to_string(&two).unwrap();
         assert_eq!(json, "2");
         assert_eq!(

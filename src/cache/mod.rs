@@ -150,10 +150,6 @@ impl Cache {
         })
     }
 
-    pub(crate) fn root(&self) -> &Path {
-        &self.root
-    }
-
     pub fn lock(&self) -> Result<CacheLock> {
         use std::os::unix::io::AsRawFd;
         let path = self.root.join("lock");
@@ -392,7 +388,12 @@ impl Cache {
     }
 
     /// Makes `key` an entry with the same outputs as `from` (hard links where possible).
-    pub(crate) fn alias(&self, from: &EntryManifest, key: &TaskKey, id: &str) -> Result<EntryManifest> {
+    pub(crate) fn alias(
+        &self,
+        from: &EntryManifest,
+        key: &TaskKey,
+        id: &str,
+    ) -> Result<EntryManifest> {
         let tmp = self.begin(key)?;
         for name in from.outputs.keys() {
             let src = self.output(&from.key, name);
@@ -594,7 +595,9 @@ mod tests {
     }
 
     fn trash_len(c: &Cache) -> usize {
-        fs::read_dir(c.root().join("trash")).unwrap().count()
+        fs::read_dir(c.root.as_path().join("trash"))
+            .unwrap()
+            .count()
     }
 
     #[test]
@@ -610,12 +613,12 @@ mod tests {
         };
         assert_eq!(
             (root.as_path(), lock.as_path()),
-            (c.root(), &*c.root().join("lock"))
+            (c.root.as_path(), &*c.root.as_path().join("lock"))
         );
         let message = e.to_string();
         assert!(
             message.contains("another facade run is using the cache")
-                && message.contains(&c.root().join("lock").display().to_string()),
+                && message.contains(&c.root.as_path().join("lock").display().to_string()),
             "{message}"
         );
         assert!(
@@ -625,7 +628,7 @@ mod tests {
         assert_eq!(e.culprit(), Culprit::Input);
         drop(held);
         c.lock().expect("the lock is free once dropped");
-        let _ = fs::remove_dir_all(c.root());
+        let _ = fs::remove_dir_all(c.root.as_path());
     }
 
     #[test]
@@ -644,7 +647,7 @@ mod tests {
         c.quarantine(&key, "test").unwrap();
         assert!(matches!(c.verify(&key), Verification::Missing));
         assert!(trash_len(&c) >= 1);
-        let _ = fs::remove_dir_all(c.root());
+        let _ = fs::remove_dir_all(c.root.as_path());
     }
 
     #[test]
@@ -660,9 +663,9 @@ mod tests {
         assert!(c.contains_valid(&key));
         assert_eq!(m.outputs["a.txt"], file_hash(b"new"));
         assert_eq!(trash_len(&c), 1, "the old entry is in the trash");
-        let copy = c.root().join("copy");
+        let copy = c.root.as_path().join("copy");
         c.copy_outputs_to(&key, &copy).unwrap();
         assert_eq!(fs::read_to_string(copy.join("a.txt")).unwrap(), "new");
-        let _ = fs::remove_dir_all(c.root());
+        let _ = fs::remove_dir_all(c.root.as_path());
     }
 }

@@ -41,14 +41,6 @@ impl Distribution1D {
         Distribution1D { n, cdf, total }
     }
 
-    pub(crate) fn len(&self) -> usize {
-        self.n
-    }
-
-    pub(crate) fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-
     pub(crate) fn total(&self) -> f64 {
         self.total
     }

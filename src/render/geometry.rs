@@ -206,7 +206,11 @@ impl Geometry {
     }
 
     /// The BVH of a Facade's six meshes (mesh index = face index), for the same frame.
-    pub(crate) fn build_facade(asset: &crate::asset::FacadeAsset, origin: DVec3, scale: f64) -> Geometry {
+    pub(crate) fn build_facade(
+        asset: &crate::asset::FacadeAsset,
+        origin: DVec3,
+        scale: f64,
+    ) -> Geometry {
         let meshes: Vec<crate::scene::Mesh> = asset
             .meshes
             .iter()
@@ -225,7 +229,11 @@ impl Geometry {
         Self::build_meshes(&meshes, origin, scale)
     }
 
-    pub(crate) fn build_meshes(meshes: &[crate::scene::Mesh], origin: DVec3, scale: f64) -> Geometry {
+    pub(crate) fn build_meshes(
+        meshes: &[crate::scene::Mesh],
+        origin: DVec3,
+        scale: f64,
+    ) -> Geometry {
         let start = Instant::now();
         let triangle_count: usize = meshes.iter().map(|m| m.triangles.len()).sum();
         let mut tris = Vec::with_capacity(triangle_count);

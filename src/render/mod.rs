@@ -318,8 +318,6 @@ fn render_row(
     let mut rays = RayCounts::default();
     let mut dropped = 0u64;
     let spp = s.spp.get();
-    // integrator::trace takes Mitsuba's integer (-1: unbounded).
-    let max_depth = s.max_depth.to_mitsuba() as i32;
     for x in tile.x..tile.x + tile.width {
         let mut sum = [0f64; 3];
         let mut hits = 0u32;
@@ -330,7 +328,7 @@ fn render_row(
             let mut rng = Rng::for_sample(x, y, i, s.seed);
             let (fx, fy) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
             let (d, tmin, tmax) = cam.ray(fx, fy);
-            let p = trace(view, &mut rng, d, tmin, tmax, max_depth, &mut rays);
+            let p = trace(view, &mut rng, d, tmin, tmax, s.max_depth, &mut rays);
             hits += p.hit as u32;
             albedo += p.albedo;
             normal += p.normal;

@@ -482,7 +482,12 @@ fn test_block(
 /// The closest triangle the ray hits in [ray.tmin, ray.tmax], skipping the one in BVH slot
 /// `skip`.
 #[inline]
-pub(crate) fn closest_hit(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> Option<TriangleHit> {
+pub(crate) fn closest_hit(
+    bvh: &CwBvh,
+    tris: &Triangles,
+    ray: &Ray,
+    skip: u32,
+) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     traverse(bvh, ray, |base, group, tmax| {
         match test_group(tris, ray, tmax, base, group, skip, false) {

@@ -15,7 +15,11 @@ pub(crate) fn report_picture(shot: &str, frame: i64, what: &str) -> String {
 }
 
 /// An 8-bit RGB image as PNG bytes.
-pub(crate) fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
+pub(crate) fn encode_png(
+    width: u32,
+    height: u32,
+    rgb: &[u8],
+) -> Result<Vec<u8>, png::EncodingError> {
     let mut bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut bytes, width, height);

@@ -15,8 +15,6 @@ mod report;
 mod shot_metrics;
 mod validation_render;
 
-pub(crate) use validation_render::{camera_of, render_scene};
-
 use crate::asset::{AssetError, FaceCapture};
 use crate::cache::{Cache, CacheError, EntryManifest};
 use crate::cubemap::Face;
