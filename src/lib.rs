@@ -1,5 +1,5 @@
 //! `facade`: renders film sets, bakes them into Facades (six-face emissive proxies, after
-//! Disney's Big Hero 6 technique) and, later, orchestrates whole sequences of shots.
+//! Disney's Big Hero 6 technique) and orchestrates whole sequences of shots.
 //!
 //! Layers, each using only those before it:
 //!
@@ -13,7 +13,9 @@
 //! - `render`: the path tracer (camera, BVH, lights, the Facade as a light, integrator);
 //! - `facade`: making Facades (capture tiles and faces, meshing, `facade bake`);
 //! - the orchestrator: `sequence` (sequence files), `plan` (the task DAG), `cache`,
-//!   `exec` (workers and what each task does), `report`, `orchestrate` (the commands);
+//!   `report` (pure: metrics arithmetic, the report and its formats), `exec` (the
+//!   dispatcher, workers and what each task does), `progress` (run events drawn),
+//!   `commands` (one module per command);
 //! - `cli`: command lines resolved into library calls; it maps a setting or an error back
 //!   to the flag that set it (the layers below name settings, not flags).
 //!

@@ -126,6 +126,9 @@ pub(crate) enum Verification {
     Missing,
     /// The entry is there but does not match its manifest (why); it is left in place.
     Corrupt(String),
+    /// The entry could not be read (permissions, too many open files, a failing disk):
+    /// nothing is known about it, so it must be neither used nor moved aside.
+    Unreadable(IoError),
 }
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -205,27 +208,40 @@ impl Cache {
         if !dir.exists() {
             return Verification::Missing;
         }
-        let Some(m) = fs::read(dir.join("manifest.json"))
-            .ok()
-            .and_then(|b| serde_json::from_slice::<EntryManifest>(&b).ok())
-        else {
-            return Verification::Corrupt("its manifest is missing or unreadable".into());
+        // A file that is not there means a torn or altered entry; any other failure to
+        // read says nothing about the entry.
+        let read = |p: &Path| match fs::read(p) {
+            Ok(b) => Ok(Some(b)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(IoError::new(IoOp::Read, p, e)),
+        };
+        let mpath = dir.join("manifest.json");
+        let m = match read(&mpath) {
+            Err(e) => return Verification::Unreadable(e),
+            Ok(None) => return Verification::Corrupt("its manifest is missing".into()),
+            Ok(Some(b)) => match serde_json::from_slice::<EntryManifest>(&b) {
+                Ok(m) => m,
+                Err(e) => {
+                    return Verification::Corrupt(format!("its manifest does not parse: {e}"));
+                }
+            },
         };
         if m.key != *key {
             return Verification::Corrupt("its manifest names another key".into());
         }
-        let bad = m.outputs.iter().find(|(name, hash)| {
-            fs::read(dir.join("out").join(name))
-                .map(|b| file_hash(&b))
-                .ok()
-                != Some(**hash)
-        });
-        match bad {
-            Some((name, _)) => Verification::Corrupt(format!(
-                "output `{name}` is missing or does not match its hash"
-            )),
-            None => Verification::Verified(m),
+        for (name, hash) in &m.outputs {
+            match read(&dir.join("out").join(name)) {
+                Err(e) => return Verification::Unreadable(e),
+                Ok(None) => return Verification::Corrupt(format!("output `{name}` is missing")),
+                Ok(Some(b)) if file_hash(&b) != *hash => {
+                    return Verification::Corrupt(format!(
+                        "output `{name}` does not match its hash"
+                    ));
+                }
+                Ok(Some(_)) => {}
+            }
         }
+        Verification::Verified(m)
     }
 
     /// Moves the entry for `key` (a corrupt one, about to be rebuilt) to `trash/`, with
@@ -268,6 +284,7 @@ impl Cache {
             Verification::Corrupt(reason) => {
                 return Err(CacheError::Corrupt { key: *key, reason });
             }
+            Verification::Unreadable(e) => return Err(e.into()),
         };
         for (name, hash) in &m.outputs {
             let src = self.output(key, name);
@@ -331,17 +348,34 @@ impl Cache {
     }
 
     /// Hashes the outputs in `tmp/out`, writes the manifest and renames the entry into
-    /// place. `manifest.outputs` is filled in here. If an entry for the key is there
-    /// already (an earlier attempt, a farm node finished first), it is kept and `tmp`
-    /// discarded.
+    /// place. `manifest.outputs` is filled in here. If a whole entry for the key is there
+    /// already (an earlier attempt, a farm node finished first), it is kept, `tmp` is
+    /// discarded and the kept entry's manifest returned; one that is not whole is
+    /// replaced as by [`Cache::commit_replacing`].
     pub(crate) fn commit(&self, tmp: &Path, mut manifest: EntryManifest) -> Result<EntryManifest> {
-        self.seal(tmp, &mut manifest)?;
         let dir = self.entry_dir(&manifest.key);
         if dir.exists() {
-            let _ = fs::remove_dir_all(tmp);
-            return Ok(manifest);
+            match self.verify(&manifest.key) {
+                Verification::Verified(kept) => {
+                    let _ = fs::remove_dir_all(tmp);
+                    return Ok(kept);
+                }
+                Verification::Unreadable(e) => return Err(e.into()),
+                Verification::Missing | Verification::Corrupt(_) => {
+                    return self.commit_replacing(tmp, manifest);
+                }
+            }
         }
-        fs::rename(tmp, &dir).io(IoOp::Rename, tmp)?;
+        self.seal(tmp, &mut manifest)?;
+        if let Err(e) = fs::rename(tmp, &dir) {
+            // Another writer may have renamed its entry in between (the same key, so the
+            // same bytes): keep it if it is whole.
+            if let Verification::Verified(kept) = self.verify(&manifest.key) {
+                let _ = fs::remove_dir_all(tmp);
+                return Ok(kept);
+            }
+            return Err(IoError::new(IoOp::Rename, tmp, e).into());
+        }
         self.point_content_key(&manifest)?;
         Ok(manifest)
     }
@@ -395,23 +429,30 @@ impl Cache {
         id: &str,
     ) -> Result<EntryManifest> {
         let tmp = self.begin(key)?;
-        for name in from.outputs.keys() {
-            let src = self.output(&from.key, name);
-            let dst = tmp.join("out").join(name);
-            if let Some(p) = dst.parent() {
-                fs::create_dir_all(p).io(IoOp::Create, p)?;
-            }
-            if fs::hard_link(&src, &dst).is_err() {
-                // Copied by hand, so a read failure says read and a changed output is seen.
-                let bytes = fs::read(&src).io(IoOp::Read, &src)?;
-                if Some(&file_hash(&bytes)) != from.outputs.get(name) {
-                    return Err(CacheError::Corrupt {
-                        key: from.key,
-                        reason: format!("output `{name}` changed while it was copied"),
-                    });
+        let copied = (|| -> Result<()> {
+            for name in from.outputs.keys() {
+                let src = self.output(&from.key, name);
+                let dst = tmp.join("out").join(name);
+                if let Some(p) = dst.parent() {
+                    fs::create_dir_all(p).io(IoOp::Create, p)?;
                 }
-                fs::write(&dst, &bytes).io(IoOp::Write, &dst)?;
+                if fs::hard_link(&src, &dst).is_err() {
+                    // Copied by hand, so a read failure says read and a changed output is seen.
+                    let bytes = fs::read(&src).io(IoOp::Read, &src)?;
+                    if Some(&file_hash(&bytes)) != from.outputs.get(name) {
+                        return Err(CacheError::Corrupt {
+                            key: from.key,
+                            reason: format!("output `{name}` changed while it was copied"),
+                        });
+                    }
+                    fs::write(&dst, &bytes).io(IoOp::Write, &dst)?;
+                }
             }
+            Ok(())
+        })();
+        if let Err(e) = copied {
+            let _ = fs::remove_dir_all(&tmp);
+            return Err(e);
         }
         let m = EntryManifest {
             key: *key,
@@ -666,6 +707,46 @@ mod tests {
         let copy = c.root.as_path().join("copy");
         c.copy_outputs_to(&key, &copy).unwrap();
         assert_eq!(fs::read_to_string(copy.join("a.txt")).unwrap(), "new");
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn commit_keeps_a_whole_entry_and_replaces_a_corrupt_one() {
+        let c = temp_cache("commit");
+        let key = TaskKey([3; 32]);
+        let first = entry(&c, key, "first", false);
+        // A second build of the same key (another attempt, another host) keeps the entry
+        // there and says so by returning its manifest, not the discarded one's.
+        let second = entry(&c, key, "second", false);
+        assert_eq!(second.outputs, first.outputs);
+        assert_eq!(
+            fs::read_to_string(c.output(&key, "a.txt")).unwrap(),
+            "first"
+        );
+        // A corrupt entry is not kept: the new build replaces it, whole.
+        fs::write(c.output(&key, "a.txt"), "torn").unwrap();
+        let third = entry(&c, key, "third", false);
+        assert!(matches!(c.verify(&key), Verification::Verified(m) if m.outputs == third.outputs));
+        assert_eq!(
+            fs::read_to_string(c.output(&key, "a.txt")).unwrap(),
+            "third"
+        );
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn an_entry_that_cannot_be_read_is_neither_used_nor_called_corrupt() {
+        let c = temp_cache("unreadable");
+        let key = TaskKey([4; 32]);
+        entry(&c, key, "x", false);
+        // Reading a directory fails with an error other than "not found", as a denied
+        // permission or a failing disk would (root reads through permissions).
+        let out = c.output(&key, "a.txt");
+        fs::remove_file(&out).unwrap();
+        fs::create_dir(&out).unwrap();
+        assert!(matches!(c.verify(&key), Verification::Unreadable(_)));
+        fs::remove_dir(&out).unwrap();
+        assert!(matches!(c.verify(&key), Verification::Corrupt(why) if why.contains("missing")));
         let _ = fs::remove_dir_all(c.root.as_path());
     }
 }

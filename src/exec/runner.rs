@@ -131,6 +131,8 @@ pub enum UpstreamError {
     Missing(TaskKey),
     #[error("the cache entry of upstream task {key} is corrupt ({1}): run its sequence again", key = .0.short())]
     Corrupt(TaskKey, String),
+    #[error("the cache entry of upstream task {key} cannot be read: {1}", key = .0.short())]
+    Unreadable(TaskKey, #[source] crate::error::IoError),
 }
 
 pub(crate) struct RunOptions {
@@ -255,6 +257,7 @@ pub(crate) fn inputs_from_cache(
         Verification::Verified(m) => Ok(m),
         Verification::Missing => Err(UpstreamError::Missing(*key)),
         Verification::Corrupt(why) => Err(UpstreamError::Corrupt(*key, why)),
+        Verification::Unreadable(e) => Err(UpstreamError::Unreadable(*key, e)),
     };
     let mut upstream = Vec::new();
     for (kind, k, params) in &spec.upstream {
@@ -517,6 +520,27 @@ pub(crate) fn run_plan(
                     // first: the task is rebuilt in its place.
                     let cached = match cache.verify(&key) {
                         Verification::Verified(m) => Some((m, false)),
+                        Verification::Unreadable(e) => {
+                            // Neither usable nor known to be corrupt: leave it alone.
+                            let r = record(
+                                i,
+                                Status::Failed,
+                                false,
+                                0,
+                                None,
+                                Some(format!("cannot read its cache entry: {e}")),
+                            );
+                            reporter.event(
+                                plan,
+                                &Event::Failed {
+                                    task: i,
+                                    record: r.clone(),
+                                },
+                            );
+                            records[i] = Some(r);
+                            state[i] = State::Failed;
+                            continue;
+                        }
                         found => {
                             if let Verification::Corrupt(why) = found {
                                 reporter.event(
