@@ -52,10 +52,10 @@ fn main() {
         .map(|v| v.parse().expect("--spp N"))
         .unwrap_or(64);
 
-    let cornell = scene::load_str(
-        facade::cli::EMBEDDED_SCENE,
-        Path::new(facade::cli::EMBEDDED_SCENE_NAME),
-    )
+    let cornell = scene::load_file(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/cornell-box/scene.yaml"
+    )))
     .unwrap();
     let prepared = Prepared::new(&cornell, None).unwrap();
     let settings = RenderSettings {

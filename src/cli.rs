@@ -1,5 +1,5 @@
 //! Command-line interface: clap definitions, then resolution into library calls. Only
-//! this module and `main.rs` print.
+//! this module, `progress` (run events) and `main.rs` print.
 
 use crate::commands::{self, plan_view::PlanFormat};
 use crate::error::{Culprit, InputError, IoContext, IoError, IoOp};
@@ -84,10 +84,6 @@ impl From<crate::sequence::LoadError> for Error {
 }
 
 pub(crate) type Result<T, E = Error> = std::result::Result<T, E>;
-
-/// The example scene compiled into the binary (Mitsuba 3's Cornell box).
-pub const EMBEDDED_SCENE: &str = include_str!("../examples/cornell-box/scene.yaml");
-pub const EMBEDDED_SCENE_NAME: &str = "<embedded>/examples/cornell-box/scene.yaml";
 
 #[derive(Parser, Debug)]
 #[command(
@@ -390,11 +386,11 @@ fn setting_error(e: SettingError) -> Error {
     Error::argument(flag_of(e.setting), e.message)
 }
 
-/// A bake error as the command line reports it: a setting names its flag.
+/// A bake error as the command line reports it: a setting names its flag (bake has no
+/// camera or tile flags, so a render error inside it names none).
 fn facade_error(e: FacadeError) -> Error {
     match e {
         FacadeError::Setting(e) => setting_error(e),
-        FacadeError::Render(e) => render_error(e),
         e => Error::Facade(e),
     }
 }

@@ -100,7 +100,10 @@ pub(crate) fn write_rgbaz(
 }
 
 fn to_io(e: exr::error::Error) -> std::io::Error {
-    std::io::Error::other(e.to_string())
+    match e {
+        exr::error::Error::Io(e) => e,
+        e => std::io::Error::other(e),
+    }
 }
 
 /// A read image: every channel as f32, row-major, top row first.

@@ -23,35 +23,67 @@ fn rust_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
     }
 }
 
-/// `crate::NAME` mentions in a file, outside comments.
-fn crate_uses(text: &str) -> BTreeSet<String> {
+/// The top-level modules a file names: `crate::NAME` paths, every name of a `crate::{..}`
+/// group (however it is split over lines, nested groups included) and `super::` chains
+/// that climb out of the file's top-level module (`depth`: how deep the file's module
+/// is, 1 for `src/x.rs` and `src/x/mod.rs`, 2 for `src/x/y.rs`).
+fn crate_uses(text: &str, depth: usize) -> BTreeSet<String> {
+    let code: String = text
+        .lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
     let mut out = BTreeSet::new();
-    for line in text.lines() {
-        let code = line.split("//").next().unwrap_or("");
-        let mut rest = code;
-        while let Some(i) = rest.find("crate::") {
-            let name: String = rest[i + 7..]
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                .collect();
+    let mut rest = code.as_str();
+    while let Some(i) = rest.find("crate::") {
+        let after = &rest[i + 7..];
+        if let Some(group) = after.strip_prefix('{') {
+            // Top-level names of the group: the first identifier after `{` or a comma at
+            // depth 1.
+            let (mut level, mut expect_name) = (1, true);
+            let mut chars = group.char_indices();
+            while let Some((k, c)) = chars.next() {
+                match c {
+                    '{' => level += 1,
+                    '}' => {
+                        level -= 1;
+                        if level == 0 {
+                            break;
+                        }
+                    }
+                    ',' if level == 1 => expect_name = true,
+                    c if expect_name && (c.is_ascii_alphanumeric() || c == '_') => {
+                        let name = ident(&group[k..]);
+                        for _ in 1..name.len() {
+                            chars.next();
+                        }
+                        out.insert(name);
+                        expect_name = false;
+                    }
+                    _ => {}
+                }
+            }
+        } else {
+            let name = ident(after);
             if !name.is_empty() {
                 out.insert(name);
             }
-            rest = &rest[i + 7..];
         }
-        // `use crate::{a, b::c}` groups.
-        if let Some(i) = code.find("crate::{") {
-            for part in code[i + 8..].split([',', '}']) {
-                let name: String = part
-                    .trim()
-                    .chars()
-                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                    .collect();
-                if !name.is_empty() {
-                    out.insert(name);
-                }
-            }
+        rest = after;
+    }
+    let climb = "super::".repeat(depth);
+    let mut rest = code.as_str();
+    while let Some(i) = rest.find(&climb) {
+        let name = ident(&rest[i + climb.len()..]);
+        if !name.is_empty() && name != "super" {
+            out.insert(name);
         }
+        rest = &rest[i + climb.len()..];
     }
     out
 }
@@ -76,8 +108,11 @@ fn modules_use_only_the_layers_below_them() {
             continue;
         }
         let text = std::fs::read_to_string(&f).unwrap();
+        let parts = rel.components().count();
+        let is_mod = rel.file_name().is_some_and(|n| n == "mod.rs");
+        let depth = if is_mod { parts - 1 } else { parts };
         let entry = uses.entry(top.clone()).or_default();
-        for u in crate_uses(&text) {
+        for u in crate_uses(&text, depth) {
             if u != top {
                 entry.insert(u);
             }
@@ -105,12 +140,23 @@ fn modules_use_only_the_layers_below_them() {
 
 #[test]
 fn the_layer_check_reads_every_form_of_crate_path() {
-    // The check above must be able to fail: paths, groups and comments are told apart.
-    let uses = crate_uses(
-        "use crate::render::Prepared;\nuse crate::{cache, exec::runner};\n// crate::cli\n",
-    );
+    // The check above must be able to fail: paths, groups over several lines, nested
+    // groups, comments and `super::` chains out of the module are told apart.
+    let text = "use crate::render::Prepared;\nuse crate::{\n    cache::{self, Cache},\n    exec::runner,\n};\n// crate::cli\nuse super::super::plan::Plan;\nuse super::sibling;\n";
     assert_eq!(
-        uses.into_iter().collect::<Vec<_>>(),
-        vec!["cache".to_string(), "exec".into(), "render".into()]
+        crate_uses(text, 2).into_iter().collect::<Vec<_>>(),
+        vec![
+            "cache".to_string(),
+            "exec".into(),
+            "plan".into(),
+            "render".into()
+        ]
+    );
+    // From a top-level module, one `super::` already leaves it.
+    assert_eq!(
+        crate_uses("use super::sibling;", 1)
+            .into_iter()
+            .collect::<Vec<_>>(),
+        vec!["sibling".to_string()]
     );
 }

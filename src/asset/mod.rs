@@ -271,12 +271,20 @@ pub(crate) fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest,
             return Err(e);
         }
     };
-    // Swap in: move any old asset aside, rename the new one, then delete the old.
+    // Swap in: move any old asset aside, rename the new one, then delete the old. If the
+    // new one can't take its place, the old one goes back: a failed bake loses nothing.
     let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-    if dir.exists() {
+    let had_old = dir.exists();
+    if had_old {
         std::fs::rename(dir, &old).io(IoOp::Rename, dir)?;
     }
-    std::fs::rename(&tmp, dir).io(IoOp::Rename, dir)?;
+    if let Err(e) = std::fs::rename(&tmp, dir) {
+        if had_old {
+            let _ = std::fs::rename(&old, dir);
+        }
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(IoError::new(IoOp::Rename, dir, e).into());
+    }
     let _ = std::fs::remove_dir_all(&old);
     Ok(manifest)
 }

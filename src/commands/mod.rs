@@ -60,7 +60,12 @@ impl Error {
             Error::Task(e) => e.culprit(),
             Error::Io(_) => Culprit::Machine,
             Error::Input(_) | Error::Output { .. } | Error::SetChanged { .. } => Culprit::Input,
-            Error::Upstream { .. } => Culprit::Input,
+            // Run it first: the user's to do. A corrupt or unreadable entry is not.
+            Error::Upstream {
+                source: UpstreamError::Missing(_),
+                ..
+            } => Culprit::Input,
+            Error::Upstream { .. } => Culprit::Machine,
         }
     }
 

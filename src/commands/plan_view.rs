@@ -110,7 +110,8 @@ pub(crate) fn plan_status(seq: &Sequence, plan: &Plan) -> Result<Vec<PlannedTask
         .tasks
         .iter()
         .map(|t| {
-            let cached = cache.as_ref().is_some_and(|c| c.contains(&t.key));
+            // Verified as a run would, so plan and run agree on a corrupt entry.
+            let cached = cache.as_ref().is_some_and(|c| c.contains_valid(&t.key));
             PlannedTask {
                 id: t.id.clone(),
                 kind: t.key_input.kind,

@@ -111,7 +111,8 @@ pub enum TaskError {
 impl TaskError {
     pub(crate) fn culprit(&self) -> Culprit {
         match self {
-            TaskError::Asset(e) => e.culprit(),
+            // An asset a task reads is a cache entry, not a file the user named.
+            TaskError::Asset(_) => Culprit::Machine,
             TaskError::Render(e) => e.culprit(),
             TaskError::Facade(e) => e.culprit(),
             TaskError::Cache(e) => e.culprit(),
