@@ -102,9 +102,9 @@ fn main() {
             mesh: MeshSettings {
                 mode,
                 discontinuity,
+                sky_distance: None,
             },
         },
-        sky_distance: None,
         threads: 0,
     };
     println!("Facade of the Cornell box at {at}, 6 faces x 128^2 px, 2x2 tiles, 256 spp");

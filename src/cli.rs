@@ -431,16 +431,13 @@ fn bake_command(args: BakeArgs) -> Result<()> {
             mesh: MeshSettings {
                 mode: args.mesh,
                 discontinuity: args.discontinuity,
+                sky_distance: args.sky_distance,
             },
         },
-        sky_distance: args.sky_distance,
         threads: args.threads,
     };
     // Every setting before the set is loaded: bad flags fail fast and write nothing.
     settings.facade.check().map_err(setting_error)?;
-    if let Some(d) = args.sky_distance {
-        settings::check_sky_distance(d).map_err(setting_error)?;
-    }
     let set = scene::load_file(&args.scene)?;
     for w in &set.warnings {
         eprintln!("warning: {w}");

@@ -250,11 +250,17 @@ impl CaptureSettings {
 pub struct MeshSettings {
     pub mode: MeshMode,
     pub discontinuity: Discontinuity,
+    /// Where sky vertices go; `None`: ten times the farthest captured depth.
+    #[serde(default)]
+    pub sky_distance: Option<f64>,
 }
 
 impl MeshSettings {
-    /// Checks the mode against the face resolution it will mesh.
+    /// Checks the mode against the face resolution it will mesh, and the sky distance.
     pub(crate) fn check(&self, resolution: u32) -> Result<(), SettingError> {
+        if let Some(d) = self.sky_distance {
+            check_sky_distance(d)?;
+        }
         match self.mode {
             MeshMode::Uniform { grid } if grid == 0 || !resolution.is_multiple_of(grid) => {
                 Err(SettingError::new(
@@ -377,6 +383,7 @@ mod tests {
             mesh: MeshSettings {
                 mode: MeshMode::Uniform { grid: 8 },
                 discontinuity: Discontinuity::Keep,
+                sky_distance: None,
             },
         };
         assert_eq!(ok.check(), Ok(()));

@@ -46,6 +46,7 @@ fn mesh_all(
     let ms = MeshSettings {
         mode,
         discontinuity,
+        sky_distance: None,
     };
     (
         caps.iter()
@@ -222,9 +223,9 @@ fn extreme_captures_give_valid_assets() {
             mesh: MeshSettings {
                 mode: MeshMode::Adaptive { tolerance: 0.01 },
                 discontinuity: Discontinuity::Cut,
+                sky_distance: None,
             },
         },
-        sky_distance: None,
         threads: 0,
     };
     let empty = load_yaml("materials:\n  m: { diffuse: [0.5, 0.5, 0.5] }\n", &dir);
@@ -339,9 +340,9 @@ fn the_usd_file_passes_usd_validation() {
             mesh: MeshSettings {
                 mode: MeshMode::Adaptive { tolerance: 0.05 },
                 discontinuity: Discontinuity::Keep,
+                sky_distance: None,
             },
         },
-        sky_distance: None,
         threads: 0,
     };
     bake::bake(&cornell(), &s, &dir.join("asset"), &|_, _, _| {}).unwrap();
@@ -368,9 +369,9 @@ fn a_corrupt_asset_is_refused() {
             mesh: MeshSettings {
                 mode: MeshMode::Uniform { grid: 4 },
                 discontinuity: Discontinuity::Keep,
+                sky_distance: None,
             },
         },
-        sky_distance: None,
         threads: 0,
     };
     let out = dir.join("asset");
@@ -404,9 +405,9 @@ fn a_facade_lights_the_foreground_like_the_set() {
             mesh: MeshSettings {
                 mode: MeshMode::Adaptive { tolerance: 0.01 },
                 discontinuity: Discontinuity::Keep,
+                sky_distance: None,
             },
         },
-        sky_distance: None,
         threads: 0,
     };
     bake::bake(&cornell(), &s, &dir.join("asset"), &|_, _, _| {}).unwrap();

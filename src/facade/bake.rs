@@ -10,7 +10,7 @@ use crate::asset::{self, AssetContent, FaceCapture, Manifest};
 use crate::cpu_time::thread_cpu_seconds;
 use crate::cubemap::Face;
 use crate::scene::Scene;
-use crate::settings::{FacadeSettings, check_sky_distance};
+use crate::settings::FacadeSettings;
 use std::path::Path;
 use std::time::Instant;
 
@@ -18,8 +18,6 @@ use std::time::Instant;
 pub struct BakeSettings {
     /// How the Facade is captured and meshed: what its manifest records.
     pub facade: FacadeSettings,
-    /// Where sky vertices go; default `SKY_FACTOR` x the farthest captured depth.
-    pub sky_distance: Option<f64>,
     /// Render threads (0: all cores).
     pub threads: usize,
 }
@@ -71,9 +69,6 @@ pub fn bake(
     let cpu = thread_cpu_seconds();
     let mut pool_cpu = 0.0;
     settings.facade.check()?;
-    if let Some(d) = settings.sky_distance {
-        check_sky_distance(d)?;
-    }
     let c = settings.facade.capture;
     let mut rig = Rig::new(set, c)?;
     let mut captures = Vec::new();
@@ -92,7 +87,7 @@ pub fn bake(
         captures.push(capture::assemble(face, c.resolution, &tiles)?);
     }
     let range = depth_range(&captures);
-    let sky = sky_distance(settings.sky_distance, range);
+    let sky = sky_distance(settings.facade.mesh.sky_distance, range);
     let mut meshes = Vec::new();
     let mut faces = Vec::new();
     for c in &captures {

@@ -396,6 +396,7 @@ fn facade_settings(at: DVec3, d: &yaml::FacadeDefaults) -> FacadeSettings {
         mesh: MeshSettings {
             mode: d.mesh,
             discontinuity: d.discontinuity,
+            sky_distance: None,
         },
     }
 }

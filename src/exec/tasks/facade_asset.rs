@@ -5,7 +5,6 @@
 use super::{MeshSummary, Outcome, Result, TaskError, TaskInput, params, read_json, six_faces};
 use crate::asset::{self, AssetContent, FaceMesh, Manifest};
 use crate::facade::bake::depth_range;
-use crate::facade::mesh;
 use crate::plan::{AssetParams, TaskKind};
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
@@ -23,18 +22,17 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         meshes.push((fm, s));
     }
     meshes.sort_by_key(|(m, _)| m.face);
-    let sky = meshes.first().map_or(1.0, |(_, s)| s.sky_distance);
+    if meshes.len() != 6 {
+        return Err(TaskError::Plan(format!(
+            "expected the 6 face meshes upstream, found {}",
+            meshes.len()
+        )));
+    }
+    // Every face was meshed with the same sky distance (it comes from all six faces).
+    let sky = meshes[0].1.sky_distance;
     let build_cpu: f64 = t.transitive.iter().map(|m| m.cpu_seconds).sum();
     let rays: u64 = t.transitive.iter().map(|m| m.rays).sum();
-    let summaries = meshes
-        .iter()
-        .map(|(m, s)| {
-            let stats = mesh::MeshStats {
-                discontinuities: s.discontinuities,
-            };
-            mesh::face_summary(m, stats, s.error)
-        })
-        .collect();
+    let summaries = meshes.iter().map(|(_, s)| s.face.clone()).collect();
     let manifest = Manifest::new(&p.settings, sky, depth_range(&faces), summaries, rays);
     let ms: Vec<FaceMesh> = meshes.into_iter().map(|(m, _)| m).collect();
     let written = asset::write_asset(

@@ -13,10 +13,12 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let p: MeshParams = params(t, t.params)?;
     let first: FaceParams = params(t, &t.upstream[0].params)?;
     let faces = six_faces(t, first.resolution)?;
-    let sky = sky_distance(None, depth_range(&faces));
+    let sky = sky_distance(p.mesh.sky_distance, depth_range(&faces));
     let c = &faces[p.face.index()];
     let (m, stats) = mesh::mesh_face(c, &p.mesh, sky)?;
     let error = mesh::depth_error(&m, c, sky);
+    // The binary format's header holds a capture point; a face's mesh is relative to it
+    // and the asset task writes the real one, so the origin stands in here.
     write_file(
         &t.out.join("mesh.bin"),
         &asset::write_binary(DVec3::ZERO, first.resolution, std::slice::from_ref(&m)),
@@ -24,10 +26,8 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     write_json(
         &t.out.join("mesh.json"),
         &MeshSummary {
-            face: p.face.name().into(),
             sky_distance: sky,
-            discontinuities: stats.discontinuities,
-            error,
+            face: mesh::face_summary(&m, stats, error),
         },
     )?;
     Ok(Outcome {

@@ -15,13 +15,12 @@ mod report;
 mod shot_metrics;
 mod validation_render;
 
-use crate::asset::{AssetError, FaceCapture};
+use crate::asset::{AssetError, FaceCapture, FaceSummary};
 use crate::cache::{Cache, CacheError, EntryManifest};
 use crate::cubemap::Face;
 use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
 use crate::facade::FacadeError;
-use crate::facade::mesh;
 use crate::plan::{FaceParams, TaskKind};
 use crate::render::RenderError;
 use crate::sequence::Sequence;
@@ -253,11 +252,10 @@ fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
     Ok(faces)
 }
 
-/// What a mesh_face task records beside its mesh, for the asset's manifest.
+/// What a mesh_face task records beside its mesh: the face's line of the asset's
+/// manifest and the sky distance it meshed with.
 #[derive(Serialize, Deserialize)]
 struct MeshSummary {
-    face: String,
     sky_distance: f64,
-    discontinuities: usize,
-    error: mesh::MeshError,
+    face: FaceSummary,
 }
