@@ -2,12 +2,12 @@
 //! this module, `progress` (run events) and `main.rs` print.
 
 use crate::commands::{self, plan_view::PlanFormat};
-use crate::error::{Culprit, InputError, IoContext, IoError, IoOp};
+use crate::error::{Culprit, InputError, IoError};
 use crate::exec::runner::{self, Status};
 use crate::facade::FacadeError;
 use crate::facade::bake::{self, BakeSettings};
-use crate::render::{self, Aovs, Prepared, Rect, RenderError, RenderSettings};
-use crate::scene::{self, Scene};
+use crate::render::{Aovs, Rect, RenderError, RenderSettings};
+use crate::scene;
 use crate::settings::{
     self, CaptureSettings, Discontinuity, FacadeSettings, MaxDepth, MeshMode, MeshSettings,
     Setting, SettingError, Spp,
@@ -479,10 +479,6 @@ fn bake_command(args: BakeArgs) -> Result<()> {
     Ok(())
 }
 
-fn stats_path(out: &Path) -> PathBuf {
-    out.with_extension("stats.json")
-}
-
 fn check_output_dir(out: &Path) -> Result<()> {
     let dir = out
         .parent()
@@ -521,32 +517,10 @@ fn render_command(args: RenderArgs) -> Result<()> {
             normal: args.aov.contains(&AovName::Normal),
         },
     };
-    render_to_file(&scene, &settings, &args.out, args.half, args.stats)
-}
-
-fn render_to_file(
-    scene: &Scene,
-    settings: &RenderSettings,
-    out: &Path,
-    half: bool,
-    print_stats: bool,
-) -> Result<()> {
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let prepared = Prepared::new(scene, settings.camera.as_deref()).map_err(render_error)?;
-    if let Some(t) = settings.tile {
-        render::check_tile(t, prepared.camera.width, prepared.camera.height)
-            .map_err(render_error)?;
-    }
-    if prepared.geometry.degenerate_in_f32 > 0 {
-        eprintln!(
-            "warning: skipped {} triangle(s) that are degenerate at f32 precision relative to camera `{}`",
-            prepared.geometry.degenerate_in_f32, prepared.camera.name
-        );
-    }
-    let rows = settings.tile.map_or(prepared.camera.height, |t| t.height) as u64;
-    let bar = indicatif::ProgressBar::new(rows);
+    let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{msg} [{bar:40}] {pos}/{len} rows, {elapsed} elapsed, ETA {eta}",
@@ -554,35 +528,47 @@ fn render_to_file(
         .unwrap()
         .progress_chars("=> "),
     );
-    bar.set_message(format!("rendering {}", prepared.camera.name));
-    let (image, stats) =
-        render::render_with_progress(&prepared, settings, &|k| bar.inc(k)).map_err(render_error)?;
+    let r = commands::render::render_to_file(
+        &scene,
+        &settings,
+        &args.out,
+        args.half,
+        &|camera, rows| {
+            bar.set_length(rows);
+            bar.set_message(format!("rendering {camera}"));
+        },
+        &|k| bar.inc(k),
+    )
+    .map_err(render_error)?;
     bar.finish_and_clear();
-    let overflow = render::write_exr(&image, out, half).map_err(render_error)?;
-    if overflow > 0 {
+    if r.degenerate_triangles > 0 {
         eprintln!(
-            "warning: {overflow} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them"
+            "warning: skipped {} triangle(s) that are degenerate at f32 precision relative to camera `{}`",
+            r.degenerate_triangles, r.camera
         );
     }
-    if stats.nonfinite_samples_dropped > 0 {
+    if r.half_overflow > 0 {
+        eprintln!(
+            "warning: {} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them",
+            r.half_overflow
+        );
+    }
+    if r.stats.nonfinite_samples_dropped > 0 {
         eprintln!(
             "warning: {} non-finite sample(s) were dropped",
-            stats.nonfinite_samples_dropped
+            r.stats.nonfinite_samples_dropped
         );
     }
-    let json = serde_json::to_string_pretty(&stats).expect("render statistics serialise");
-    let sp = stats_path(out);
-    crate::atomic::write_bytes_atomically(&sp, json.as_bytes()).io(IoOp::Write, &sp)?;
-    if print_stats {
-        eprintln!("{stats}");
+    if args.stats {
+        eprintln!("{}", r.stats);
     }
     eprintln!(
         "wrote {} ({} x {}, {} spp) and {}",
-        out.display(),
-        image.window.width,
-        image.window.height,
+        args.out.display(),
+        r.width,
+        r.height,
         settings.spp,
-        sp.display()
+        r.stats_path.display()
     );
     Ok(())
 }
@@ -625,17 +611,12 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
     if args.sequence.is_none() && ov.output.is_none() {
         ov.output = Some(PathBuf::from("facade-out"));
     }
-    let seq = crate::sequence::load_file(&path, &ov).map_err(sequence_error)?;
-    for w in seq
-        .set
-        .warnings
-        .iter()
-        .chain(seq.shots.iter().flat_map(|s| s.foreground.warnings.iter()))
-    {
-        eprintln!("warning: {w}");
-    }
-    let plan = crate::plan::plan(&seq);
-    for w in crate::plan::reuse::warnings(&seq, &plan.facades) {
+    let commands::run::Planned {
+        seq,
+        plan,
+        warnings,
+    } = commands::run::load_and_plan(&path, &ov).map_err(sequence_error)?;
+    for w in &warnings {
         eprintln!("warning: {w}");
     }
     runner::stop_on_ctrl_c();
@@ -674,10 +655,12 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
 
 fn plan_command(args: PlanArgs) -> Result<()> {
     let path = sequence_path(&args.sequence, &args.overrides)?;
-    let seq =
-        crate::sequence::load_file(&path, &overrides(&args.overrides)).map_err(sequence_error)?;
-    let plan = crate::plan::plan(&seq);
-    for w in crate::plan::reuse::warnings(&seq, &plan.facades) {
+    let commands::run::Planned {
+        seq,
+        plan,
+        warnings,
+    } = commands::run::load_and_plan(&path, &overrides(&args.overrides)).map_err(sequence_error)?;
+    for w in &warnings {
         eprintln!("warning: {w}");
     }
     print!(

@@ -2,11 +2,13 @@
 //! library (sequence loader, planner, cache, scheduler, report) that returns what `cli`
 //! prints: [`demo`] (the embedded demo sequence), [`run`] (`facade run`, `run.json`),
 //! [`plan_view`] (`facade plan`: status, why, text/JSON/dot), [`task`] (`facade task
-//! run`), [`report`] (`facade report`: rebuild, compare), [`cache`] (`facade cache`).
+//! run`), [`report`] (`facade report`: rebuild, compare), [`cache`] (`facade cache`),
+//! [`render`] (`facade render`).
 
 pub(crate) mod cache;
 pub mod demo;
 pub(crate) mod plan_view;
+pub(crate) mod render;
 pub(crate) mod report;
 pub mod run;
 pub(crate) mod task;

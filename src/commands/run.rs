@@ -112,6 +112,36 @@ pub(super) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path, hint: &str) -
     })
 }
 
+/// A sequence loaded and planned, with everything a person should be warned about: the
+/// set's and the foregrounds' warnings, then the planner's (Facade reuse).
+pub(crate) struct Planned {
+    pub seq: Sequence,
+    pub plan: Plan,
+    pub warnings: Vec<String>,
+}
+
+/// Loads the sequence at `path` with `overrides` and plans it: what `run` and `plan` share.
+pub(crate) fn load_and_plan(
+    path: &Path,
+    overrides: &crate::sequence::Overrides,
+) -> std::result::Result<Planned, crate::sequence::LoadError> {
+    let seq = crate::sequence::load_file(path, overrides)?;
+    let plan = crate::plan::plan(&seq);
+    let mut warnings: Vec<String> = seq
+        .set
+        .warnings
+        .iter()
+        .chain(seq.shots.iter().flat_map(|s| s.foreground.warnings.iter()))
+        .map(|w| w.to_string())
+        .collect();
+    warnings.extend(crate::plan::reuse::warnings(&seq, &plan.facades));
+    Ok(Planned {
+        seq,
+        plan,
+        warnings,
+    })
+}
+
 pub struct RunResult {
     pub summary: RunSummary,
     pub report_dir: PathBuf,
