@@ -2,7 +2,7 @@
 //! ETA) and one line per worker; otherwise (farm logs) timestamped lines per task. A
 //! [`Reporter`] that `cli` hands to the run; the scheduler itself never prints.
 
-use crate::exec::runner::{Event, Reporter, Status};
+use crate::exec::runner::{Event, Reporter};
 use crate::plan::Plan;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -114,10 +114,10 @@ impl Reporter for Progress {
                     now(),
                     id(task)
                 ),
-                Event::Retrying { task, error } => {
+                Event::Retrying { task, error, .. } => {
                     eprintln!("[{}] retry  {}: {error}", now(), id(task))
                 }
-                Event::Failed { task, record } => eprintln!(
+                Event::Failed { task, record, .. } => eprintln!(
                     "[{}] FAILED {}: {}",
                     now(),
                     id(task),
@@ -152,21 +152,32 @@ impl Reporter for Progress {
                     b.set_message(id(task).to_string());
                 }
             }
-            Event::Finished { worker, record, .. } => {
+            Event::Finished { worker, .. } => {
                 if let Some(b) = bars.workers.get(*worker) {
                     b.set_message("idle");
                 }
                 overall.inc(1);
-                if record.status == Status::Failed {
-                    overall.set_message("(failures)");
-                }
             }
-            Event::Cached { .. } | Event::Skipped { .. } | Event::Failed { .. } => overall.inc(1),
+            Event::Failed { worker, .. } => {
+                if let Some(b) = worker.and_then(|w| bars.workers.get(w)) {
+                    b.set_message("idle");
+                }
+                overall.set_message("(failures)");
+                overall.inc(1);
+            }
+            Event::Cached { .. } | Event::Skipped { .. } => overall.inc(1),
             Event::Corrupt { task, why } => overall.println(format!(
                 "corrupt cache entry of {}: {why}; rebuilding",
                 id(task)
             )),
-            Event::Retrying { task, error } => {
+            Event::Retrying {
+                task,
+                worker,
+                error,
+            } => {
+                if let Some(b) = bars.workers.get(*worker) {
+                    b.set_message("idle");
+                }
                 overall.println(format!("retrying {}: {error}", id(task)))
             }
         }

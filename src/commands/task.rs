@@ -25,7 +25,7 @@ pub(crate) fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
             ..Default::default()
         },
     )?;
-    if let Some(h) = spec.key_input.inputs.get("set")
+    if let Some(h) = spec.key_input.inputs.get(&crate::plan::InputRole::Set)
         && *h != seq.set_hash
     {
         return Err(Error::SetChanged {

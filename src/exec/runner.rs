@@ -84,12 +84,16 @@ pub enum Event {
         task: usize,
         why: String,
     },
+    /// A worker's attempt failed; the task is queued again.
     Retrying {
         task: usize,
+        worker: usize,
         error: String,
     },
+    /// The task failed for good: on a worker, or before it reached one (`None`).
     Failed {
         task: usize,
+        worker: Option<usize>,
         record: TaskRecord,
     },
     Skipped {
@@ -534,6 +538,7 @@ pub(crate) fn run_plan(
                                 plan,
                                 &Event::Failed {
                                     task: i,
+                                    worker: None,
                                     record: r.clone(),
                                 },
                             );
@@ -563,6 +568,7 @@ pub(crate) fn run_plan(
                                         plan,
                                         &Event::Failed {
                                             task: i,
+                                            worker: None,
                                             record: r.clone(),
                                         },
                                     );
@@ -653,6 +659,7 @@ pub(crate) fn run_plan(
                         plan,
                         &Event::Retrying {
                             task: i,
+                            worker: res.worker,
                             error: e.to_string(),
                         },
                     );
@@ -679,6 +686,7 @@ pub(crate) fn run_plan(
                         plan,
                         &Event::Failed {
                             task: i,
+                            worker: Some(res.worker),
                             record: r.clone(),
                         },
                     );

@@ -62,14 +62,33 @@ impl TaskKind {
     }
 }
 
+/// What a task reads that is not another task's output: its role in the key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputRole {
+    /// The sequence's set (capture tiles, full-set renders).
+    Set,
+    /// A shot's foreground (validation renders).
+    Foreground,
+}
+
+impl std::fmt::Display for InputRole {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            InputRole::Set => "set",
+            InputRole::Foreground => "foreground",
+        })
+    }
+}
+
 /// Everything that goes into a task's key, and nothing else.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct KeyInput {
     pub kind: TaskKind,
     pub version: u32,
     pub params: serde_json::Value,
-    /// Content hashes of what the task reads, by role ("set", "foreground").
-    pub inputs: BTreeMap<String, ContentHash>,
+    /// Content hashes of what the task reads, by role.
+    pub inputs: BTreeMap<InputRole, ContentHash>,
     pub upstream: Vec<TaskKey>,
 }
 
@@ -214,7 +233,7 @@ impl Builder {
         id: String,
         kind: TaskKind,
         params: &P,
-        inputs: BTreeMap<String, ContentHash>,
+        inputs: BTreeMap<InputRole, ContentHash>,
         upstream: Vec<usize>,
     ) -> usize {
         let mut keys: Vec<TaskKey> = upstream.iter().map(|&i| self.tasks[i].key).collect();
@@ -251,7 +270,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         tasks: Vec::new(),
         by_key: Default::default(),
     };
-    let set_input = || BTreeMap::from([("set".to_string(), seq.set_hash)]);
+    let set_input = || BTreeMap::from([(InputRole::Set, seq.set_hash)]);
     let mut asset_of: BTreeMap<String, (usize, &FacadeDef)> = BTreeMap::new();
     for (def, _) in &uses {
         let f = def;
@@ -349,7 +368,7 @@ pub fn plan(seq: &Sequence) -> Plan {
                 width: shot.validate.width,
                 height: shot.validate.height,
             };
-            let fg = ("foreground".to_string(), shot.foreground_hash);
+            let fg = (InputRole::Foreground, shot.foreground_hash);
             let p = RenderParams {
                 variant: Variant::Full,
                 mode: FacadeMode::Visible,
@@ -361,7 +380,7 @@ pub fn plan(seq: &Sequence) -> Plan {
                 format!("validation_render/{}/{frame}/full", shot.name),
                 TaskKind::ValidationRender,
                 &p,
-                BTreeMap::from([("set".to_string(), seq.set_hash), fg.clone()]),
+                BTreeMap::from([(InputRole::Set, seq.set_hash), fg]),
                 vec![],
             );
             b.tasks[i].shot = Some(shot.name.clone());

@@ -39,7 +39,7 @@ pub(crate) struct TaskInput<'a> {
     pub kind: TaskKind,
     pub params: &'a serde_json::Value,
     /// Content hashes the task reads, by role (as in its key).
-    pub inputs: &'a std::collections::BTreeMap<String, crate::hash::ContentHash>,
+    pub inputs: &'a std::collections::BTreeMap<crate::plan::InputRole, crate::hash::ContentHash>,
     pub upstream: Vec<Upstream>,
     /// Every task this one depends on, directly or not (for costs).
     pub transitive: Vec<EntryManifest>,

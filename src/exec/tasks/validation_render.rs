@@ -5,7 +5,7 @@
 
 use super::{Outcome, Result, TaskError, TaskInput, params, write_json, write_rgbaz};
 use crate::asset;
-use crate::plan::{RenderParams, TaskKind, Variant};
+use crate::plan::{InputRole, RenderParams, TaskKind, Variant};
 use crate::render::{self, Prepared, RenderSettings};
 use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
 use crate::settings::Spp;
@@ -62,7 +62,7 @@ pub(crate) fn render_scene(t: &TaskInput, p: &RenderParams, foreground: &Scene) 
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let p: RenderParams = params(t, t.params)?;
-    let want = t.inputs.get("foreground");
+    let want = t.inputs.get(&InputRole::Foreground);
     let shot = t
         .seq
         .shots
