@@ -481,6 +481,29 @@ fn a_run_killed_with_sigkill_resumes_from_the_cache() {
     }
 }
 
+/// `cache gc` keeps what the named sequences need at every quality preset: a `final` run's
+/// entries survive a gc that names the sequence (and nothing it needs is rebuilt).
+#[test]
+fn cache_gc_keeps_the_entries_of_every_quality() {
+    let dir = sequence_dir("orch_gc_quality", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let final_run = [
+        "run",
+        "seq.yaml",
+        "--quality",
+        "final",
+        "--output",
+        "out-final",
+    ];
+    facade_ok(&dir, &final_run);
+    let before = cache_entries(&dir.join(".facade-cache"));
+    let gc = facade_ok(&dir, &["cache", "gc", "seq.yaml"]);
+    assert!(gc.stdout.contains("removed 0 entries"), "{}", gc.stdout);
+    assert_eq!(cache_entries(&dir.join(".facade-cache")), before);
+    let again = facade_ok(&dir, &final_run);
+    assert!(again.stderr.contains(" 0 run, "), "{}", again.stderr);
+}
+
 #[test]
 fn cache_du_and_gc_keep_what_sequences_need() {
     let dir = sequence_dir("orch_gc", &sequence_text(&format!("{SHOT_A}{SHOT_B}")));

@@ -29,21 +29,24 @@ pub(crate) fn needed_keys(seqs: &[Sequence]) -> HashSet<TaskKey> {
         .collect()
 }
 
-/// Removes from the cache of the first sequence (or `cache`) every entry none of the
-/// sequences needs; returns (entries removed, bytes freed).
+/// Removes from the cache of the first sequence (or `cache`) every entry that none of the
+/// sequences needs at any quality preset (a coordinator may have run `--quality final`
+/// as well as the default); returns (entries removed, bytes freed).
 pub(crate) fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, u64)> {
-    let seqs: Vec<Sequence> = sequences
-        .iter()
-        .map(|p| {
-            sequence::load_file(
+    let presets: Vec<String> = sequence::load::config().presets.keys().cloned().collect();
+    let mut seqs: Vec<Sequence> = Vec::new();
+    for p in sequences {
+        for quality in &presets {
+            seqs.push(sequence::load_file(
                 p,
                 &Overrides {
                     cache: cache.map(Path::to_path_buf),
+                    quality: Some(quality.clone()),
                     ..Default::default()
                 },
-            )
-        })
-        .collect::<Result<_, _>>()?;
+            )?);
+        }
+    }
     let Some(first) = seqs.first() else {
         return Ok((0, 0));
     };
