@@ -139,6 +139,7 @@ impl ExrImage {
 
 /// Reads the first layer of an EXR file, all channels converted to f32.
 pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
+    crate::fsread::check_regular(path)?;
     let image = read_first_flat_layer_from_file(path)?;
     let layer = image.layer_data;
     let size = layer.size;

@@ -5,7 +5,8 @@
 //!
 //! - `error` (the error vocabulary: file locations, input and I/O errors, who is at fault),
 //!   `settings` (what a user chooses, one checked type per setting), `hash` (typed
-//!   digests), `atomic` (write-then-rename), `exr_io` (OpenEXR), `cpu_time`;
+//!   digests), `atomic` (write-then-rename), `fsread` (reading only regular files), `exr_io`
+//!   (OpenEXR), `cpu_time`;
 //! - `cubemap`: the six faces a Facade is captured into, their frames and corner grid;
 //! - `asset`: the Facade asset format (captured faces, face meshes, the asset directory
 //!   and its manifest): data and files, no capture or meshing;
@@ -33,6 +34,7 @@ pub mod error;
 pub mod exec;
 pub mod exr_io;
 pub mod facade;
+pub(crate) mod fsread;
 pub mod hash;
 pub mod plan;
 pub mod progress;

@@ -236,3 +236,76 @@ fn inconsistent_objects() {
         "no `material`",
     );
 }
+
+/// Makes a FIFO at `path` (opening one for reading blocks until a writer comes).
+fn mkfifo(path: &Path) {
+    let c = std::ffi::CString::new(path.to_str().unwrap()).unwrap();
+    // SAFETY: mkfifo with a valid NUL-terminated path.
+    assert_eq!(
+        unsafe { libc::mkfifo(c.as_ptr(), 0o600) },
+        0,
+        "mkfifo {}",
+        path.display()
+    );
+}
+
+/// Runs `facade ARGS` in `dir`, failing (and killing it) if it hasn't ended in 30 s.
+fn facade_within_deadline(dir: &Path, args: &[&str]) -> Ran {
+    let mut child = spawn_facade(dir, args);
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("facade {args:?} hung (still running after 30 s)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Ran::from_output(
+        format!("facade {args:?}"),
+        child.wait_with_output().unwrap(),
+    )
+}
+
+/// A FIFO (or a directory) given as a scene, a sequence, an OBJ or an environment map is
+/// refused at once, naming it, with exit code 2; nothing hangs.
+#[test]
+fn only_regular_files_are_read_as_input() {
+    let d = temp_dir("err_fifo");
+    mkfifo(&d.join("fifo.yaml"));
+    mkfifo(&d.join("fifo.obj"));
+    mkfifo(&d.join("fifo.exr"));
+    std::fs::create_dir(d.join("dir.yaml")).unwrap();
+    let scene = |body: &str| {
+        let name = format!("scene-{}.yaml", body.len());
+        std::fs::write(
+            d.join(&name),
+            format!("materials:\n  m: {{ diffuse: [0.5, 0.5, 0.5] }}\n{body}{CAMERA}"),
+        )
+        .unwrap();
+        name
+    };
+    let obj = scene("objects:\n  - { shape: obj, file: fifo.obj, material: m }\n");
+    let env = scene("environment:\n  map: fifo.exr\n");
+    for (args, names) in [
+        (vec!["render", "fifo.yaml"], "fifo.yaml"),
+        (vec!["render", "dir.yaml"], "dir.yaml"),
+        (vec!["render", obj.as_str()], "fifo.obj"),
+        (vec!["render", env.as_str()], "fifo.exr"),
+        (vec!["plan", "fifo.yaml"], "fifo.yaml"),
+    ] {
+        let mut full = args.clone();
+        if full[0] == "render" {
+            full.extend(["--spp", "1", "--out", "out.exr"]);
+        }
+        let r = facade_within_deadline(&d, &full).exits(2);
+        assert!(
+            r.stderr.contains(names) && r.stderr.contains("not a regular file"),
+            "{full:?}: {}",
+            r.stderr
+        );
+        assert!(
+            !d.join("out.exr").exists(),
+            "nothing is written for bad input"
+        );
+    }
+}

@@ -71,7 +71,7 @@ pub fn write_binary(at: DVec3, resolution: u32, meshes: &[FaceMesh]) -> Vec<u8> 
 /// Reads `facade.mesh`: the capture point, the face resolution and the meshes. Errors
 /// name the file and the byte offset.
 pub fn read_binary(path: &Path) -> Result<(DVec3, u32, Vec<FaceMesh>), AssetError> {
-    let bytes = std::fs::read(path).io(IoOp::Read, path)?;
+    let bytes = crate::fsread::read(path).io(IoOp::Read, path)?;
     let mut r = Reader {
         b: &bytes,
         at: 0,

@@ -257,7 +257,7 @@ pub(crate) fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest,
         names.sort();
         for n in names {
             let p = tmp.join(&n);
-            let bytes = std::fs::read(&p).io(IoOp::Read, &p)?;
+            let bytes = crate::fsread::read(&p).io(IoOp::Read, &p)?;
             manifest.files.insert(n, sha256_hex(&bytes));
         }
         let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
@@ -307,7 +307,7 @@ pub struct FacadeAsset {
 /// Loads an asset, checking every file against the manifest's hashes.
 pub fn read_asset(dir: &Path) -> Result<FacadeAsset, AssetError> {
     let mpath = dir.join(MANIFEST);
-    let text = std::fs::read_to_string(&mpath).io(IoOp::Read, &mpath)?;
+    let text = crate::fsread::read_to_string(&mpath).io(IoOp::Read, &mpath)?;
     let malformed = |e: serde_json::Error| AssetError::Manifest {
         loc: FileLoc::new(&mpath, e.line() as u64, e.column() as u64),
         source: e,
@@ -335,7 +335,7 @@ pub fn read_asset(dir: &Path) -> Result<FacadeAsset, AssetError> {
     let manifest: Manifest = serde_json::from_str(&text).map_err(malformed)?;
     for (name, hash) in &manifest.files {
         let p = dir.join(name);
-        let bytes = std::fs::read(&p).io(IoOp::Read, &p)?;
+        let bytes = crate::fsread::read(&p).io(IoOp::Read, &p)?;
         if &sha256_hex(&bytes) != hash {
             return Err(AssetError::Corrupt { path: p });
         }

@@ -98,7 +98,7 @@ impl RunRecord {
 /// Reads a JSON file a user named (or one inside a folder they named) as a `T`: a missing
 /// or malformed file is bad input, with its place.
 pub(super) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path, hint: &str) -> Result<T> {
-    let b = std::fs::read(path).map_err(|e| {
+    let b = crate::fsread::read(path).map_err(|e| {
         InputError::new(
             FileLoc::file_only(path),
             format!("cannot read: {e} ({hint})"),

@@ -17,7 +17,7 @@ const MAX_SPHERE_SUBDIVISIONS: u32 = 10;
 type Result<T, E = LoadError> = std::result::Result<T, E>;
 
 pub fn load_file(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::fsread::read_to_string(path)
         .io(IoOp::Read, path)
         .map_err(LoadError::Read)?;
     load_str(&text, path)

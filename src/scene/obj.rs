@@ -13,7 +13,7 @@ pub(crate) struct ObjError {
 }
 
 pub(crate) fn load(path: &Path) -> Result<TriMesh, ObjError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ObjError {
+    let text = crate::fsread::read_to_string(path).map_err(|e| ObjError {
         line: None,
         message: format!("cannot read OBJ file {}: {e}", path.display()),
     })?;

@@ -32,7 +32,7 @@ pub fn config() -> ConfigFile {
 }
 
 pub fn load_file(path: &Path, overrides: &Overrides) -> Result<Sequence> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::fsread::read_to_string(path)
         .io(IoOp::Read, path)
         .map_err(LoadError::Read)?;
     load_str(&text, path, overrides)
