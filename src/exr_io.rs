@@ -140,6 +140,23 @@ impl ExrImage {
 /// Reads the first layer of an EXR file, all channels converted to f32.
 pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
     crate::fsread::check_regular(path)?;
+    // The header first: an image whose header claims more pixels than this program
+    // allocates is refused before its buffers are.
+    let meta = exr::meta::MetaData::read_from_file(path, false)?;
+    for header in &meta.headers {
+        let size = header.layer_size;
+        let pixels = size.0 as u64 * size.1 as u64;
+        if pixels > crate::settings::limits::MAX_IMAGE_PIXELS {
+            return Err(exr::error::Error::Invalid(std::borrow::Cow::Owned(
+                format!(
+                    "the image claims {}x{} pixels; the limit is {} pixels",
+                    size.0,
+                    size.1,
+                    crate::settings::limits::MAX_IMAGE_PIXELS
+                ),
+            )));
+        }
+    }
     let image = read_first_flat_layer_from_file(path)?;
     let layer = image.layer_data;
     let size = layer.size;

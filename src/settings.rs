@@ -10,6 +10,34 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 use std::num::NonZeroU32;
 
+/// Limits checked where input is parsed, before anything is allocated or written: a size
+/// that can't be allocated is a clear error naming its place, never an abort halfway
+/// through a run. Sized for this project's machines (24 GiB); docs/scene.md and
+/// docs/orchestrator.md list them.
+pub mod limits {
+    /// Pixels of one image (width x height): 2^28, a 16384 x 16384 frame, whose RGBA and
+    /// Z buffers take 5 GiB.
+    pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+    /// Pixels per side of a Facade face: six 8192^2 faces (RGBA + Z + corners) take 8 GiB.
+    pub const MAX_FACE_RESOLUTION: u32 = 8192;
+    /// Samples per pixel.
+    pub const MAX_SPP: u32 = 1 << 20;
+    /// Bytes of a name (sequence, shot, Facade): names become parts of file names.
+    pub const MAX_NAME_BYTES: usize = 200;
+
+    /// Checks an image size against [`MAX_IMAGE_PIXELS`].
+    pub fn check_image(width: u32, height: u32) -> Result<(), String> {
+        let pixels = width as u64 * height as u64;
+        if pixels > MAX_IMAGE_PIXELS {
+            Err(format!(
+                "{width}x{height} is {pixels} pixels; the limit is {MAX_IMAGE_PIXELS} (16384 x 16384)"
+            ))
+        } else {
+            Ok(())
+        }
+    }
+}
+
 /// Samples per pixel: at least one, by construction.
 pub type Spp = NonZeroU32;
 
@@ -226,10 +254,24 @@ impl CaptureSettings {
                 format!("expected a finite capture point, found {}", self.at),
             ));
         }
-        if self.resolution == 0 {
+        if self.resolution == 0 || self.resolution > limits::MAX_FACE_RESOLUTION {
             return Err(SettingError::new(
                 Setting::Resolution,
-                "expected a face resolution of at least 1 pixel",
+                format!(
+                    "expected a face resolution of 1 to {} pixels, found {}",
+                    limits::MAX_FACE_RESOLUTION,
+                    self.resolution
+                ),
+            ));
+        }
+        if self.spp.get() > limits::MAX_SPP {
+            return Err(SettingError::new(
+                Setting::Spp,
+                format!(
+                    "expected at most {} samples per pixel, found {}",
+                    limits::MAX_SPP,
+                    self.spp
+                ),
             ));
         }
         if self.tiles == 0 || self.tiles > self.resolution {
@@ -298,12 +340,16 @@ impl FacadeSettings {
 
 /// Samples per pixel from a count that may be zero.
 pub(crate) fn check_spp(n: u32) -> Result<Spp, SettingError> {
-    Spp::new(n).ok_or_else(|| {
-        SettingError::new(
+    match Spp::new(n) {
+        Some(spp) if n <= limits::MAX_SPP => Ok(spp),
+        _ => Err(SettingError::new(
             Setting::Spp,
-            "expected at least 1 sample per pixel, found 0",
-        )
-    })
+            format!(
+                "expected 1 to {} samples per pixel, found {n}",
+                limits::MAX_SPP
+            ),
+        )),
+    }
 }
 
 /// Checks an explicit sky distance (where sky vertices go).

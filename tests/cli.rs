@@ -313,7 +313,7 @@ fn a_bad_facade_setting_in_a_sequence_points_at_its_key_not_at_a_flag() {
         (
             "{ name: box, at: [0, 0, 0], spp: 0 }",
             "spp: ",
-            "at least 1 sample per pixel",
+            "expected 1 to 1048576 samples per pixel",
         ),
     ] {
         let text = format!("sequence: test\nset: set.yaml\nfacades:\n  - {entry}\n{shot}");

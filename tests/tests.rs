@@ -7,6 +7,7 @@ mod cli;
 mod closed_form;
 mod determinism;
 mod facade;
+mod limits;
 mod mitsuba_reference;
 mod orchestrator;
 mod robustness;

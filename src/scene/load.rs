@@ -266,6 +266,9 @@ impl Resolver<'_> {
                 format!("expected a resolution of at least 1x1 pixels, found {w}x{h}"),
             );
         }
+        if let Err(m) = crate::settings::limits::check_image(w, h) {
+            return self.err(&spec.resolution.referenced, m);
+        }
         let fov = spec.fov.value.0;
         if !(fov > 0.0 && fov < 180.0) {
             return self.err(

@@ -11,7 +11,7 @@ use crate::settings::{
     self, CaptureSettings, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Setting, SettingError,
 };
 use glam::DVec3;
-use serde_saphyr::Location;
+use serde_saphyr::{Location, Spanned};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -48,6 +48,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         .to_path_buf();
     let cx = Cx { path };
     let config = config();
+    cx.name(&file.sequence, "sequence")?;
 
     let (quality, at) = match (&overrides.quality, &file.quality) {
         (Some(q), _) => (q.clone(), None),
@@ -78,6 +79,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
     let mut facades = Vec::new();
     let mut names = HashSet::new();
     for f in &file.facades {
+        cx.name(&f.name, "Facade")?;
         if !names.insert(f.name.value.clone()) || f.name.value == "auto" || f.name.value == "none" {
             return Err(input(
                 cx.loc(&f.name.referenced),
@@ -108,7 +110,11 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
                 "expected a resolution of at least 1x1",
             ));
         }
-        Some(r) => r.value,
+        Some(r) => {
+            let [w, h] = r.value;
+            settings::limits::check_image(w, h).map_err(|m| input(cx.loc(&r.referenced), m))?;
+            r.value
+        }
         None => preset.resolution,
     };
 
@@ -116,6 +122,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
     let mut shot_names = HashSet::new();
     let mut slugs = HashSet::new();
     for s in std::mem::take(&mut file.shots) {
+        cx.name(&s.name, "shot")?;
         if !shot_names.insert(s.name.value.clone()) {
             return Err(input(
                 cx.loc(&s.name.referenced),
@@ -185,6 +192,21 @@ fn v3(v: &crate::scene::yaml::Vec3Spec) -> DVec3 {
 }
 
 impl Cx<'_> {
+    /// A name that becomes part of file names and task ids: not empty, not too long.
+    fn name(&self, name: &Spanned<String>, what: &str) -> Result<()> {
+        let n = name.value.len();
+        if n == 0 || n > settings::limits::MAX_NAME_BYTES {
+            return self.err(
+                &name.referenced,
+                format!(
+                    "expected a {what} name of 1 to {} bytes, found {n}",
+                    settings::limits::MAX_NAME_BYTES
+                ),
+            );
+        }
+        Ok(())
+    }
+
     fn loc(&self, l: &Location) -> FileLoc {
         FileLoc::new(self.path, l.line(), l.column())
     }
@@ -310,7 +332,19 @@ impl Cx<'_> {
         let budget = v
             .and_then(|v| v.error_budget.as_ref())
             .map_or(d.error_budget, |b| b.value.0);
+        if !(budget.is_finite() && budget > 0.0) {
+            return self.err(
+                &v.unwrap().error_budget.as_ref().unwrap().referenced,
+                format!("expected a positive error budget (a relMSE, e.g. 0.05), found {budget}"),
+            );
+        }
         let px = |n: u32| ((n as f64 * scale).round() as u32).max(1);
+        if let Err(m) = settings::limits::check_image(px(resolution[0]), px(resolution[1])) {
+            let at = v
+                .and_then(|v| v.resolution_scale.as_ref())
+                .map_or(&s.name.referenced, |r| &r.referenced);
+            return self.err(at, format!("the validation image is too large: {m}"));
+        }
         Ok(Shot {
             name: s.name.value.clone(),
             slug: super::slug(&s.name.value),
