@@ -479,6 +479,12 @@ fn a_run_killed_with_sigkill_resumes_from_the_cache() {
             "entry {k} is corrupt after the kill"
         );
     }
+    // What the killed run was building is gone from tmp/ (the resumed run swept it).
+    let left: Vec<_> = std::fs::read_dir(dir.join(".facade-cache/tmp"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert!(left.is_empty(), "left in tmp/: {left:?}");
 }
 
 /// `cache gc` keeps what the named sequences need at every quality preset: a `final` run's

@@ -241,6 +241,33 @@ impl Cache {
                 Ok(Some(_)) => {}
             }
         }
+        // Nothing but the manifest's outputs: a file dropped in later is an alteration too.
+        let out = dir.join("out");
+        let mut stack = vec![out.clone()];
+        while let Some(d) = stack.pop() {
+            let entries = match fs::read_dir(&d) {
+                Ok(e) => e,
+                Err(e) => return Verification::Unreadable(IoError::new(IoOp::List, &d, e)),
+            };
+            for e in entries {
+                let p = match e {
+                    Ok(e) => e.path(),
+                    Err(e) => return Verification::Unreadable(IoError::new(IoOp::List, &d, e)),
+                };
+                if p.is_dir() {
+                    stack.push(p);
+                    continue;
+                }
+                let rel = p
+                    .strip_prefix(&out)
+                    .unwrap_or(&p)
+                    .to_string_lossy()
+                    .into_owned();
+                if !m.outputs.contains_key(&rel) {
+                    return Verification::Corrupt(format!("`{rel}` is not one of its outputs"));
+                }
+            }
+        }
         Verification::Verified(m)
     }
 
@@ -307,13 +334,44 @@ impl Cache {
     /// A fresh temporary entry directory with an empty `out/`.
     pub(crate) fn begin(&self, key: &TaskKey) -> Result<PathBuf> {
         let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-        let dir = self
-            .root
-            .join("tmp")
-            .join(format!("{}.{}.{n}", key.hex(), std::process::id()));
+        // Named by host and process, so that a later run can tell the leftovers of a dead
+        // process on this host from the work of a live one anywhere (a shared cache).
+        let dir = self.root.join("tmp").join(format!(
+            "{}.{}.{}.{n}",
+            key.hex(),
+            host_name(),
+            std::process::id()
+        ));
         let out = dir.join("out");
         fs::create_dir_all(&out).io(IoOp::Create, &out)?;
         Ok(dir)
+    }
+
+    /// Removes what processes of this host that are no longer alive left in `tmp/` (a
+    /// killed run's entries in the making); returns how many. Work of live processes, and
+    /// of other hosts sharing the cache, is left alone.
+    pub(crate) fn sweep_stale_tmp(&self) -> usize {
+        let host = host_name();
+        let mut removed = 0;
+        for e in fs::read_dir(self.root.join("tmp"))
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let mut parts = name.rsplitn(4, '.');
+            let (_n, pid, h) = (parts.next(), parts.next(), parts.next());
+            let Some(pid) = pid.and_then(|p| p.parse::<i32>().ok()) else {
+                continue;
+            };
+            if h != Some(host.as_str()) || process_alive(pid) {
+                continue;
+            }
+            if fs::remove_dir_all(e.path()).is_ok() {
+                removed += 1;
+            }
+        }
+        removed
     }
 
     /// Hashes the outputs in `tmp/out` into `manifest.outputs` and writes the manifest.
@@ -600,6 +658,27 @@ fn dir_size(p: &Path) -> u64 {
     total
 }
 
+/// This machine's host name, as file names may hold it (`.` and `/` replaced).
+fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: gethostname writes at most buf.len() bytes into a buffer we own.
+    let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    let end = buf.iter().position(|b| *b == 0).unwrap_or(buf.len());
+    let name = if rc == 0 {
+        String::from_utf8_lossy(&buf[..end]).into_owned()
+    } else {
+        "host".into()
+    };
+    name.replace(['.', '/'], "_")
+}
+
+/// Whether a process with this id is alive on this host.
+fn process_alive(pid: i32) -> bool {
+    // SAFETY: signal 0 sends nothing; it only asks whether the process exists.
+    let rc = unsafe { libc::kill(pid, 0) };
+    rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -747,6 +826,36 @@ mod tests {
         assert!(matches!(c.verify(&key), Verification::Unreadable(_)));
         fs::remove_dir(&out).unwrap();
         assert!(matches!(c.verify(&key), Verification::Corrupt(why) if why.contains("missing")));
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn stale_tmp_folders_of_dead_processes_on_this_host_are_swept_and_others_kept() {
+        let c = temp_cache("sweep");
+        let live = c.begin(&TaskKey([5; 32])).unwrap();
+        let tmp = c.root.as_path().join("tmp");
+        // A pid that can't be alive (above the kernel's pid_max), on this host and another.
+        let dead = tmp.join(format!(
+            "{}.{}.4194999.0",
+            TaskKey([6; 32]).hex(),
+            host_name()
+        ));
+        let elsewhere = tmp.join(format!("{}.otherhost.4194999.0", TaskKey([7; 32]).hex()));
+        for d in [&dead, &elsewhere] {
+            fs::create_dir_all(d.join("out")).unwrap();
+        }
+        assert_eq!(c.sweep_stale_tmp(), 1);
+        assert!(!dead.exists() && elsewhere.exists() && live.exists());
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn a_file_dropped_into_an_entry_makes_it_corrupt() {
+        let c = temp_cache("extra");
+        let key = TaskKey([8; 32]);
+        entry(&c, key, "x", false);
+        fs::write(c.entry_dir(&key).join("out/extra.txt"), "?").unwrap();
+        assert!(matches!(c.verify(&key), Verification::Corrupt(why) if why.contains("extra.txt")));
         let _ = fs::remove_dir_all(c.root.as_path());
     }
 }

@@ -162,6 +162,8 @@ pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) ->
     let _ = std::fs::remove_file(&probe);
     let cache = Cache::open(&seq.cache)?;
     let _lock = cache.lock()?;
+    // What a killed run on this host left half-built is of no use to anyone.
+    cache.sweep_stale_tmp();
     let workers = if seq.run.workers == 0 {
         cores()
     } else {
