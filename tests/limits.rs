@@ -166,3 +166,22 @@ fn sequence_values_out_of_range_are_refused_by_plan_and_run_alike_and_write_noth
         }
     }
 }
+
+#[test]
+fn a_colour_beyond_single_precision_is_refused_at_its_place() {
+    let d = temp_dir("limits_f32");
+    std::fs::write(
+        d.join("hot.yaml"),
+        format!(
+            "materials:\n  m: {{ diffuse: [0.5, 0.5, 0.5] }}\nobjects:\n  - {{ shape: sphere, material: m, emission: [1e39, 1, 1] }}\n{}",
+            camera("[4, 4]")
+        ),
+    )
+    .unwrap();
+    refused(
+        &d,
+        &["render", "hot.yaml", "--spp", "1", "--out", "hot.exr"],
+        "hot.yaml:4:",
+        "within single precision",
+    );
+}

@@ -44,6 +44,16 @@ impl<'de> Deserialize<'de> for Rgb {
                 rgb[0], rgb[1], rgb[2]
             )));
         }
+        // The renderer computes in f32: a value beyond its range would become infinite.
+        if rgb.iter().any(|c| *c > f32::MAX as f64) {
+            return Err(de::Error::custom(format!(
+                "expected an RGB triple within single precision (at most {:e}), found [{}, {}, {}]",
+                f32::MAX,
+                rgb[0],
+                rgb[1],
+                rgb[2]
+            )));
+        }
         Ok(Rgb(rgb))
     }
 }
