@@ -382,6 +382,21 @@ pub(crate) fn run_plan(
     reporter.event(plan, &Event::RunStarted { tasks: n, workers });
     let mut state: Vec<State> = (0..n).map(|_| State::Waiting).collect();
     let mut records: Vec<Option<TaskRecord>> = vec![None; n];
+    // The ready queue: a task enters it when its last upstream task is settled (done,
+    // failed or skipped), so each settling costs its dependents, not a scan of the plan.
+    let mut downstream: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut unsettled: Vec<usize> = vec![0; n];
+    for (i, t) in plan.tasks.iter().enumerate() {
+        let mut ups = t.upstream.clone();
+        ups.sort_unstable();
+        ups.dedup();
+        unsettled[i] = ups.len();
+        for u in ups {
+            downstream[u].push(i);
+        }
+    }
+    let mut ready: std::collections::VecDeque<usize> =
+        (0..n).filter(|&i| unsettled[i] == 0).collect();
     let record = |i: usize,
                   status: Status,
                   early: bool,
@@ -465,10 +480,22 @@ pub(crate) fn run_plan(
         drop(res_tx);
 
         // Marks task $i skipped, records why and tells the reporter.
+        // Task $i has reached a final state: its dependents may now be ready.
+        macro_rules! settled {
+            ($i:expr) => {{
+                for &d in &downstream[$i] {
+                    unsettled[d] -= 1;
+                    if unsettled[d] == 0 {
+                        ready.push_back(d);
+                    }
+                }
+            }};
+        }
         macro_rules! skip {
             ($i:expr, $why:expr) => {{
                 let why: String = $why;
                 state[$i] = State::Skipped;
+                settled!($i);
                 records[$i] = Some(record(
                     $i,
                     Status::Skipped,
@@ -489,134 +516,124 @@ pub(crate) fn run_plan(
         let mut in_flight = 0usize;
         loop {
             // Settle everything that can be settled without running: cache hits, early
-            // cutoffs, skips; queue the rest.
-            let mut progressed = true;
-            while progressed {
-                progressed = false;
-                for i in 0..n {
-                    if !matches!(state[i], State::Waiting) {
-                        continue;
-                    }
-                    if interrupted() {
-                        skip!(i, "interrupted (Ctrl-C)".to_string());
-                        progressed = true;
-                        continue;
-                    }
-                    let ups = &plan.tasks[i].upstream;
-                    if let Some(&bad) = ups
-                        .iter()
-                        .find(|&&u| matches!(state[u], State::Failed | State::Skipped))
-                    {
-                        skip!(
+            // cutoffs, skips; queue the rest. Only ready tasks are looked at.
+            while let Some(i) = ready.pop_front() {
+                if interrupted() {
+                    skip!(i, "interrupted (Ctrl-C)".to_string());
+                    continue;
+                }
+                let ups = &plan.tasks[i].upstream;
+                if let Some(&bad) = ups
+                    .iter()
+                    .find(|&&u| matches!(state[u], State::Failed | State::Skipped))
+                {
+                    skip!(
+                        i,
+                        format!("upstream {} did not complete", plan.tasks[bad].id)
+                    );
+                    continue;
+                }
+                let key = plan.tasks[i].key;
+                // Reused as is, or (early cutoff) from an entry whose inputs had the
+                // same content under another key. A corrupt entry is moved aside
+                // first: the task is rebuilt in its place.
+                let cached = match cache.verify(&key) {
+                    Verification::Verified(m) => Some((m, false)),
+                    Verification::Unreadable(e) => {
+                        // Neither usable nor known to be corrupt: leave it alone.
+                        let r = record(
                             i,
-                            format!("upstream {} did not complete", plan.tasks[bad].id)
+                            Status::Failed,
+                            false,
+                            0,
+                            None,
+                            Some(format!("cannot read its cache entry: {e}")),
                         );
-                        progressed = true;
-                        continue;
-                    }
-                    if !ups.iter().all(|&u| matches!(state[u], State::Done(_))) {
-                        continue;
-                    }
-                    progressed = true;
-                    let key = plan.tasks[i].key;
-                    // Reused as is, or (early cutoff) from an entry whose inputs had the
-                    // same content under another key. A corrupt entry is moved aside
-                    // first: the task is rebuilt in its place.
-                    let cached = match cache.verify(&key) {
-                        Verification::Verified(m) => Some((m, false)),
-                        Verification::Unreadable(e) => {
-                            // Neither usable nor known to be corrupt: leave it alone.
-                            let r = record(
-                                i,
-                                Status::Failed,
-                                false,
-                                0,
-                                None,
-                                Some(format!("cannot read its cache entry: {e}")),
-                            );
-                            reporter.event(
-                                plan,
-                                &Event::Failed {
-                                    task: i,
-                                    worker: None,
-                                    record: r.clone(),
-                                },
-                            );
-                            records[i] = Some(r);
-                            state[i] = State::Failed;
-                            continue;
-                        }
-                        found => {
-                            if let Verification::Corrupt(why) = found {
-                                reporter.event(
-                                    plan,
-                                    &Event::Corrupt {
-                                        task: i,
-                                        why: why.clone(),
-                                    },
-                                );
-                                if let Err(e) = cache.quarantine(&key, &why) {
-                                    let r = record(
-                                        i,
-                                        Status::Failed,
-                                        false,
-                                        0,
-                                        None,
-                                        Some(format!("cannot move its corrupt entry aside: {e}")),
-                                    );
-                                    reporter.event(
-                                        plan,
-                                        &Event::Failed {
-                                            task: i,
-                                            worker: None,
-                                            record: r.clone(),
-                                        },
-                                    );
-                                    records[i] = Some(r);
-                                    state[i] = State::Failed;
-                                    continue;
-                                }
-                            }
-                            let up_manifests: Vec<&EntryManifest> = ups
-                                .iter()
-                                .map(|&u| match &state[u] {
-                                    State::Done(m) => m.as_ref(),
-                                    _ => unreachable!(),
-                                })
-                                .collect();
-                            let ck = content_key(&plan.tasks[i].key_input, &up_manifests);
-                            cache
-                                .by_content(&ck)
-                                .and_then(|prev| cache.alias(&prev, &key, &plan.tasks[i].id).ok())
-                                .map(|m| (m, true))
-                        }
-                    };
-                    if let Some((m, early_cutoff)) = cached {
-                        let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
                         reporter.event(
                             plan,
-                            &Event::Cached {
+                            &Event::Failed {
                                 task: i,
+                                worker: None,
                                 record: r.clone(),
                             },
                         );
                         records[i] = Some(r);
-                        state[i] = State::Done(Box::new(m));
+                        state[i] = State::Failed;
+                        settled!(i);
                         continue;
                     }
-                    let spec = spec_of(seq, plan, i);
-                    let _ = cache.write_spec(&key, &spec);
-                    let (upstream, trans) = job_inputs(plan, &state, i);
-                    state[i] = State::Queued;
-                    in_flight += 1;
-                    let _ = job_tx.send(Job {
-                        task: i,
-                        attempt: 1,
-                        spec,
-                        upstream,
-                        transitive: trans,
-                    });
+                    found => {
+                        if let Verification::Corrupt(why) = found {
+                            reporter.event(
+                                plan,
+                                &Event::Corrupt {
+                                    task: i,
+                                    why: why.clone(),
+                                },
+                            );
+                            if let Err(e) = cache.quarantine(&key, &why) {
+                                let r = record(
+                                    i,
+                                    Status::Failed,
+                                    false,
+                                    0,
+                                    None,
+                                    Some(format!("cannot move its corrupt entry aside: {e}")),
+                                );
+                                reporter.event(
+                                    plan,
+                                    &Event::Failed {
+                                        task: i,
+                                        worker: None,
+                                        record: r.clone(),
+                                    },
+                                );
+                                records[i] = Some(r);
+                                state[i] = State::Failed;
+                                settled!(i);
+                                continue;
+                            }
+                        }
+                        let up_manifests: Vec<&EntryManifest> = ups
+                            .iter()
+                            .map(|&u| match &state[u] {
+                                State::Done(m) => m.as_ref(),
+                                _ => unreachable!(),
+                            })
+                            .collect();
+                        let ck = content_key(&plan.tasks[i].key_input, &up_manifests);
+                        cache
+                            .by_content(&ck)
+                            .and_then(|prev| cache.alias(&prev, &key, &plan.tasks[i].id).ok())
+                            .map(|m| (m, true))
+                    }
+                };
+                if let Some((m, early_cutoff)) = cached {
+                    let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
+                    reporter.event(
+                        plan,
+                        &Event::Cached {
+                            task: i,
+                            record: r.clone(),
+                        },
+                    );
+                    records[i] = Some(r);
+                    state[i] = State::Done(Box::new(m));
+                    settled!(i);
+                    continue;
                 }
+                let spec = spec_of(seq, plan, i);
+                let _ = cache.write_spec(&key, &spec);
+                let (upstream, trans) = job_inputs(plan, &state, i);
+                state[i] = State::Queued;
+                in_flight += 1;
+                let _ = job_tx.send(Job {
+                    task: i,
+                    attempt: 1,
+                    spec,
+                    upstream,
+                    transitive: trans,
+                });
             }
             if in_flight == 0 {
                 break;
@@ -653,6 +670,7 @@ pub(crate) fn run_plan(
                     );
                     records[i] = Some(r);
                     state[i] = State::Done(Box::new(m));
+                    settled!(i);
                 }
                 Err(e) if res.attempt <= opts.retries => {
                     reporter.event(
@@ -692,6 +710,7 @@ pub(crate) fn run_plan(
                     );
                     records[i] = Some(r);
                     state[i] = State::Failed;
+                    settled!(i);
                 }
             }
         }
