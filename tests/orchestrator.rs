@@ -305,6 +305,44 @@ fn a_task_runs_alone_from_its_key() {
     assert!(o.stderr.contains("KEY"), "{}", o.stderr);
 }
 
+/// A garbled task spec in the cache is written again by the next run, even when the task
+/// itself is cached, so `task run KEY` works from it afterwards.
+#[test]
+fn a_run_repairs_a_garbled_spec() {
+    let dir = sequence_dir("orch_spec_repair", &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let seq = load(&dir, "seq.yaml");
+    let p = plan::plan(&seq);
+    let t = p
+        .tasks
+        .iter()
+        .find(|t| t.id == "validation_render/sh010/10/facade")
+        .unwrap();
+    let spec = dir
+        .join(".facade-cache/specs")
+        .join(format!("{}.json", t.key.hex()));
+    std::fs::write(&spec, b"{ not json").unwrap();
+    let garbled = facade_exits(
+        &dir,
+        &["task", "run", &t.key.hex(), "--cache", ".facade-cache"],
+        1,
+    );
+    assert!(
+        garbled.stderr.contains(&format!("{}.json", t.key.hex())),
+        "the error names the spec: {}",
+        garbled.stderr
+    );
+    let (status, _) = run(&dir, "seq.yaml");
+    assert_eq!(status.get("run"), None, "everything was cached: {status:?}");
+    let entry = dir.join(".facade-cache/entries").join(t.key.hex());
+    std::fs::remove_dir_all(&entry).unwrap();
+    facade_ok(
+        &dir,
+        &["task", "run", &t.key.hex(), "--cache", ".facade-cache"],
+    );
+    assert!(entry.join("out/image.exr").is_file());
+}
+
 #[test]
 fn plan_prints_counts_keys_status_and_why() {
     let dir = sequence_dir("orch_plan", &sequence_text(SHOT_A));

@@ -609,6 +609,11 @@ pub(crate) fn run_plan(
                     }
                 };
                 if let Some((m, early_cutoff)) = cached {
+                    // A task run alone (`task run`, a farm node) needs its spec: one that is
+                    // missing or garbled is written again.
+                    if cache.read_spec::<TaskSpec>(&key).is_err() {
+                        let _ = cache.write_spec(&key, &spec_of(seq, plan, i));
+                    }
                     let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
                     reporter.event(
                         plan,
