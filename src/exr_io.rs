@@ -29,6 +29,20 @@ pub struct Window {
     pub full_height: u32,
 }
 
+impl Window {
+    /// A whole n x n image (a face, or its corner grid).
+    pub(crate) fn square(n: u32) -> Window {
+        Window {
+            x: 0,
+            y: 0,
+            width: n,
+            height: n,
+            full_width: n,
+            full_height: n,
+        }
+    }
+}
+
 /// Writes the channels as one scanline EXR (ZIP, increasing line order, so the bytes are a
 /// function of the pixels only). The file appears complete or not at all.
 pub fn write(path: &Path, window: Window, channels: Vec<OutChannel>) -> std::io::Result<()> {

@@ -278,17 +278,21 @@ fn a_corrupt_entry_is_detected_and_rebuilt() {
     );
 }
 
+/// Runs SHOT_A's sequence in a fresh folder and returns it with the planned task `id`.
+fn run_and_pick(name: &str, id: &str) -> (TestDir, plan::Task) {
+    let dir = sequence_dir(name, &sequence_text(SHOT_A));
+    run(&dir, "seq.yaml");
+    let t = plan::plan(&load(&dir, "seq.yaml"))
+        .tasks
+        .into_iter()
+        .find(|t| t.id == id)
+        .unwrap_or_else(|| panic!("no task {id}"));
+    (dir, t)
+}
+
 #[test]
 fn a_task_runs_alone_from_its_key() {
-    let dir = sequence_dir("orch_task_run", &sequence_text(SHOT_A));
-    run(&dir, "seq.yaml");
-    let seq = load(&dir, "seq.yaml");
-    let p = plan::plan(&seq);
-    let t = p
-        .tasks
-        .iter()
-        .find(|t| t.id == "validation_render/sh010/10/facade")
-        .unwrap();
+    let (dir, t) = run_and_pick("orch_task_run", "validation_render/sh010/10/facade");
     let entry = dir.join(".facade-cache/entries").join(t.key.hex());
     let before = std::fs::read(entry.join("out/image.exr")).unwrap();
     std::fs::remove_dir_all(&entry).unwrap();
@@ -309,15 +313,7 @@ fn a_task_runs_alone_from_its_key() {
 /// itself is cached, so `task run KEY` works from it afterwards.
 #[test]
 fn a_run_repairs_a_garbled_spec() {
-    let dir = sequence_dir("orch_spec_repair", &sequence_text(SHOT_A));
-    run(&dir, "seq.yaml");
-    let seq = load(&dir, "seq.yaml");
-    let p = plan::plan(&seq);
-    let t = p
-        .tasks
-        .iter()
-        .find(|t| t.id == "validation_render/sh010/10/facade")
-        .unwrap();
+    let (dir, t) = run_and_pick("orch_spec_repair", "validation_render/sh010/10/facade");
     let spec = dir
         .join(".facade-cache/specs")
         .join(format!("{}.json", t.key.hex()));

@@ -222,14 +222,7 @@ pub(crate) fn write_asset(dir: &Path, content: AssetContent) -> Result<Manifest,
     std::fs::create_dir_all(&tmp).io(IoOp::Create, &tmp)?;
     let result = (|| -> Result<Manifest, AssetError> {
         let res = manifest.settings.capture.resolution;
-        let square = |n: u32| Window {
-            x: 0,
-            y: 0,
-            width: n,
-            height: n,
-            full_width: n,
-            full_height: n,
-        };
+        let square = Window::square;
         for c in captures {
             let p = tmp.join(face_image_name(c.face));
             exr_io::write_rgbaz(&p, square(res), &c.rgba, &c.z).io(IoOp::Write, &p)?;

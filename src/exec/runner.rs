@@ -513,6 +513,23 @@ pub(crate) fn run_plan(
                 );
             }};
         }
+        // Task $i fails before it reaches a worker (its cache entry can't be used).
+        macro_rules! fail_unrun {
+            ($i:expr, $why:expr) => {{
+                let r = record($i, Status::Failed, false, 0, None, Some($why));
+                reporter.event(
+                    plan,
+                    &Event::Failed {
+                        task: $i,
+                        worker: None,
+                        record: r.clone(),
+                    },
+                );
+                records[$i] = Some(r);
+                state[$i] = State::Failed;
+                settled!($i);
+            }};
+        }
         let mut in_flight = 0usize;
         loop {
             // Settle everything that can be settled without running: cache hits, early
@@ -541,25 +558,7 @@ pub(crate) fn run_plan(
                     Verification::Verified(m) => Some((m, false)),
                     Verification::Unreadable(e) => {
                         // Neither usable nor known to be corrupt: leave it alone.
-                        let r = record(
-                            i,
-                            Status::Failed,
-                            false,
-                            0,
-                            None,
-                            Some(format!("cannot read its cache entry: {e}")),
-                        );
-                        reporter.event(
-                            plan,
-                            &Event::Failed {
-                                task: i,
-                                worker: None,
-                                record: r.clone(),
-                            },
-                        );
-                        records[i] = Some(r);
-                        state[i] = State::Failed;
-                        settled!(i);
+                        fail_unrun!(i, format!("cannot read its cache entry: {e}"));
                         continue;
                     }
                     found => {
@@ -572,25 +571,7 @@ pub(crate) fn run_plan(
                                 },
                             );
                             if let Err(e) = cache.quarantine(&key, &why) {
-                                let r = record(
-                                    i,
-                                    Status::Failed,
-                                    false,
-                                    0,
-                                    None,
-                                    Some(format!("cannot move its corrupt entry aside: {e}")),
-                                );
-                                reporter.event(
-                                    plan,
-                                    &Event::Failed {
-                                        task: i,
-                                        worker: None,
-                                        record: r.clone(),
-                                    },
-                                );
-                                records[i] = Some(r);
-                                state[i] = State::Failed;
-                                settled!(i);
+                                fail_unrun!(i, format!("cannot move its corrupt entry aside: {e}"));
                                 continue;
                             }
                         }

@@ -28,14 +28,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         });
     }
     let f = capture::assemble(face, p.resolution, &tiles)?;
-    let full = |n: u32| Window {
-        x: 0,
-        y: 0,
-        width: n,
-        height: n,
-        full_width: n,
-        full_height: n,
-    };
+    let full = Window::square;
     write_rgbaz(&t.out.join("face.exr"), full(p.resolution), &f.rgba, &f.z)?;
     write_z(
         &t.out.join("corners.exr"),
