@@ -242,28 +242,10 @@ impl Cache {
             }
         }
         // Nothing but the manifest's outputs: a file dropped in later is an alteration too.
-        let out = dir.join("out");
-        let mut stack = vec![out.clone()];
-        while let Some(d) = stack.pop() {
-            let entries = match fs::read_dir(&d) {
-                Ok(e) => e,
-                Err(e) => return Verification::Unreadable(IoError::new(IoOp::List, &d, e)),
-            };
-            for e in entries {
-                let p = match e {
-                    Ok(e) => e.path(),
-                    Err(e) => return Verification::Unreadable(IoError::new(IoOp::List, &d, e)),
-                };
-                if p.is_dir() {
-                    stack.push(p);
-                    continue;
-                }
-                let rel = p
-                    .strip_prefix(&out)
-                    .unwrap_or(&p)
-                    .to_string_lossy()
-                    .into_owned();
-                if !m.outputs.contains_key(&rel) {
+        match output_files(&dir.join("out")) {
+            Err(e) => return Verification::Unreadable(e),
+            Ok(files) => {
+                if let Some((rel, _)) = files.iter().find(|(rel, _)| !m.outputs.contains_key(rel)) {
                     return Verification::Corrupt(format!("`{rel}` is not one of its outputs"));
                 }
             }
@@ -376,20 +358,10 @@ impl Cache {
 
     /// Hashes the outputs in `tmp/out` into `manifest.outputs` and writes the manifest.
     fn seal(&self, tmp: &Path, manifest: &mut EntryManifest) -> Result<()> {
-        let out = tmp.join("out");
         manifest.outputs.clear();
-        let mut stack = vec![out.clone()];
-        while let Some(d) = stack.pop() {
-            for e in fs::read_dir(&d).io(IoOp::List, &d)? {
-                let p = e.io(IoOp::List, &d)?.path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else {
-                    let rel = p.strip_prefix(&out).unwrap().to_string_lossy().into_owned();
-                    let bytes = fs::read(&p).io(IoOp::Read, &p)?;
-                    manifest.outputs.insert(rel, file_hash(&bytes));
-                }
-            }
+        for (rel, p) in output_files(&tmp.join("out"))? {
+            let bytes = fs::read(&p).io(IoOp::Read, &p)?;
+            manifest.outputs.insert(rel, file_hash(&bytes));
         }
         let json = serde_json::to_vec_pretty(&manifest)
             .expect("a manifest serialises: its maps have string keys");
@@ -656,6 +628,30 @@ fn dir_size(p: &Path) -> u64 {
         }
     }
     total
+}
+
+/// Every file under an entry's `out/`: its path relative to `out/` (the manifest's name
+/// for it) and its full path. Listing uses the directory entries' own types (no stat).
+fn output_files(out: &Path) -> std::result::Result<Vec<(String, PathBuf)>, IoError> {
+    let mut files = Vec::new();
+    let mut stack = vec![out.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).io(IoOp::List, &d)? {
+            let e = e.io(IoOp::List, &d)?;
+            let p = e.path();
+            if e.file_type().io(IoOp::List, &p)?.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p
+                    .strip_prefix(out)
+                    .unwrap_or(&p)
+                    .to_string_lossy()
+                    .into_owned();
+                files.push((rel, p));
+            }
+        }
+    }
+    Ok(files)
 }
 
 /// This machine's host name, as file names may hold it (`.` and `/` replaced).
