@@ -8,8 +8,10 @@ quality: preview
 presets:
   # Fast enough to check a sequence end to end on a laptop.
   preview:
-    # Shot image size before `resolution_scale`.
+    # The shots' production settings: image size (validation renders are this times
+    # `resolution_scale`) and samples per pixel. Costs are projected to them.
     resolution: [320, 180]
+    spp: 64
     facade:
       # Pixels per face side (a power of two for adaptive meshes). A face covers 90
       # degrees: 256 would match a 160-pixel-wide, 50-degree shot for `visible` use;
@@ -25,11 +27,15 @@ presets:
     validate:
       frames: [first, last]   # first, middle, last, or frame numbers
       resolution_scale: 0.5   # of `resolution`
+      # Validation renders (the full-set reference and the Facade render) go in rounds,
+      # from `spp`, until each one's noise is a tenth of `error_budget`, up to `max_spp`.
       spp: 16
+      max_spp: 4096
       error_budget: 0.05      # largest acceptable bias (relMSE) of the Facade render
   # What a production review would look at.
   final:
     resolution: [1920, 1080]
+    spp: 256
     facade:
       resolution: 512
       tiles: 4
@@ -39,7 +45,8 @@ presets:
     validate:
       frames: [first, middle, last]
       resolution_scale: 0.25
-      spp: 256
+      spp: 64
+      max_spp: 16384
       error_budget: 0.01
 
 run:

@@ -339,6 +339,37 @@ impl FacadeSettings {
 }
 
 /// Samples per pixel from a count that may be zero.
+/// How far a measurement render goes: rounds of samples until the noise of its mean
+/// image (relMSE over the measured pixels, estimated from two independent halves) is at
+/// most `noise_target`, starting at `first_spp` and never past `max_spp`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Convergence {
+    pub first_spp: Spp,
+    pub max_spp: Spp,
+    pub noise_target: f64,
+}
+
+/// Each validation render (reference and Facade) is rendered until its own noise is at
+/// most this fraction of the shot's error budget: the two together then leave the bias's
+/// interval narrow beside the budget (their sum is a fifth of it, under the quarter a
+/// verdict needs).
+pub const NOISE_FRACTION_OF_BUDGET: f64 = 0.1;
+
+/// A shot's own render settings, what production frames are rendered at: the size of
+/// its images and its samples per pixel.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Production {
+    pub width: u32,
+    pub height: u32,
+    pub spp: Spp,
+}
+
+impl Production {
+    pub(crate) fn pixels(&self) -> u64 {
+        self.width as u64 * self.height as u64
+    }
+}
+
 pub(crate) fn check_spp(n: u32) -> Result<Spp, SettingError> {
     match Spp::new(n) {
         Some(spp) if n <= limits::MAX_SPP => Ok(spp),

@@ -7,7 +7,7 @@ use std::path::Path;
 
 /// Bottom to top. A module may use modules listed before it, never after.
 const LAYERS: &[&str] = &[
-    "error", "settings", "hash", "atomic", "fsread", "cpu_time", "exr_io", "cubemap", "asset",
+    "error", "settings", "hash", "estimate", "atomic", "fsread", "cpu_time", "exr_io", "cubemap", "asset",
     "scene", "render", "facade", "sequence", "plan", "cache", "report", "exec", "progress",
     "commands", "cli",
 ];

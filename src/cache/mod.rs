@@ -96,6 +96,9 @@ pub(crate) struct EntryManifest {
     /// Peak bytes of the scene the task held (BVH and textures), where it rendered.
     pub memory_bytes: u64,
     pub log: String,
+    /// A measurement render's CPU time split into fixed and per-sample parts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub render_cost: Option<crate::render::RenderCost>,
     /// Inputs as content: the key that early cutoff matches on.
     pub content_key: ContentHash,
 }
@@ -696,6 +699,7 @@ mod tests {
             rays: 0,
             memory_bytes: 0,
             log: String::new(),
+            render_cost: None,
             content_key: ContentHash([7; 32]),
         }
     }

@@ -239,6 +239,7 @@ pub(crate) fn run_one(
         rays: outcome.rays,
         memory_bytes: outcome.memory_bytes,
         log: outcome.log,
+        render_cost: outcome.render_cost,
         content_key: ck,
     };
     match commit {

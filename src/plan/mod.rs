@@ -16,7 +16,7 @@ use crate::cubemap::Face;
 use crate::hash::{ContentHash, TaskKey, hash_json};
 use crate::scene::FacadeMode;
 use crate::sequence::{FacadeDef, Sequence};
-use crate::settings::{CaptureSettings, FacadeSettings, MeshSettings, Spp};
+use crate::settings::{CaptureSettings, Convergence, FacadeSettings, MeshSettings, Production};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -58,7 +58,12 @@ impl TaskKind {
     /// Bump when the kind's code changes what it produces: every key of that kind (and
     /// downstream) changes with it.
     pub(crate) fn version(self) -> u32 {
-        1
+        match self {
+            // 2: renders converge to a noise target and write their mask; metrics give
+            // the bias with an interval, a verdict and production costs.
+            TaskKind::ValidationRender | TaskKind::ShotMetrics | TaskKind::Report => 2,
+            _ => 1,
+        }
     }
 }
 
@@ -143,18 +148,38 @@ pub(crate) enum Variant {
     Facade,
 }
 
+/// Which pixels a validation measures: in `lighting` mode only the foreground's (the
+/// Facade render is empty behind it), in `visible` mode the whole frame.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum Measured {
+    Foreground,
+    Frame,
+}
+
+impl Measured {
+    pub(crate) fn of(mode: FacadeMode) -> Measured {
+        match mode {
+            FacadeMode::Lighting => Measured::Foreground,
+            FacadeMode::Visible => Measured::Frame,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub(crate) struct RenderParams {
     pub variant: Variant,
     pub mode: FacadeMode,
     pub camera: CameraParams,
-    pub spp: Spp,
+    pub convergence: Convergence,
+    pub measured: Measured,
     pub seed: u64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub(crate) struct MetricsParams {
     pub frames: u64,
+    pub production: Production,
     pub validated: Vec<i64>,
     pub error_budget: f64,
     pub mode: FacadeMode,
@@ -373,7 +398,8 @@ pub fn plan(seq: &Sequence) -> Plan {
                 variant: Variant::Full,
                 mode: FacadeMode::Visible,
                 camera: camera.clone(),
-                spp: shot.validate.spp,
+                convergence: shot.validate.convergence(),
+                measured: Measured::of(shot.mode),
                 seed: RENDER_SEED,
             };
             let i = b.add(
@@ -394,7 +420,8 @@ pub fn plan(seq: &Sequence) -> Plan {
                     variant: Variant::Facade,
                     mode: shot.mode,
                     camera,
-                    spp: shot.validate.spp,
+                    convergence: shot.validate.convergence(),
+                    measured: Measured::of(shot.mode),
                     seed: RENDER_SEED,
                 };
                 let i = b.add(
@@ -414,6 +441,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         }
         let p = MetricsParams {
             frames: shot.frame_count(),
+            production: shot.production,
             validated: shot.validate.frames.clone(),
             error_budget: shot.validate.error_budget,
             mode: shot.mode,

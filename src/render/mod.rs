@@ -25,7 +25,7 @@ use integrator::{RayCounts, SceneView, trace};
 use lights::Lights;
 use rayon::prelude::*;
 use sampler::Rng;
-pub use stats::RenderStats;
+pub use stats::{RenderCost, RenderStats};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

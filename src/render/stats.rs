@@ -5,6 +5,30 @@ use crate::settings::{MaxDepth, Spp};
 use serde::Serialize;
 use std::fmt;
 
+/// Where a measurement render's CPU time went, to project it to other settings: a fixed
+/// part per frame and a part per camera sample. Timings vary from run to run, so they
+/// go in the task's cache manifest, never into its outputs (outputs are byte-for-byte
+/// deterministic).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct RenderCost {
+    /// CPU seconds making the scene ready for the camera: assembling it, building its
+    /// BVH and light tables.
+    pub prepare_cpu_s: f64,
+    /// CPU seconds tracing camera samples (every round, both halves).
+    pub render_cpu_s: f64,
+    /// Camera samples traced (pixels x spp).
+    pub samples: u64,
+    /// Pixels of the image.
+    pub pixels: u64,
+}
+
+impl RenderCost {
+    /// CPU seconds per camera sample.
+    pub fn per_sample_s(&self) -> f64 {
+        self.render_cpu_s / self.samples.max(1) as f64
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct RenderStats {
     pub camera: String,

@@ -1,7 +1,7 @@
 //! `index.html`: one self-contained page (inline CSS, images as files beside it) that opens
 //! in any browser without a server.
 
-use super::metrics::{HEAT_HI, HEAT_LO};
+use super::metrics::{HEAT_HI, HEAT_LO, Verdict};
 use super::summary::Report;
 use std::fmt::Write as _;
 
@@ -27,18 +27,19 @@ figcaption{font-size:12px;color:#555}.legend{font-size:12px;color:#555}
 .summary{display:flex;gap:2em;flex-wrap:wrap}.summary div{background:#f7f7f7;padding:.6em 1em;border-radius:6px}
 .summary b{display:block;font-size:20px}";
 
-/// The cost-against-error plot: savings (y) against the Facade's bias (x, log scale).
+/// The cost-against-error plot: savings (y) against the upper end of the Facade's bias
+/// interval (x, log scale), coloured by verdict.
 fn plot(r: &Report) -> String {
     let (w, h, m) = (560.0, 300.0, 50.0);
-    let pts: Vec<(&str, f64, f64, bool)> = r
+    let pts: Vec<(&str, f64, f64, Verdict)> = r
         .shots
         .iter()
         .filter_map(|s| {
             Some((
                 s.name.as_str(),
-                s.metrics.bias_relmse?.max(1e-8).log10(),
+                s.metrics.bias_relmse_ci95?[1].max(1e-8).log10(),
                 s.metrics.savings_percent?,
-                s.metrics.within_budget.unwrap_or(false),
+                s.metrics.verdict?,
             ))
         })
         .collect();
@@ -90,7 +91,7 @@ fn plot(r: &Report) -> String {
     }
     let _ = write!(
         s,
-        "<text x=\"{}\" y=\"{}\" font-size=\"12\" text-anchor=\"middle\">Facade bias (relMSE, log scale)</text>",
+        "<text x=\"{}\" y=\"{}\" font-size=\"12\" text-anchor=\"middle\">Facade bias, upper end of 95% (relMSE, log scale)</text>",
         w / 2.0,
         h - 12.0
     );
@@ -100,8 +101,12 @@ fn plot(r: &Report) -> String {
         h / 2.0,
         h / 2.0
     );
-    for (name, bx, sy, ok) in &pts {
-        let c = if *ok { "#1b7f3b" } else { "#b00020" };
+    for (name, bx, sy, v) in &pts {
+        let c = match v {
+            Verdict::Within => "#1b7f3b",
+            Verdict::Over => "#b00020",
+            Verdict::Inconclusive => "#ef6c00",
+        };
         let _ = write!(
             s,
             "<circle cx=\"{}\" cy=\"{}\" r=\"5\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\" font-size=\"11\">{}</text>",
@@ -153,7 +158,7 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
             ", {p:.2} at {:.2}/core-h",
             t.price_per_core_hour.unwrap_or(0.0)
         )),
-        opt(t.worst_bias_relmse, |v| format!("{v:.2e}"))
+        opt(t.worst_bias_relmse_hi, |v| format!("&le; {v:.2e}"))
     );
     if !t.shots_without_savings.is_empty() {
         let _ = writeln!(
@@ -169,15 +174,27 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
             esc(&t.shots_over_budget.join(", "))
         );
     }
+    if !t.shots_inconclusive.is_empty() {
+        let _ = writeln!(
+            s,
+            "<p class=\"warn\">Inconclusive: <b>{}</b> (the reason is under the table).</p>",
+            esc(&t.shots_inconclusive.join(", "))
+        );
+    }
     let _ = writeln!(
         s,
-        "<h2>Shots</h2><table id=\"shots\"><thead><tr><th>shot</th><th>Facade</th><th>mode</th><th>frames</th><th>core-s/frame full</th><th>core-s/frame Facade</th><th>projected full</th><th>projected Facade</th><th>savings</th><th>bias</th><th>noise</th><th>budget</th></tr></thead><tbody>"
+        "<h2>Shots</h2><table id=\"shots\"><thead><tr><th>shot</th><th>Facade</th><th>mode</th><th>frames</th><th>production</th><th>core-s/frame full</th><th>core-s/frame Facade</th><th>projected full</th><th>projected Facade</th><th>savings</th><th>equal-error speedup</th><th>bias (95%)</th><th>noise</th><th>FLIP</th><th>verdict</th></tr></thead><tbody>"
     );
     for sh in &r.shots {
         let m = &sh.metrics;
-        let budget = match m.within_budget {
-            Some(true) => format!("<span class=\"good\">within {:.0e}</span>", m.error_budget),
-            Some(false) => format!("<span class=\"bad\">over {:.0e}</span>", m.error_budget),
+        let budget = match m.verdict {
+            Some(Verdict::Within) => {
+                format!("<span class=\"good\">within {:.0e}</span>", m.error_budget)
+            }
+            Some(Verdict::Over) => format!("<span class=\"bad\">over {:.0e}</span>", m.error_budget),
+            Some(Verdict::Inconclusive) => {
+                format!("<span class=\"bad\">inconclusive</span> ({:.0e})", m.error_budget)
+            }
             None => "&ndash;".into(),
         };
         let savings = opt(m.savings_percent, |v| {
@@ -187,18 +204,28 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
                 format!("{v:.1}%")
             }
         });
-        let [full, facade, projected_full, projected_facade, bias, noise] =
+        let [production, full, facade, projected_full, projected_facade, speedup, bias, noise, flip] =
             super::summary::shot_figures(m, "&ndash;");
         let _ = writeln!(
             s,
-            "<tr class=\"shot\"><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{:?}</td><td>{}</td><td>{full}</td><td>{facade}</td><td>{projected_full}</td><td>{projected_facade}</td><td>{savings}</td><td>{bias}</td><td>{noise}</td><td>{budget}</td></tr>",
+            "<tr class=\"shot\"><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{:?}</td><td>{}</td><td>{production}</td><td>{full}</td><td>{facade}</td><td>{projected_full}</td><td>{projected_facade}</td><td>{savings}</td><td>{speedup}</td><td>{}</td><td>{noise}</td><td>{flip}</td><td>{budget}</td></tr>",
             esc(&sh.name),
             esc(sh.facade.as_deref().unwrap_or("none")),
             m.mode,
             m.frames,
+            esc(&bias),
         );
     }
-    let _ = writeln!(s, "</tbody></table>");
+    let _ = writeln!(s, "</tbody></table><ul class=\"legend\">");
+    for sh in &r.shots {
+        if let Some(why) = &sh.metrics.verdict_reason {
+            let _ = writeln!(s, "<li><b>{}</b>: {}</li>", esc(&sh.name), esc(why));
+        }
+        if let Some(note) = &sh.metrics.equal_error_note {
+            let _ = writeln!(s, "<li><b>{}</b> equal-error speedup: {}</li>", esc(&sh.name), esc(note));
+        }
+    }
+    let _ = writeln!(s, "</ul>");
     let _ = writeln!(s, "<h2>Cost against error</h2>{}", plot(r));
     let _ = writeln!(s, "<h2>Frames</h2>{}", legend());
     for (sh, frames) in r.shots.iter().zip(pictures) {

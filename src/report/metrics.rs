@@ -1,75 +1,126 @@
-//! Per-shot metrics: the error a Facade costs against the full set, and what each costs.
-//! Pure arithmetic over pixels and figures; the shot_metrics task reads the renders and
-//! writes what this computes.
+//! Per-shot metrics: the error a Facade costs against the converged full-set reference,
+//! with a 95% interval and a verdict, and what each costs at the shot's production
+//! settings. Pure arithmetic over pixels and figures; the shot_metrics task reads the
+//! renders and writes what this computes. The statistics are `estimate`'s; the cost
+//! model is documented in docs/measurement.md.
 
+use crate::estimate::{self, Blocks, Halves, RELMSE_EPSILON};
 use crate::plan::MetricsParams;
+use crate::render::RenderCost;
 use crate::scene::FacadeMode;
+use crate::settings::Production;
 use serde::{Deserialize, Serialize};
+
+/// A shot's verdict against its error budget, from the bias's 95% interval.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum Verdict {
+    /// The interval's upper end is within the budget.
+    Within,
+    /// The interval's lower end is over the budget.
+    Over,
+    /// Neither: the interval straddles the budget, or the renders stayed too noisy.
+    Inconclusive,
+}
+
+impl Verdict {
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Verdict::Within => "within",
+            Verdict::Over => "over",
+            Verdict::Inconclusive => "inconclusive",
+        }
+    }
+}
+
+/// What one validation render measured of itself.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct RenderFigures {
+    /// Samples per pixel it converged at (both halves).
+    pub spp: u32,
+    /// Its own noise (relMSE against its expectation, relative to the reference).
+    pub noise_relmse: f64,
+    /// Whether it reached its noise target before `max_spp`.
+    pub converged: bool,
+    /// noise x spp: the noise one sample per pixel gives; at n spp it is this / n.
+    pub noise_relmse_per_spp: f64,
+    /// Fixed CPU seconds per frame: scene assembly, BVH and light tables.
+    pub prepare_core_s: f64,
+    /// CPU seconds per camera sample.
+    pub core_s_per_sample: f64,
+}
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub(crate) struct FrameMetrics {
     pub frame: i64,
-    /// relMSE of the Facade render against the full-set render: bias and noise together.
-    pub relmse: f64,
-    /// Monte Carlo noise of both renders, from their half-sample buffers.
-    pub noise_relmse: f64,
-    /// What the Facade itself costs: relmse - noise_relmse (at least 0).
-    pub bias_relmse: f64,
+    /// Pixels measured (the foreground's in `lighting` mode, all in `visible`).
+    pub pixels_compared: usize,
+    pub reference: RenderFigures,
+    pub facade: Option<RenderFigures>,
+    /// relMSE of the Facade render against the reference: bias and noise together.
+    pub relmse: Option<f64>,
+    /// The noise of both renders in that relMSE.
+    pub noise_relmse: Option<f64>,
+    /// The Facade's own error, noise removed: an unbiased estimate of the relMSE between
+    /// the two renders' expectations (slightly negative when the bias is below what the
+    /// noise resolves), and its 95% interval.
+    pub bias_relmse: Option<f64>,
+    pub bias_relmse_ci95: Option<[f64; 2]>,
+    /// Mean FLIP (perceptual difference, 0 to 1) of the tone-mapped pictures.
+    pub flip: Option<f64>,
     /// None where the images are identical (infinite PSNR).
     pub psnr_db: Option<f64>,
-    pub smape: f64,
-    pub max_abs_error: f64,
-    pub pixels_compared: usize,
-    pub cpu_full_s: f64,
-    pub cpu_facade_s: f64,
+    pub max_abs_error: Option<f64>,
 }
 
-impl FrameMetrics {
-    /// A frame rendered with the full set only (a shot without a Facade).
-    pub(crate) fn unpaired(frame: i64, cpu_full_s: f64) -> FrameMetrics {
-        FrameMetrics {
-            frame,
-            relmse: 0.0,
-            noise_relmse: 0.0,
-            bias_relmse: 0.0,
-            psnr_db: None,
-            smape: 0.0,
-            max_abs_error: 0.0,
-            pixels_compared: 0,
-            cpu_full_s,
-            cpu_facade_s: 0.0,
+/// Per-frame cost at other settings: `fixed + pixels x spp x per_sample`.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub(crate) struct FrameCostModel {
+    pub fixed_core_s: f64,
+    pub core_s_per_sample: f64,
+}
+
+impl FrameCostModel {
+    fn of<'a>(renders: impl Iterator<Item = &'a RenderFigures>) -> Option<FrameCostModel> {
+        let (mut fixed, mut per, mut n) = (0.0, 0.0, 0);
+        for r in renders {
+            fixed += r.prepare_core_s;
+            per += r.core_s_per_sample;
+            n += 1;
         }
+        (n > 0).then(|| FrameCostModel {
+            fixed_core_s: fixed / n as f64,
+            core_s_per_sample: per / n as f64,
+        })
     }
 
-    /// A frame's Facade render compared with its full-set render, and the noise of both.
-    pub(crate) fn compared(
-        frame: i64,
-        c: &Compared,
-        noise_relmse: f64,
-        cpu_full_s: f64,
-        cpu_facade_s: f64,
-    ) -> FrameMetrics {
-        FrameMetrics {
-            frame,
-            relmse: c.relmse,
-            noise_relmse,
-            bias_relmse: (c.relmse - noise_relmse).max(0.0),
-            psnr_db: c.psnr_db.is_finite().then_some(c.psnr_db),
-            smape: c.smape,
-            max_abs_error: c.max_abs_error,
-            pixels_compared: c.pixels,
-            cpu_full_s,
-            cpu_facade_s,
-        }
+    pub(crate) fn frame_core_s(&self, pixels: u64, spp: f64) -> f64 {
+        self.fixed_core_s + pixels as f64 * spp * self.core_s_per_sample
     }
+}
+
+/// The seed's "less noise for less render time": what a frame at production size costs
+/// the full set and the Facade to reach the same foreground relMSE.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct EqualError {
+    /// The relMSE compared at: what the full set reaches at the shot's production spp.
+    pub target_relmse: f64,
+    pub full_core_s: f64,
+    pub facade_core_s: f64,
+    /// Samples per pixel the Facade needs for it (its bias bound leaves the rest for noise).
+    pub facade_spp: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub(crate) struct ShotMetrics {
     pub mode: FacadeMode,
     pub frames: u64,
+    pub production: Production,
     pub validated: Vec<FrameMetrics>,
-    /// Measured: mean CPU seconds of one validation frame (at validation settings).
+    /// Measured cost model per frame, from the validation renders.
+    pub cost_model_full: FrameCostModel,
+    pub cost_model_facade: Option<FrameCostModel>,
+    /// Projected: one frame at production settings.
     pub cost_per_frame_full_core_s: f64,
     pub cost_per_frame_facade_core_s: Option<f64>,
     /// Projected: per-frame cost x frames (+ the shot's share of the Facade build).
@@ -79,44 +130,64 @@ pub(crate) struct ShotMetrics {
     pub facade_build_core_s: Option<f64>,
     pub facade_share_core_s: Option<f64>,
     pub savings_percent: Option<f64>,
-    /// Mean relMSE of the Facade render against the full-set render (bias + noise).
+    /// Measured: CPU seconds the validation renders took (what the measurement cost).
+    pub validation_core_s: f64,
+    /// Mean over validated frames: relMSE against the reference (bias + noise), its noise.
     pub error_relmse: Option<f64>,
-    /// Its two parts: what the Facade costs, and the Monte Carlo noise of the renders.
-    pub bias_relmse: Option<f64>,
     pub noise_relmse: Option<f64>,
+    /// Mean over validated frames of the Facade's bias, with a 95% block-bootstrap interval.
+    pub bias_relmse: Option<f64>,
+    pub bias_relmse_ci95: Option<[f64; 2]>,
+    pub flip: Option<f64>,
     pub error_budget: f64,
-    pub within_budget: Option<bool>,
+    pub verdict: Option<Verdict>,
+    /// Why the verdict is what it is, in a sentence.
+    pub verdict_reason: Option<String>,
+    pub equal_error: Option<EqualError>,
+    /// full_core_s / facade_core_s of [`EqualError`].
+    pub equal_error_speedup: Option<f64>,
+    /// Why there is no speedup figure, when there is none.
+    pub equal_error_note: Option<String>,
     pub memory_full_bytes: u64,
     pub memory_facade_bytes: Option<u64>,
 }
 
-pub(crate) struct Compared {
-    pub relmse: f64,
-    pub psnr_db: f64,
-    pub smape: f64,
-    pub max_abs_error: f64,
-    pub pixels: usize,
+/// One render as the metrics read it.
+pub(crate) struct RenderInput<'a> {
+    pub halves: Halves<'a>,
+    pub spp: u32,
+    pub converged: bool,
+    pub cost: RenderCost,
+}
+
+fn figures(r: &RenderInput, reference: Halves, mask: &[bool]) -> RenderFigures {
+    let noise = estimate::noise_relmse(r.halves, reference, mask);
+    RenderFigures {
+        spp: r.spp,
+        noise_relmse: noise,
+        converged: r.converged,
+        noise_relmse_per_spp: noise * r.spp as f64,
+        prepare_core_s: r.cost.prepare_cpu_s,
+        core_s_per_sample: r.cost.per_sample_s(),
+    }
+}
+
+struct Compared {
+    relmse: f64,
+    psnr_db: f64,
+    max_abs_error: f64,
 }
 
 /// Errors of `x` against `y` (RGB), over the pixels `mask` selects.
-pub(crate) fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: impl Fn(usize) -> bool) -> Compared {
-    let (mut rel, mut se, mut smape, mut max, mut n, mut peak) =
-        (0.0, 0.0, 0.0, 0f64, 0usize, 0f64);
-    for i in 0..x.len().min(y.len()) {
-        if !mask(i) {
-            continue;
-        }
+fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: &[bool]) -> Compared {
+    let (mut rel, mut se, mut max, mut n, mut peak) = (0.0, 0.0, 0f64, 0usize, 0f64);
+    for i in (0..x.len().min(y.len())).filter(|&i| mask[i]) {
         n += 1;
         for c in 0..3 {
             let (a, b) = (x[i][c] as f64, y[i][c] as f64);
             let d = a - b;
-            rel += d * d / (b * b + 0.01);
+            rel += d * d / (b * b + RELMSE_EPSILON);
             se += d * d;
-            smape += if a.abs() + b.abs() > 0.0 {
-                2.0 * d.abs() / (a.abs() + b.abs())
-            } else {
-                0.0
-            };
             max = max.max(d.abs());
             peak = peak.max(b.abs());
         }
@@ -130,78 +201,224 @@ pub(crate) fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: impl Fn(usize) -> bo
         } else {
             f64::INFINITY
         },
-        smape: smape / m,
         max_abs_error: max,
-        pixels: n,
     }
 }
 
-/// The heatmaps' scale: log10 of the per-pixel relative squared error.
-pub(crate) const HEAT_LO: f32 = -4.0;
-pub(crate) const HEAT_HI: f32 = 0.0;
+fn mean_of(halves: Halves) -> Vec<[f32; 4]> {
+    halves
+        .a
+        .iter()
+        .zip(halves.b)
+        .map(|(a, b)| [0, 1, 2, 3].map(|c| 0.5 * a[c] + 0.5 * b[c]))
+        .collect()
+}
 
-/// A render's two independent half-sample images, when it has them.
-pub(crate) type Halves<'a> = Option<(&'a [[f32; 4]], &'a [[f32; 4]])>;
+/// The seed of every interval: fixed, so a report is the same on every run.
+const BOOTSTRAP_SEED: u64 = 0xb007_57a9;
 
-/// Noise of the difference of two renders, each the mean of two independent halves a, b:
-/// Var(mean) ~ (a - b)^2 / 4 per render, relative to the reference as relMSE is.
-pub(crate) fn noise_relmse(
-    facade: Halves,
-    full: Halves,
-    reference: &[[f32; 4]],
-    mask: impl Fn(usize) -> bool,
-) -> f64 {
-    let var = |h: &Halves, i: usize, c: usize| {
-        h.as_ref()
-            .map_or(0.0, |(a, b)| ((a[i][c] - b[i][c]) as f64).powi(2) / 4.0)
+/// A validated frame: the reference's own figures and, with a Facade render, the error
+/// against it. Also returns the per-block bias estimates the shot's interval resamples.
+pub(crate) fn frame_metrics(
+    frame: i64,
+    (width, height): (u32, u32),
+    mask: &[bool],
+    reference: &RenderInput,
+    facade: Option<&RenderInput>,
+    flip: Option<f64>,
+) -> (FrameMetrics, Option<Blocks>) {
+    let pixels = mask.iter().filter(|m| **m).count();
+    let ref_figures = figures(reference, reference.halves, mask);
+    let Some(f) = facade else {
+        let m = FrameMetrics {
+            frame,
+            pixels_compared: pixels,
+            reference: ref_figures,
+            facade: None,
+            relmse: None,
+            noise_relmse: None,
+            bias_relmse: None,
+            bias_relmse_ci95: None,
+            flip: None,
+            psnr_db: None,
+            max_abs_error: None,
+        };
+        return (m, None);
     };
-    let mut s = 0.0;
-    let mut n = 0usize;
-    for (i, px) in reference.iter().enumerate() {
-        if !mask(i) {
-            continue;
-        }
-        n += 1;
-        for (c, y) in px[..3].iter().enumerate() {
-            let y = *y as f64;
-            s += (var(&facade, i, c) + var(&full, i, c)) / (y * y + 0.01);
-        }
-    }
-    s / (3 * n.max(1)) as f64
+    let fac_figures = figures(f, reference.halves, mask);
+    let c = compare(&mean_of(f.halves), &mean_of(reference.halves), mask);
+    let blocks = estimate::bias_blocks(f.halves, reference.halves, width, height, mask);
+    let bias = estimate::bootstrap_mean(std::slice::from_ref(&blocks), BOOTSTRAP_SEED);
+    let m = FrameMetrics {
+        frame,
+        pixels_compared: pixels,
+        noise_relmse: Some(ref_figures.noise_relmse + fac_figures.noise_relmse),
+        reference: ref_figures,
+        facade: Some(fac_figures),
+        relmse: Some(c.relmse),
+        bias_relmse: bias.map(|b| b.value),
+        bias_relmse_ci95: bias.map(|b| [b.ci95.lo.max(0.0), b.ci95.hi.max(0.0)]),
+        flip,
+        psnr_db: c.psnr_db.is_finite().then_some(c.psnr_db),
+        max_abs_error: Some(c.max_abs_error),
+    };
+    (m, Some(blocks))
 }
 
 /// What a shot's metrics are made of besides its frames.
 pub(crate) struct ShotCosts {
-    /// Whether the shot has Facade renders.
-    pub has_facade: bool,
     /// CPU seconds of every task that built its Facade, if it has one.
     pub facade_build_core_s: Option<f64>,
+    /// CPU seconds of its validation renders.
+    pub validation_core_s: f64,
     pub memory_full_bytes: u64,
     pub memory_facade_bytes: Option<u64>,
 }
 
-/// A shot's metrics from its validated frames: measured per-frame costs, projected shot
-/// costs (with its share of the Facade build), the mean error and the budget's verdict.
+fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (s, n) = v.fold((0.0, 0), |(s, n), x| (s + x, n + 1));
+    (n > 0).then(|| s / n as f64)
+}
+
+/// The verdict and its reason, from the shot's interval and its frames' noise.
+fn verdict(
+    budget: f64,
+    ci: Option<[f64; 2]>,
+    frames: &[FrameMetrics],
+) -> (Verdict, String) {
+    let Some([lo, hi]) = ci else {
+        return (
+            Verdict::Inconclusive,
+            "no pixel was measured (is the foreground in view?)".into(),
+        );
+    };
+    // Noise this large leaves the interval too wide to trust beside the budget.
+    if let Some(f) = frames
+        .iter()
+        .find(|f| f.noise_relmse.is_some_and(|n| n > budget / 4.0))
+    {
+        return (
+            Verdict::Inconclusive,
+            format!(
+                "frame {}: the renders' noise {:.2e} is over a quarter of the budget {budget:.2e} at the max_spp cap (reference {} spp, Facade {} spp); raise validate.max_spp",
+                f.frame,
+                f.noise_relmse.unwrap_or(0.0),
+                f.reference.spp,
+                f.facade.as_ref().map_or(0, |r| r.spp)
+            ),
+        );
+    }
+    if hi <= budget {
+        (
+            Verdict::Within,
+            format!("bias at most {hi:.2e} (95%), within the budget {budget:.2e}"),
+        )
+    } else if lo > budget {
+        (
+            Verdict::Over,
+            format!("bias at least {lo:.2e} (95%), over the budget {budget:.2e}"),
+        )
+    } else {
+        (
+            Verdict::Inconclusive,
+            format!(
+                "the bias's interval [{lo:.2e}, {hi:.2e}] contains the budget {budget:.2e}; render more samples (validate.max_spp) or add frames"
+            ),
+        )
+    }
+}
+
+/// Equal-error cost per frame at production size, from each render's measured noise per
+/// spp and cost model; the Facade's bias bound `bias_hi` is an error no spp removes.
+fn equal_error(
+    frames: &[FrameMetrics],
+    production: &Production,
+    bias_hi: f64,
+) -> Result<EqualError, String> {
+    let pairs: Vec<(&RenderFigures, &RenderFigures)> = frames
+        .iter()
+        .filter_map(|f| Some((&f.reference, f.facade.as_ref()?)))
+        .collect();
+    if pairs.is_empty() {
+        return Err("no Facade render to compare".into());
+    }
+    let n = pairs.len() as f64;
+    let pixels = production.pixels();
+    let spp = production.spp.get() as f64;
+    let target = pairs
+        .iter()
+        .map(|(r, _)| r.noise_relmse_per_spp / spp)
+        .sum::<f64>()
+        / n;
+    if target <= bias_hi {
+        return Err(format!(
+            "the Facade's bias (up to {bias_hi:.2e}) is above the noise the full set reaches at {spp} spp ({target:.2e}): no number of samples brings the Facade down to it"
+        ));
+    }
+    let (mut full, mut facade, mut facade_spp) = (0.0, 0.0, 0.0);
+    for (r, f) in &pairs {
+        full += r.prepare_core_s + pixels as f64 * spp * r.core_s_per_sample;
+        let s = (f.noise_relmse_per_spp / (target - bias_hi)).max(1.0);
+        facade += f.prepare_core_s + pixels as f64 * s * f.core_s_per_sample;
+        facade_spp += s;
+    }
+    Ok(EqualError {
+        target_relmse: target,
+        full_core_s: full / n,
+        facade_core_s: facade / n,
+        facade_spp: facade_spp / n,
+    })
+}
+
+/// A shot's metrics from its validated frames: measured cost models projected to
+/// production settings (with its share of the Facade build), the bias with its interval
+/// over all frames, the verdict, and the equal-error speedup.
 pub(crate) fn shot_metrics(
     p: &MetricsParams,
-    validated: Vec<FrameMetrics>,
+    frames: Vec<(FrameMetrics, Option<Blocks>)>,
     costs: ShotCosts,
 ) -> ShotMetrics {
-    let n = validated.len().max(1) as f64;
-    let per_full = validated.iter().map(|f| f.cpu_full_s).sum::<f64>() / n;
-    let has_facade = costs.has_facade;
-    let per_facade = has_facade.then(|| validated.iter().map(|f| f.cpu_facade_s).sum::<f64>() / n);
-    let build = costs.facade_build_core_s;
+    let blocks: Vec<Blocks> = frames.iter().filter_map(|(_, b)| b.clone()).collect();
+    let validated: Vec<FrameMetrics> = frames.into_iter().map(|(f, _)| f).collect();
+    let has_facade = validated.iter().any(|f| f.facade.is_some());
+    let model_full = FrameCostModel::of(validated.iter().map(|f| &f.reference)).unwrap_or(
+        FrameCostModel {
+            fixed_core_s: 0.0,
+            core_s_per_sample: 0.0,
+        },
+    );
+    let model_facade = FrameCostModel::of(validated.iter().filter_map(|f| f.facade.as_ref()));
+    let (pixels, spp) = (p.production.pixels(), p.production.spp.get() as f64);
+    let per_full = model_full.frame_core_s(pixels, spp);
+    let per_facade = model_facade.map(|m| m.frame_core_s(pixels, spp));
+    let build = costs.facade_build_core_s.filter(|_| has_facade);
     let share = build.map(|b| b / p.facade_shared_by.max(1) as f64);
     let projected_full = per_full * p.frames as f64;
     let projected_facade = per_facade.map(|c| c * p.frames as f64 + share.unwrap_or(0.0));
-    let error = has_facade.then(|| validated.iter().map(|f| f.relmse).sum::<f64>() / n);
-    let bias = has_facade.then(|| validated.iter().map(|f| f.bias_relmse).sum::<f64>() / n);
-    let noise = has_facade.then(|| validated.iter().map(|f| f.noise_relmse).sum::<f64>() / n);
+    let bias = has_facade
+        .then(|| estimate::bootstrap_mean(&blocks, BOOTSTRAP_SEED))
+        .flatten();
+    let ci = bias.map(|b| [b.ci95.lo.max(0.0), b.ci95.hi.max(0.0)]);
+    let (verdict, reason) = if has_facade {
+        let (v, r) = verdict(p.error_budget, ci, &validated);
+        (Some(v), Some(r))
+    } else {
+        (None, None)
+    };
+    let (eq, eq_note) = match (has_facade, ci) {
+        (false, _) => (None, None),
+        (true, None) => (None, Some("no pixel was measured".to_string())),
+        (true, Some([_, hi])) => match equal_error(&validated, &p.production, hi) {
+            Ok(e) => (Some(e), None),
+            Err(note) => (None, Some(note)),
+        },
+    };
     ShotMetrics {
         mode: p.mode,
         frames: p.frames,
-        validated,
+        production: p.production,
+        cost_model_full: model_full,
+        cost_model_facade: model_facade,
         cost_per_frame_full_core_s: per_full,
         cost_per_frame_facade_core_s: per_facade,
         projected_cost_full_core_s: projected_full,
@@ -209,41 +426,94 @@ pub(crate) fn shot_metrics(
         facade_build_core_s: build,
         facade_share_core_s: share,
         savings_percent: projected_facade.map(|f| 100.0 * (1.0 - f / projected_full.max(1e-12))),
-        error_relmse: error,
-        bias_relmse: bias,
-        noise_relmse: noise,
+        validation_core_s: costs.validation_core_s,
+        error_relmse: mean(validated.iter().filter_map(|f| f.relmse)),
+        noise_relmse: mean(validated.iter().filter_map(|f| f.noise_relmse)),
+        bias_relmse: bias.map(|b| b.value),
+        bias_relmse_ci95: ci,
+        flip: mean(validated.iter().filter_map(|f| f.flip)),
         error_budget: p.error_budget,
-        // The budget is for what the Facade costs, not for the validation's own noise.
-        within_budget: bias.map(|e| e <= p.error_budget),
+        verdict,
+        verdict_reason: reason,
+        equal_error_speedup: eq.as_ref().map(|e| e.full_core_s / e.facade_core_s.max(1e-12)),
+        equal_error: eq,
+        equal_error_note: eq_note,
         memory_full_bytes: costs.memory_full_bytes,
         memory_facade_bytes: costs.memory_facade_bytes,
+        validated,
     }
 }
+
+/// The heatmaps' scale: log10 of the per-pixel relative squared error.
+pub(crate) const HEAT_LO: f32 = -4.0;
+pub(crate) const HEAT_HI: f32 = 0.0;
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn noise_is_the_variance_of_the_halves_relative_to_the_reference() {
-        let reference = [[1.0f32, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0]];
-        let a = [[1.2f32, 1.2, 1.2, 1.0], [0.0, 0.0, 0.0, 0.0]];
-        let b = [[0.8f32, 0.8, 0.8, 1.0], [0.0, 0.0, 0.0, 0.0]];
-        let one = noise_relmse(Some((&a, &b)), None, &reference, |i| i == 0);
-        let expected = (0.4f32 as f64).powi(2) / 4.0 / 1.01;
-        assert!((one - expected).abs() < 1e-6, "{one} vs {expected}");
-        let both = noise_relmse(Some((&a, &b)), Some((&a, &b)), &reference, |i| i == 0);
-        assert!((both - 2.0 * one).abs() < 1e-12);
-        assert_eq!(noise_relmse(None, None, &reference, |_| true), 0.0);
+    fn figures(spp: u32, noise: f64, prepare: f64, per_sample: f64) -> RenderFigures {
+        RenderFigures {
+            spp,
+            noise_relmse: noise,
+            converged: true,
+            noise_relmse_per_spp: noise * spp as f64,
+            prepare_core_s: prepare,
+            core_s_per_sample: per_sample,
+        }
+    }
+
+    fn frame(noise: f64) -> FrameMetrics {
+        FrameMetrics {
+            frame: 1,
+            pixels_compared: 100,
+            reference: figures(512, 2.48 / 512.0, 1.2, 31.8e-3 / 14400.0),
+            facade: Some(figures(128, 0.44 / 128.0, 0.05, 4.1e-3 / 14400.0)),
+            relmse: Some(noise),
+            noise_relmse: Some(noise),
+            bias_relmse: Some(1e-3),
+            bias_relmse_ci95: Some([5e-4, 2e-3]),
+            flip: None,
+            psnr_db: None,
+            max_abs_error: None,
+        }
     }
 
     #[test]
-    fn bias_is_error_minus_noise_and_never_negative() {
-        let c = compare(&[[1.1, 1.0, 1.0, 1.0]], &[[1.0, 1.0, 1.0, 1.0]], |_| true);
-        let f = FrameMetrics::compared(1, &c, 0.5, 2.0, 1.0);
-        assert_eq!(f.bias_relmse, 0.0);
-        let f = FrameMetrics::compared(1, &c, 0.0, 2.0, 1.0);
-        assert_eq!(f.bias_relmse, f.relmse);
-        assert!(f.psnr_db.is_some());
+    fn verdicts_follow_the_interval_and_the_noise() {
+        let f = [frame(0.005)];
+        assert_eq!(verdict(0.05, Some([0.0, 0.01]), &f).0, Verdict::Within);
+        assert_eq!(verdict(0.05, Some([0.06, 0.09]), &f).0, Verdict::Over);
+        assert_eq!(verdict(0.05, Some([0.04, 0.06]), &f).0, Verdict::Inconclusive);
+        let (v, why) = verdict(0.05, Some([0.0, 0.01]), &[frame(0.02)]);
+        assert_eq!(v, Verdict::Inconclusive);
+        assert!(why.contains("noise"), "{why}");
+        assert_eq!(verdict(0.05, None, &f).0, Verdict::Inconclusive);
     }
+
+    /// The independent measurement on sh010 (160x90): full set 2.48/spp at 31.8
+    /// ms per spp, Facade 8.5e-4 + 0.44/spp at 4.1 ms per spp, so about 40x at relMSE
+    /// 1e-2 on render time alone. The model must give that figure from those inputs.
+    #[test]
+    fn equal_error_reproduces_the_render_time_ratio() {
+        let mut f = frame(0.005);
+        f.reference.prepare_core_s = 0.0;
+        f.facade.as_mut().unwrap().prepare_core_s = 0.0;
+        let production = Production {
+            width: 160,
+            height: 90,
+            spp: Spp::new(248).unwrap(),
+        };
+        let e = equal_error(&[f], &production, 8.5e-4).unwrap();
+        assert!((e.target_relmse - 0.01).abs() < 1e-9, "{}", e.target_relmse);
+        let speedup = e.full_core_s / e.facade_core_s;
+        let expected = (2.48 * 31.8) / (0.44 * 4.1) * (0.01 - 8.5e-4) / 0.01;
+        assert!((speedup - expected).abs() < 1e-6 * expected, "{speedup} vs {expected}");
+        assert!((35.0..45.0).contains(&speedup), "{speedup}");
+        // Below the bias floor there is no speedup, and the note says why.
+        let err = equal_error(&[frame(0.005)], &production, 0.02).unwrap_err();
+        assert!(err.contains("bias"), "{err}");
+    }
+
+    use crate::settings::Spp;
 }

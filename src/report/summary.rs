@@ -3,7 +3,7 @@
 //! docs/orchestrator.md) is its serialisation and reads back into it; [`markdown`] and
 //! [`csv`] are its other forms.
 
-use super::metrics::ShotMetrics;
+use super::metrics::{ShotMetrics, Verdict};
 use crate::plan::ReportParams;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -35,9 +35,11 @@ pub(crate) struct Totals {
     /// From `run.price_per_core_hour` in the config, when set.
     pub price_per_core_hour: Option<f64>,
     pub savings_price: Option<f64>,
-    /// The largest bias (what a Facade costs, noise removed) over the shots.
-    pub worst_bias_relmse: Option<f64>,
+    /// The largest upper end of a shot's bias interval (what a Facade costs, noise
+    /// removed, 95%).
+    pub worst_bias_relmse_hi: Option<f64>,
     pub shots_over_budget: Vec<String>,
+    pub shots_inconclusive: Vec<String>,
     pub shots_without_savings: Vec<String>,
 }
 
@@ -98,34 +100,61 @@ pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>) -> Report {
             savings_core_hours: (full - with) / 3600.0,
             price_per_core_hour: p.price_per_core_hour,
             savings_price: p.price_per_core_hour.map(|c| c * (full - with) / 3600.0),
-            worst_bias_relmse: shots.iter().filter_map(|s| s.metrics.bias_relmse).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e)))),
-            shots_over_budget: shots.iter().filter(|s| s.metrics.within_budget == Some(false)).map(|s| s.name.clone()).collect(),
+            worst_bias_relmse_hi: shots.iter().filter_map(|s| Some(s.metrics.bias_relmse_ci95?[1])).fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e)))),
+            shots_over_budget: with_verdict(&shots, Verdict::Over),
+            shots_inconclusive: with_verdict(&shots, Verdict::Inconclusive),
             shots_without_savings: shots.iter().filter(|s| s.metrics.savings_percent.is_some_and(|v| v <= 0.0)).map(|s| s.name.clone()).collect(),
         },
         facades,
         shots,
         notes: vec![
-            "Measured: CPU seconds of each validation render and of every task that built a Facade (per-thread clocks), error of the Facade render against the full-set render.".into(),
-            "Projected: cost per frame (the mean of the validated frames, at validation resolution and spp) times the shot's frame count, plus the shot's share of its Facade's build.".into(),
+            "Error: each validated frame's full-set reference and Facade render are rendered in rounds until each one's noise is a tenth of the budget (or validate.max_spp). Bias is the Facade's relMSE against the reference with noise removed (cross-product of independent halves), its 95% interval a bootstrap over 8x8-pixel blocks; verdict: within if the interval's top is within the budget, over if its bottom is over, else inconclusive (docs/measurement.md).".into(),
+            "Cost: per frame = fixed (scene assembly, BVH, light tables, measured) + pixels x spp x CPU seconds per sample (measured in the validation renders), at the shot's production resolution and spp; per shot, that times its frames plus its share of its Facade's build (every build task's CPU, per-thread clocks).".into(),
+            "Equal-error speedup: the full set's cost per production frame over the Facade's, at the relMSE the full set reaches at production spp; the Facade needs spp for that noise after its bias bound.".into(),
         ],
     }
+}
+
+fn with_verdict(shots: &[ReportShotRow], v: Verdict) -> Vec<String> {
+    shots
+        .iter()
+        .filter(|s| s.metrics.verdict == Some(v))
+        .map(|s| s.name.clone())
+        .collect()
+}
+
+/// A bias with its interval as a reader should take it: never a bare 0 (an estimate
+/// below what the noise resolves reads as an upper bound).
+pub(crate) fn bias_text(m: &ShotMetrics) -> Option<String> {
+    let [lo, hi] = m.bias_relmse_ci95?;
+    let v = m.bias_relmse?;
+    Some(if lo <= 0.0 || v <= 0.0 {
+        format!("<= {hi:.1e}")
+    } else {
+        format!("{v:.1e} [{lo:.1e}, {hi:.1e}]")
+    })
 }
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.map_or("-".into(), f)
 }
 
-/// A shot's figures as every report shows them, `missing` for an absent one: cost per
-/// frame full and with the Facade, projected cost full and with it, bias, noise.
-pub(super) fn shot_figures(m: &ShotMetrics, missing: &str) -> [String; 6] {
+/// A shot's figures as every report shows them, `missing` for an absent one: production
+/// settings, cost per frame full and with the Facade, projected cost full and with it,
+/// equal-error speedup, bias (95%), noise, FLIP.
+pub(super) fn shot_figures(m: &ShotMetrics, missing: &str) -> [String; 9] {
     let opt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or(missing.to_string(), f);
+    let p = &m.production;
     [
+        format!("{}x{} {} spp", p.width, p.height, p.spp),
         format!("{:.3}", m.cost_per_frame_full_core_s),
         opt(m.cost_per_frame_facade_core_s, &|v| format!("{v:.3}")),
         format!("{:.1}", m.projected_cost_full_core_s),
         opt(m.projected_cost_facade_core_s, &|v| format!("{v:.1}")),
-        opt(m.bias_relmse, &|v| format!("{v:.2e}")),
-        opt(m.noise_relmse, &|v| format!("{v:.2e}")),
+        opt(m.equal_error_speedup, &|v| format!("{v:.1}x")),
+        bias_text(m).unwrap_or(missing.to_string()),
+        opt(m.noise_relmse, &|v| format!("{v:.1e}")),
+        opt(m.flip, &|v| format!("{v:.3}")),
     ]
 }
 
@@ -135,11 +164,11 @@ pub(crate) fn markdown(r: &Report) -> String {
     let t = &r.totals;
     let _ = writeln!(
         s,
-        "Projected cost: {:.1} core-s with the full set, {:.1} core-s with Facades ({:.1}% saved). Worst Facade bias (relMSE, noise removed): {}.\n",
+        "Projected cost at production settings: {:.1} core-s with the full set, {:.1} core-s with Facades ({:.1}% saved). Worst Facade bias (relMSE, noise removed, upper end of 95%): {}.\n",
         t.projected_cost_full_core_s,
         t.projected_cost_with_facades_core_s,
         t.savings_percent,
-        opt(t.worst_bias_relmse, |e| format!("{e:.2e}"))
+        opt(t.worst_bias_relmse_hi, |e| format!("{e:.2e}"))
     );
     if !t.shots_without_savings.is_empty() {
         let _ = writeln!(
@@ -155,31 +184,49 @@ pub(crate) fn markdown(r: &Report) -> String {
             t.shots_over_budget.join(", ")
         );
     }
+    if !t.shots_inconclusive.is_empty() {
+        let _ = writeln!(
+            s,
+            "**Inconclusive (see each shot's reason):** {}.\n",
+            t.shots_inconclusive.join(", ")
+        );
+    }
     let _ = writeln!(
         s,
-        "| shot | Facade | mode | frames | core-s/frame full | core-s/frame Facade | projected full | projected Facade | savings | bias (relMSE) | noise (relMSE) | budget |"
+        "| shot | Facade | mode | frames | production | core-s/frame full | core-s/frame Facade | projected full | projected Facade | savings | equal-error speedup | bias (relMSE, 95%) | noise | FLIP | verdict |"
     );
     let _ = writeln!(
         s,
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
     );
     for sh in &r.shots {
         let m = &sh.metrics;
-        let [full, facade, projected_full, projected_facade, bias, noise] = shot_figures(m, "-");
+        let [production, full, facade, projected_full, projected_facade, speedup, bias, noise, flip] =
+            shot_figures(m, "-");
         let _ = writeln!(
             s,
-            "| {} | {} | {:?} | {} | {full} | {facade} | {projected_full} | {projected_facade} | {} | {bias} | {noise} | {} |",
+            "| {} | {} | {:?} | {} | {production} | {full} | {facade} | {projected_full} | {projected_facade} | {} | {speedup} | {bias} | {noise} | {flip} | {} |",
             sh.name,
             sh.facade.as_deref().unwrap_or("none"),
             m.mode,
             m.frames,
             opt(m.savings_percent, |v| format!("{v:.1}%")),
-            match m.within_budget {
-                Some(true) => format!("within {:.0e}", m.error_budget),
-                Some(false) => format!("**over** {:.0e}", m.error_budget),
+            match m.verdict {
+                Some(Verdict::Over) => format!("**over** {:.0e}", m.error_budget),
+                Some(v) => format!("{} {:.0e}", v.name(), m.error_budget),
                 None => "-".into(),
             }
         );
+    }
+    let _ = writeln!(s);
+    for sh in &r.shots {
+        let m = &sh.metrics;
+        if let Some(why) = &m.verdict_reason {
+            let _ = writeln!(s, "- **{}**: {}.", sh.name, why);
+        }
+        if let Some(note) = &m.equal_error_note {
+            let _ = writeln!(s, "  - equal-error speedup: {note}.");
+        }
     }
     let _ = writeln!(s, "\n## Facades\n");
     for f in &r.facades {
@@ -215,28 +262,35 @@ fn csv_field(s: &str) -> String {
 
 pub(crate) fn csv(r: &Report) -> String {
     let mut s = String::from(
-        "shot,facade,mode,frames,cost_per_frame_full_core_s,cost_per_frame_facade_core_s,projected_cost_full_core_s,projected_cost_facade_core_s,savings_percent,bias_relmse,noise_relmse,error_relmse,error_budget,within_budget\n",
+        "shot,facade,mode,frames,production_width,production_height,production_spp,cost_per_frame_full_core_s,cost_per_frame_facade_core_s,projected_cost_full_core_s,projected_cost_facade_core_s,savings_percent,equal_error_speedup,bias_relmse,bias_relmse_ci95_lo,bias_relmse_ci95_hi,noise_relmse,error_relmse,flip,error_budget,verdict\n",
     );
     let o = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
     for sh in &r.shots {
         let m = &sh.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             csv_field(&sh.name),
             csv_field(sh.facade.as_deref().unwrap_or("")),
             format!("{:?}", m.mode).to_lowercase(),
             m.frames,
+            m.production.width,
+            m.production.height,
+            m.production.spp,
             m.cost_per_frame_full_core_s,
             o(m.cost_per_frame_facade_core_s),
             m.projected_cost_full_core_s,
             o(m.projected_cost_facade_core_s),
             o(m.savings_percent),
+            o(m.equal_error_speedup),
             o(m.bias_relmse),
+            o(m.bias_relmse_ci95.map(|c| c[0])),
+            o(m.bias_relmse_ci95.map(|c| c[1])),
             o(m.noise_relmse),
             o(m.error_relmse),
+            o(m.flip),
             m.error_budget,
-            m.within_budget.map_or(String::new(), |b| b.to_string())
+            m.verdict.map_or("", |v| v.name())
         );
     }
     s

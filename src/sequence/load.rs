@@ -117,6 +117,10 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         }
         None => preset.resolution,
     };
+    let production_spp = match &file.spp {
+        None => preset.spp,
+        Some(n) => settings::check_spp(n.value).map_err(|e| input(cx.loc(&n.referenced), e.message))?,
+    };
 
     let mut shots = Vec::new();
     let mut shot_names = HashSet::new();
@@ -130,7 +134,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
             ));
         }
         let at = s.name.referenced;
-        let shot = cx.shot(s, &preset, resolution, &facades)?;
+        let shot = cx.shot(s, &preset, resolution, production_spp, &facades)?;
         if !slugs.insert(shot.slug.clone()) {
             return Err(input(
                 cx.loc(&at),
@@ -258,6 +262,7 @@ impl Cx<'_> {
         mut s: ShotSpec,
         preset: &Preset,
         resolution: [u32; 2],
+        production_spp: settings::Spp,
         facades: &[FacadeDef],
     ) -> Result<Shot> {
         let [first, last] = s.frames.value;
@@ -329,6 +334,19 @@ impl Cx<'_> {
                 Err(e) => return self.err(&n.referenced, e.message),
             },
         };
+        let max_spp = match v.and_then(|v| v.max_spp.as_ref()) {
+            None => d.max_spp.max(spp),
+            Some(n) => match settings::check_spp(n.value) {
+                Ok(m) if m >= spp => m,
+                Ok(m) => {
+                    return self.err(
+                        &n.referenced,
+                        format!("expected a max_spp of at least the first round's spp ({spp}), found {m}"),
+                    );
+                }
+                Err(e) => return self.err(&n.referenced, e.message),
+            },
+        };
         let budget = v
             .and_then(|v| v.error_budget.as_ref())
             .map_or(d.error_budget, |b| b.value.0);
@@ -355,11 +373,17 @@ impl Cx<'_> {
             foreground_hash,
             facade,
             mode: s.mode,
+            production: settings::Production {
+                width: resolution[0],
+                height: resolution[1],
+                spp: production_spp,
+            },
             validate: Validate {
                 frames,
                 width: px(resolution[0]),
                 height: px(resolution[1]),
                 spp,
+                max_spp,
                 error_budget: budget,
             },
         })

@@ -10,7 +10,9 @@ pub use load::{Overrides, load_file, load_str};
 use crate::error::{Culprit, InputError, IoError};
 use crate::hash::ContentHash;
 use crate::scene::{FacadeMode, Scene};
-use crate::settings::{FacadeSettings, SettingError, Spp};
+use crate::settings::{
+    Convergence, FacadeSettings, NOISE_FRACTION_OF_BUDGET, Production, SettingError, Spp,
+};
 use glam::DVec3;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -119,6 +121,8 @@ pub struct Shot {
     pub foreground_hash: ContentHash,
     pub facade: FacadeChoice,
     pub mode: FacadeMode,
+    /// What its frames are rendered at in production (costs are projected to it).
+    pub production: Production,
     pub validate: Validate,
 }
 
@@ -133,8 +137,22 @@ pub struct Validate {
     pub frames: Vec<i64>,
     pub width: u32,
     pub height: u32,
+    /// The first round of every validation render; rounds go on until the render's noise
+    /// is below its target ([`Validate::convergence`]), up to `max_spp`.
     pub spp: Spp,
+    pub max_spp: Spp,
     pub error_budget: f64,
+}
+
+impl Validate {
+    /// How far each validation render goes: its noise to a tenth of the budget.
+    pub(crate) fn convergence(&self) -> Convergence {
+        Convergence {
+            first_spp: self.spp,
+            max_spp: self.max_spp,
+            noise_target: self.error_budget * NOISE_FRACTION_OF_BUDGET,
+        }
+    }
 }
 
 /// A camera per frame: keyframes of position, look_at and fov, linear in between and

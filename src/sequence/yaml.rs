@@ -27,6 +27,9 @@ pub(crate) struct SequenceFile {
     /// Shot image size before validation's resolution_scale (default: the preset's).
     #[serde(default)]
     pub resolution: Option<Spanned<[u32; 2]>>,
+    /// Samples per pixel of the shots' production frames (default: the preset's).
+    #[serde(default)]
+    pub spp: Option<Spanned<u32>>,
     #[serde(default)]
     pub facades: Vec<FacadeEntry>,
     pub shots: Vec<ShotSpec>,
@@ -114,6 +117,8 @@ pub(crate) struct ValidateSpec {
     #[serde(default)]
     pub spp: Option<Spanned<u32>>,
     #[serde(default)]
+    pub max_spp: Option<Spanned<u32>>,
+    #[serde(default)]
     pub error_budget: Option<Spanned<Num>>,
 }
 
@@ -168,6 +173,7 @@ pub struct ConfigFile {
 #[serde(deny_unknown_fields)]
 pub struct Preset {
     pub resolution: [u32; 2],
+    pub spp: Spp,
     pub facade: FacadeDefaults,
     pub validate: ValidateDefaults,
 }
@@ -188,6 +194,7 @@ pub struct ValidateDefaults {
     pub frames: Vec<FrameSel>,
     pub resolution_scale: f64,
     pub spp: Spp,
+    pub max_spp: Spp,
     pub error_budget: f64,
 }
 

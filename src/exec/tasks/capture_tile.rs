@@ -42,5 +42,6 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         memory_bytes: stats.bvh_memory_bytes + stats.texture_memory_bytes,
         pool_cpu_seconds: stats.cpu_seconds,
         log: format!("{stats}"),
+        render_cost: None,
     })
 }

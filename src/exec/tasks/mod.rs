@@ -55,6 +55,8 @@ pub(crate) struct Outcome {
     /// CPU seconds of helper threads (render pools), on top of the worker thread's own.
     pub pool_cpu_seconds: f64,
     pub log: String,
+    /// For the manifest: a measurement render's cost, split for projection.
+    pub render_cost: Option<crate::render::RenderCost>,
 }
 
 /// Why a task failed. Every variant keeps what caused it.
@@ -178,6 +180,25 @@ fn write_z(path: &Path, window: Window, z: &[f32]) -> Result<()> {
     )
     .io(IoOp::Write, path)?;
     Ok(())
+}
+
+/// The pixels a validation measures, as a one-channel EXR (`mask`: 1 measured, 0 not).
+fn write_mask(path: &Path, window: Window, mask: &[bool]) -> Result<()> {
+    exr_io::write(
+        path,
+        window,
+        vec![OutChannel {
+            name: "mask".into(),
+            samples: ChannelSamples::F32(mask.iter().map(|&m| m as u8 as f32).collect()),
+        }],
+    )
+    .io(IoOp::Write, path)?;
+    Ok(())
+}
+
+fn read_mask(path: &Path) -> Result<Vec<bool>> {
+    let img = read_exr(path)?;
+    Ok(channel(&img, path, "mask")?.iter().map(|&v| v > 0.5).collect())
 }
 
 fn read_exr(path: &Path) -> Result<exr_io::ExrImage> {

@@ -1,12 +1,17 @@
-//! The shot_metrics task: each validated frame's Facade render against its full-set
-//! render (the arithmetic is `report::metrics`), the frame's pictures (`report::images`),
-//! and the shot's costs; writes `metrics.json` and the PNGs.
+//! The shot_metrics task: each validated frame's Facade render against its converged
+//! full-set reference (the arithmetic is `report::metrics`, the statistics `estimate`),
+//! the frame's pictures (`report::images`), and the shot's costs; writes `metrics.json`
+//! and the PNGs.
 
-use super::{Outcome, Result, TaskInput, Upstream, params, read_rgba, write_file, write_json};
-use crate::hash::TaskKey;
+use super::validation_render::ConvergenceRecord;
+use super::{
+    Outcome, Result, TaskError, TaskInput, Upstream, params, read_json, read_mask, read_rgba,
+    write_file, write_json,
+};
+use crate::estimate::Halves;
 use crate::plan::{MetricsParams, RenderParams, TaskKind, Variant};
 use crate::report::images::{self, PICTURES};
-use crate::report::metrics::{self, FrameMetrics, HEAT_HI, HEAT_LO, ShotCosts};
+use crate::report::metrics::{self, HEAT_HI, HEAT_LO, RenderInput, ShotCosts};
 use crate::scene::FacadeMode;
 
 /// The kinds of task whose CPU time is a Facade's build cost.
@@ -17,22 +22,48 @@ const FACADE_BUILD: [TaskKind; 4] = [
     TaskKind::FacadeAsset,
 ];
 
-type HalfImages = Option<(Vec<[f32; 4]>, Vec<[f32; 4]>)>;
-
-/// A render's half-sample images, if it was split in two (spp of at least 2).
-fn halves(t: &TaskInput, k: &TaskKey) -> Result<HalfImages> {
-    let b = t.cache.output(k, "half_b.exr");
-    if !b.exists() {
-        return Ok(None);
-    }
-    Ok(Some((
-        read_rgba(&t.cache.output(k, "half_a.exr"))?,
-        read_rgba(&b)?,
-    )))
+/// A validation render's outputs, read back.
+struct Render {
+    a: Vec<[f32; 4]>,
+    b: Vec<[f32; 4]>,
+    record: ConvergenceRecord,
+    cost: crate::render::RenderCost,
 }
 
-fn as_slices(h: &HalfImages) -> metrics::Halves<'_> {
-    h.as_ref().map(|(a, b)| (a.as_slice(), b.as_slice()))
+impl Render {
+    fn read(t: &TaskInput, u: &Upstream) -> Result<Render> {
+        let k = &u.manifest.key;
+        let cost = u.manifest.render_cost.ok_or_else(|| TaskError::UpstreamOutput {
+            path: t.cache.output(k, ""),
+            what: "the render's manifest has no render_cost".into(),
+        })?;
+        Ok(Render {
+            a: read_rgba(&t.cache.output(k, "half_a.exr"))?,
+            b: read_rgba(&t.cache.output(k, "half_b.exr"))?,
+            record: read_json(&t.cache.output(k, "convergence.json"))?,
+            cost,
+        })
+    }
+
+    fn input(&self) -> RenderInput<'_> {
+        RenderInput {
+            halves: Halves {
+                a: &self.a,
+                b: &self.b,
+            },
+            spp: self.record.spp,
+            converged: self.record.converged,
+            cost: self.cost,
+        }
+    }
+
+    fn mean(&self) -> Vec<[f32; 4]> {
+        self.a
+            .iter()
+            .zip(&self.b)
+            .map(|(a, b)| [0, 1, 2, 3].map(|c| 0.5 * a[c] + 0.5 * b[c]))
+            .collect()
+    }
 }
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
@@ -47,37 +78,39 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         .iter()
         .filter(|(_, r)| r.variant == Variant::Full)
         .collect();
-    let mut validated = Vec::new();
+    let mut frames = Vec::new();
     let mut mem_full = 0;
     let mut mem_facade = None;
+    let validation_core_s = renders.iter().map(|(u, _)| u.manifest.cpu_seconds).sum();
     for (k, (full, fp)) in fulls.iter().enumerate() {
         mem_full = mem_full.max(full.manifest.memory_bytes);
+        let frame = p.validated.get(k).copied().unwrap_or(k as i64);
+        let (w, h) = (fp.camera.width, fp.camera.height);
+        let mask = read_mask(&t.cache.output(&full.manifest.key, "mask.exr"))?;
+        let reference = Render::read(t, full)?;
         let facade = renders
             .iter()
             .find(|(_, r)| r.variant == Variant::Facade && r.camera == fp.camera);
-        let frame = p.validated.get(k).copied().unwrap_or(k as i64);
         let Some((fu, _)) = facade else {
-            validated.push(FrameMetrics::unpaired(frame, full.manifest.cpu_seconds));
+            frames.push(metrics::frame_metrics(
+                frame,
+                (w, h),
+                &mask,
+                &reference.input(),
+                None,
+                None,
+            ));
             continue;
         };
         mem_facade = Some(mem_facade.unwrap_or(0).max(fu.manifest.memory_bytes));
-        let a = read_rgba(&t.cache.output(&fu.manifest.key, "image.exr"))?;
-        let b = read_rgba(&t.cache.output(&full.manifest.key, "image.exr"))?;
-        // Lighting mode: only the foreground counts (the Facade render is empty behind it).
-        let in_mask = |i: usize| match p.mode {
-            FacadeMode::Lighting => a[i][3] >= 0.999,
-            FacadeMode::Visible => true,
-        };
-        let c = metrics::compare(&a, &b, in_mask);
-        let (hf, hr) = (halves(t, &fu.manifest.key)?, halves(t, &full.manifest.key)?);
-        let noise = metrics::noise_relmse(as_slices(&hf), as_slices(&hr), &b, in_mask);
+        let test = Render::read(t, fu)?;
         // Pictures: both renders at one exposure, and where they differ.
-        let (w, h) = (fp.camera.width, fp.camera.height);
+        let (a, b) = (test.mean(), reference.mean());
         let exp = images::exposure(&b);
         let pictures = [
             images::tonemap(&b, exp, true),
             images::tonemap(&a, exp, p.mode == FacadeMode::Visible),
-            images::heatmap(&a, &b, in_mask, HEAT_LO, HEAT_HI),
+            images::heatmap(&a, &b, |i| mask[i], HEAT_LO, HEAT_HI),
         ];
         for (what, rgb) in PICTURES.iter().zip(&pictures) {
             write_file(
@@ -85,12 +118,13 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
                 &images::encode_png(w, h, rgb)?,
             )?;
         }
-        validated.push(FrameMetrics::compared(
+        frames.push(metrics::frame_metrics(
             frame,
-            &c,
-            noise,
-            full.manifest.cpu_seconds,
-            fu.manifest.cpu_seconds,
+            (w, h),
+            &mask,
+            &reference.input(),
+            Some(&test.input()),
+            None,
         ));
     }
     // The Facade's build: every task upstream that captured, assembled, meshed or
@@ -105,10 +139,10 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     });
     let m = metrics::shot_metrics(
         &p,
-        validated,
+        frames,
         ShotCosts {
-            has_facade: renders.iter().any(|(_, r)| r.variant == Variant::Facade),
             facade_build_core_s: build,
+            validation_core_s,
             memory_full_bytes: mem_full,
             memory_facade_bytes: mem_facade,
         },
@@ -116,8 +150,8 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     write_json(&t.out.join("metrics.json"), &m)?;
     Ok(Outcome {
         log: format!(
-            "error {:?}, savings {:?}%",
-            m.error_relmse, m.savings_percent
+            "bias {:?} (95% {:?}), verdict {:?}, equal-error speedup {:?}",
+            m.bias_relmse, m.bias_relmse_ci95, m.verdict, m.equal_error_speedup
         ),
         ..Default::default()
     })
