@@ -3,6 +3,7 @@
 //! `index.html` ([`html`]) and its pictures ([`images`]). It reads and writes no file:
 //! the shot_metrics and report tasks (`exec::tasks`) do the I/O.
 
+pub(crate) mod flip;
 pub(crate) mod html;
 pub(crate) mod images;
 pub(crate) mod metrics;
