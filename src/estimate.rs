@@ -245,7 +245,7 @@ mod tests {
         assert_eq!(n as usize, mask.iter().filter(|m| **m).count());
         let expected: f64 = (0..(w * h) as usize).filter(|&i| mask[i]).map(|i| i as f64).sum();
         assert_eq!(b.sums.iter().sum::<f64>(), expected);
-        assert_eq!(b.sums.len(), 9, "3 x 2 blocks of 8, all with pixels");
+        assert_eq!(b.sums.len(), 6, "3 x 2 blocks of 8, all with pixels");
     }
 
     /// The method's own check: a test render whose expectation is the reference's scaled

@@ -234,14 +234,20 @@ fn a_set_change_that_changes_no_pixel_stops_at_the_capture() {
         "{ran:?}"
     );
     // Cut off by content: the assembled faces, the meshes, the asset and the renders
-    // through the Facade, which read the asset, not the set.
+    // through the Facade, which read the asset, not the set; the full-set renders read
+    // the set and rerun, but their outputs are byte-identical (no timings in outputs),
+    // so the metrics and the report are cut off too.
     let cut_off = plan::plan(&load(&dir, "seq.yaml"))
         .tasks
         .iter()
         .filter(|t| {
             matches!(
                 t.key_input.kind,
-                TaskKind::AssembleFace | TaskKind::MeshFace | TaskKind::FacadeAsset
+                TaskKind::AssembleFace
+                    | TaskKind::MeshFace
+                    | TaskKind::FacadeAsset
+                    | TaskKind::ShotMetrics
+                    | TaskKind::Report
             ) || (t.key_input.kind == TaskKind::ValidationRender && t.id.ends_with("/facade"))
         })
         .count();

@@ -4,13 +4,6 @@
 //! arithmetic is NVIDIA's reference C++ through the `nv-flip` crate, so the figures are
 //! the published metric's, not a port's.
 
-// Until the shot_metrics task computes it (the report's next step): the expectation then
-// goes unmet and says to remove this.
-#![cfg_attr(
-    not(test),
-    expect(dead_code, reason = "not yet called by the shot_metrics task")
-)]
-
 /// The reference tool's default observer: 0.7 m from a 0.7 m wide 3840-pixel display,
 /// about 67.02 pixels per degree. Not nv-flip's rounded 67.0, so that our figures are the
 /// ones `flip` prints for the same pictures.

@@ -10,6 +10,7 @@ use super::{
 };
 use crate::estimate::Halves;
 use crate::plan::{MetricsParams, RenderParams, TaskKind, Variant};
+use crate::report::flip;
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::{self, HEAT_HI, HEAT_LO, RenderInput, ShotCosts};
 use crate::scene::FacadeMode;
@@ -112,6 +113,14 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             images::tonemap(&a, exp, p.mode == FacadeMode::Visible),
             images::heatmap(&a, &b, |i| mask[i], HEAT_LO, HEAT_HI),
         ];
+        // FLIP over the measured pixels of what a reviewer sees: in lighting mode the
+        // Facade's foreground over the reference's background, so the set behind the
+        // foreground (which the Facade render does not draw) is not counted as error.
+        let composite: Vec<[f32; 4]> = (0..a.len())
+            .map(|i| if mask[i] { a[i] } else { b[i] })
+            .collect();
+        let flip_map = flip::flip_map(&pictures[0], &images::tonemap(&composite, exp, true), w, h);
+        let flip = flip::mean_flip(&flip_map, |i| mask[i]);
         for (what, rgb) in PICTURES.iter().zip(&pictures) {
             write_file(
                 &t.out.join(images::frame_picture(frame, what)),
@@ -124,7 +133,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             &mask,
             &reference.input(),
             Some(&test.input()),
-            None,
+            flip,
         ));
     }
     // The Facade's build: every task upstream that captured, assembled, meshed or
