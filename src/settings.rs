@@ -338,7 +338,6 @@ impl FacadeSettings {
     }
 }
 
-/// Samples per pixel from a count that may be zero.
 /// How far a measurement render goes: rounds of samples until the noise of its mean
 /// image (relMSE over the measured pixels, estimated from two independent halves) is at
 /// most `noise_target`, starting at `first_spp` and never past `max_spp`.
@@ -370,6 +369,7 @@ impl Production {
     }
 }
 
+/// Samples per pixel from a count that may be zero.
 pub(crate) fn check_spp(n: u32) -> Result<Spp, SettingError> {
     match Spp::new(n) {
         Some(spp) if n <= limits::MAX_SPP => Ok(spp),

@@ -42,3 +42,14 @@ shots:
         - { shape: sphere, subdivisions: 4, material: coat, transform: { scale: 0.4, translate: [1.5, 0.4, 11] } }
     facade: auto
     mode: lighting
+
+# What cheaper or better Facades would cost and give for sh010: every combination of the
+# axes is a Facade built (tasks shared where settings agree) and validated against the
+# same converged references; the report draws each shot's Pareto front.
+sweep:
+  shots: [sh010]
+  axes:
+    resolution: [32, 128]
+    mesh: [uniform:4, uniform:16, adaptive:0.05, adaptive:0.01]
+    discontinuity: [keep, cut]
+    render_spp: [16, 64, 256]

@@ -185,6 +185,18 @@ pub(crate) struct MetricsParams {
     pub mode: FacadeMode,
     /// Number of shots the Facade serves (its build cost is shared among them).
     pub facade_shared_by: u32,
+    /// Set for a sweep point's metrics: the Facade variant they measure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepMetrics>,
+}
+
+/// The Facade a sweep point's metrics measure: a swept Facade with the point's settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub(crate) struct SweepMetrics {
+    pub shot: String,
+    /// The swept Facade's own name.
+    pub facade: String,
+    pub settings: FacadeSettings,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -194,6 +206,9 @@ pub(crate) struct ReportParams {
     /// Shot names and their Facades, in the order of the upstream metrics tasks.
     pub shots: Vec<ReportShot>,
     pub facades: Vec<FacadeUse>,
+    /// Production spp a sweep's points are projected to (empty: each shot's own).
+    #[serde(default)]
+    pub sweep_render_spp: Vec<crate::settings::Spp>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -287,101 +302,19 @@ impl Builder {
         self.by_key.insert(key, self.tasks.len() - 1);
         self.tasks.len() - 1
     }
-}
 
-pub fn plan(seq: &Sequence) -> Plan {
-    let uses = reuse::assign(seq);
-    let mut b = Builder {
-        tasks: Vec::new(),
-        by_key: Default::default(),
-    };
-    let set_input = || BTreeMap::from([(InputRole::Set, seq.set_hash)]);
-    let mut asset_of: BTreeMap<String, (usize, &FacadeDef)> = BTreeMap::new();
-    for (def, _) in &uses {
-        let f = def;
-        let c = f.settings.capture;
-        let mut assembled = Vec::new();
-        for face in Face::ALL {
-            let mut tiles = Vec::new();
-            for ty in 0..c.tiles {
-                for tx in 0..c.tiles {
-                    let p = CaptureTileParams {
-                        capture: c,
-                        face,
-                        tx,
-                        ty,
-                    };
-                    let i = b.add(
-                        format!("capture_tile/{}/{}/{tx},{ty}", f.name, face.name()),
-                        TaskKind::CaptureTile,
-                        &p,
-                        set_input(),
-                        vec![],
-                    );
-                    b.tasks[i].facade = Some(f.name.clone());
-                    tiles.push(i);
-                }
-            }
-            let p = FaceParams {
-                face,
-                resolution: c.resolution,
-                tiles: c.tiles,
-            };
-            let i = b.add(
-                format!("assemble_face/{}/{}", f.name, face.name()),
-                TaskKind::AssembleFace,
-                &p,
-                BTreeMap::new(),
-                tiles,
-            );
-            b.tasks[i].facade = Some(f.name.clone());
-            assembled.push(i);
-        }
-        let mut meshes = Vec::new();
-        for face in Face::ALL {
-            // Every face's mesh reads all six faces: the default sky distance comes from
-            // the farthest depth of the whole capture.
-            let p = MeshParams {
-                face,
-                mesh: f.settings.mesh,
-            };
-            let i = b.add(
-                format!("mesh_face/{}/{}", f.name, face.name()),
-                TaskKind::MeshFace,
-                &p,
-                BTreeMap::new(),
-                assembled.clone(),
-            );
-            b.tasks[i].facade = Some(f.name.clone());
-            meshes.push(i);
-        }
-        let p = AssetParams {
-            settings: f.settings,
-        };
-        let mut up = assembled.clone();
-        up.extend(meshes);
-        let i = b.add(
-            format!("facade_asset/{}", f.name),
-            TaskKind::FacadeAsset,
-            &p,
-            BTreeMap::new(),
-            up,
-        );
-        b.tasks[i].facade = Some(f.name.clone());
-        asset_of.insert(f.name.clone(), (i, f));
-    }
-
-    let facade_of_shot: BTreeMap<&str, &str> = uses
-        .iter()
-        .flat_map(|(d, u)| u.shots.iter().map(move |s| (s.as_str(), d.name.as_str())))
-        .collect();
-    let shared_by: BTreeMap<&str, u32> = uses
-        .iter()
-        .map(|(d, u)| (d.name.as_str(), u.shots.len() as u32))
-        .collect();
-    let mut metrics = Vec::new();
-    for shot in &seq.shots {
-        let facade = facade_of_shot.get(shot.name.as_str()).copied();
+    /// A shot's validation renders: per validated frame, the full-set reference and,
+    /// with a Facade (its name and asset task), the Facade render. `variant` tells a sweep
+    /// point's Facade renders apart in their ids. References have no Facade in their key,
+    /// so every Facade and sweep point of a shot shares them.
+    fn validation_renders(
+        &mut self,
+        seq: &Sequence,
+        shot: &crate::sequence::Shot,
+        facade: Option<(&str, usize)>,
+        variant: &str,
+    ) -> Vec<usize> {
+        let b = self;
         let mut renders = Vec::new();
         for &frame in &shot.validate.frames {
             let k = shot.camera.at(frame);
@@ -414,8 +347,7 @@ pub fn plan(seq: &Sequence) -> Plan {
             if !renders.contains(&i) {
                 renders.push(i);
             }
-            if let Some(name) = facade {
-                let (asset, _) = asset_of[name];
+            if let Some((name, asset)) = facade {
                 let p = RenderParams {
                     variant: Variant::Facade,
                     mode: shot.mode,
@@ -424,20 +356,137 @@ pub fn plan(seq: &Sequence) -> Plan {
                     measured: Measured::of(shot.mode),
                     seed: RENDER_SEED,
                 };
+                let suffix = if variant.is_empty() { String::new() } else { format!("/{variant}") };
                 let i = b.add(
-                    format!("validation_render/{}/{frame}/facade", shot.name),
+                    format!("validation_render/{}/{frame}/facade{suffix}", shot.name),
                     TaskKind::ValidationRender,
                     &p,
                     BTreeMap::from([fg]),
                     vec![asset],
                 );
                 b.tasks[i].shot = Some(shot.name.clone());
-                b.tasks[i].facade = Some(name.to_string());
+                b.tasks[i].facade.get_or_insert_with(|| name.to_string());
                 b.tasks[i].frame = Some(frame);
                 if !renders.contains(&i) {
                     renders.push(i);
                 }
             }
+        }
+        renders
+    }
+
+    /// The tasks that build one Facade (capture tiles, faces, meshes, asset); returns the
+    /// asset task. Tasks another Facade already has (same key) are shared.
+    fn facade(&mut self, name: &str, settings: &FacadeSettings, seq: &Sequence) -> usize {
+        let b = self;
+        let set_input = || BTreeMap::from([(InputRole::Set, seq.set_hash)]);
+        let c = settings.capture;
+        let mut assembled = Vec::new();
+        for face in Face::ALL {
+            let mut tiles = Vec::new();
+            for ty in 0..c.tiles {
+                for tx in 0..c.tiles {
+                    let p = CaptureTileParams {
+                        capture: c,
+                        face,
+                        tx,
+                        ty,
+                    };
+                    let i = b.add(
+                        format!("capture_tile/{}/{}/{tx},{ty}", name, face.name()),
+                        TaskKind::CaptureTile,
+                        &p,
+                        set_input(),
+                        vec![],
+                    );
+                    b.tasks[i].facade.get_or_insert_with(|| name.to_string());
+                    tiles.push(i);
+                }
+            }
+            let p = FaceParams {
+                face,
+                resolution: c.resolution,
+                tiles: c.tiles,
+            };
+            let i = b.add(
+                format!("assemble_face/{}/{}", name, face.name()),
+                TaskKind::AssembleFace,
+                &p,
+                BTreeMap::new(),
+                tiles,
+            );
+            b.tasks[i].facade.get_or_insert_with(|| name.to_string());
+            assembled.push(i);
+        }
+        let mut meshes = Vec::new();
+        for face in Face::ALL {
+            // Every face's mesh reads all six faces: the default sky distance comes from
+            // the farthest depth of the whole capture.
+            let p = MeshParams {
+                face,
+                mesh: settings.mesh,
+            };
+            let i = b.add(
+                format!("mesh_face/{}/{}", name, face.name()),
+                TaskKind::MeshFace,
+                &p,
+                BTreeMap::new(),
+                assembled.clone(),
+            );
+            b.tasks[i].facade.get_or_insert_with(|| name.to_string());
+            meshes.push(i);
+        }
+        let p = AssetParams {
+            settings: *settings,
+        };
+        let mut up = assembled.clone();
+        up.extend(meshes);
+        let i = b.add(
+            format!("facade_asset/{}", name),
+            TaskKind::FacadeAsset,
+            &p,
+            BTreeMap::new(),
+            up,
+        );
+        b.tasks[i].facade.get_or_insert_with(|| name.to_string());
+        i
+    }
+}
+
+/// A sweep point's settings in a task id: what differs between points.
+fn point_label(s: &FacadeSettings) -> String {
+    format!(
+        "res={},spp={},mesh={},{}",
+        s.capture.resolution, s.capture.spp, s.mesh.mode, s.mesh.discontinuity
+    )
+}
+
+pub fn plan(seq: &Sequence) -> Plan {
+    let uses = reuse::assign(seq);
+    let mut b = Builder {
+        tasks: Vec::new(),
+        by_key: Default::default(),
+    };
+    let mut asset_of: BTreeMap<String, (usize, &FacadeDef)> = BTreeMap::new();
+    for (def, _) in &uses {
+        let i = b.facade(&def.name, &def.settings, seq);
+        asset_of.insert(def.name.clone(), (i, def));
+    }
+
+    let facade_of_shot: BTreeMap<&str, &str> = uses
+        .iter()
+        .flat_map(|(d, u)| u.shots.iter().map(move |s| (s.as_str(), d.name.as_str())))
+        .collect();
+    let shared_by: BTreeMap<&str, u32> = uses
+        .iter()
+        .map(|(d, u)| (d.name.as_str(), u.shots.len() as u32))
+        .collect();
+    let mut metrics = Vec::new();
+    for shot in &seq.shots {
+        let facade = facade_of_shot.get(shot.name.as_str()).copied();
+        let mut up = b.validation_renders(seq, shot, facade.map(|f| (f, asset_of[f].0)), "");
+        if let Some(name) = facade {
+            up.push(asset_of[name].0);
         }
         let p = MetricsParams {
             frames: shot.frame_count(),
@@ -446,11 +495,8 @@ pub fn plan(seq: &Sequence) -> Plan {
             error_budget: shot.validate.error_budget,
             mode: shot.mode,
             facade_shared_by: facade.map_or(0, |f| shared_by[f]),
+            sweep: None,
         };
-        let mut up = renders;
-        if let Some(name) = facade {
-            up.push(asset_of[name].0);
-        }
         let i = b.add(
             format!("shot_metrics/{}", shot.name),
             TaskKind::ShotMetrics,
@@ -461,6 +507,49 @@ pub fn plan(seq: &Sequence) -> Plan {
         b.tasks[i].shot = Some(shot.name.clone());
         b.tasks[i].facade = facade.map(String::from);
         metrics.push(i);
+    }
+    // A sweep: each point's Facade variant built (tasks it shares with the Facade or
+    // another point are one task) and validated against the same references.
+    if let Some(sweep) = &seq.sweep {
+        for shot in &seq.shots {
+            let swept = sweep.shots.is_empty() || sweep.shots.contains(&shot.name);
+            let Some(&name) = facade_of_shot.get(shot.name.as_str()).filter(|_| swept) else {
+                continue;
+            };
+            let (_, def) = asset_of[name];
+            for point in &sweep.points {
+                let settings = point.apply(&def.settings);
+                let variant = format!("{name}~{}", point_label(&settings));
+                let asset = b.facade(&variant, &settings, seq);
+                let mut up = b.validation_renders(seq, shot, Some((&variant, asset)), &variant);
+                up.push(asset);
+                let p = MetricsParams {
+                    frames: shot.frame_count(),
+                    production: shot.production,
+                    validated: shot.validate.frames.clone(),
+                    error_budget: shot.validate.error_budget,
+                    mode: shot.mode,
+                    facade_shared_by: shared_by[name],
+                    sweep: Some(SweepMetrics {
+                        shot: shot.name.clone(),
+                        facade: name.to_string(),
+                        settings,
+                    }),
+                };
+                let i = b.add(
+                    format!("shot_metrics/{}/sweep/{variant}", shot.name),
+                    TaskKind::ShotMetrics,
+                    &p,
+                    BTreeMap::new(),
+                    up,
+                );
+                b.tasks[i].shot = Some(shot.name.clone());
+                b.tasks[i].facade = Some(variant);
+                if !metrics.contains(&i) {
+                    metrics.push(i);
+                }
+            }
+        }
     }
     let facades: Vec<FacadeUse> = uses.iter().map(|(_, u)| u.clone()).collect();
     let shots = seq
@@ -476,6 +565,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         price_per_core_hour: seq.run.price_per_core_hour,
         shots,
         facades: facades.clone(),
+        sweep_render_spp: seq.sweep.as_ref().map_or(Vec::new(), |s| s.render_spp.clone()),
     };
     b.add(
         format!("report/{}", seq.name),

@@ -120,6 +120,81 @@ fn plot(r: &Report) -> String {
     s + "</svg>"
 }
 
+/// A shot's sweep: cost per frame (x) against error (y), both log scale; the Pareto
+/// front joined and coloured, dominated points grey.
+fn front(shot: &str, points: &[&super::summary::SweepRow]) -> String {
+    let (w, h, m) = (560.0, 320.0, 56.0);
+    let pts: Vec<(f64, f64, bool, String)> = points
+        .iter()
+        .filter_map(|p| {
+            Some((
+                p.cost_core_s.max(1e-9).log10(),
+                p.error_relmse_hi?.max(1e-12).log10(),
+                p.pareto,
+                format!(
+                    "res {} spp {} {} {} / {} spp: {:.3} core-s, error {:.2e}",
+                    p.settings.capture.resolution,
+                    p.settings.capture.spp,
+                    p.settings.mesh.mode,
+                    p.settings.mesh.discontinuity,
+                    p.render_spp,
+                    p.cost_core_s,
+                    p.error_relmse_hi?
+                ),
+            ))
+        })
+        .collect();
+    if pts.is_empty() {
+        return String::new();
+    }
+    let lo = |f: fn(&(f64, f64, bool, String)) -> f64| pts.iter().map(f).fold(f64::INFINITY, f64::min).floor();
+    let hi = |f: fn(&(f64, f64, bool, String)) -> f64| pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max).ceil();
+    let (xlo, xhi) = (lo(|p| p.0), hi(|p| p.0).max(lo(|p| p.0) + 1.0));
+    let (ylo, yhi) = (lo(|p| p.1), hi(|p| p.1).max(lo(|p| p.1) + 1.0));
+    let x = |v: f64| m + (v - xlo) / (xhi - xlo) * (w - 2.0 * m);
+    let y = |v: f64| h - m - (v - ylo) / (yhi - ylo) * (h - 2.0 * m);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"front\" width=\"{w}\" height=\"{h}\" role=\"img\" aria-label=\"{} sweep: cost against error\"><rect x=\"{m}\" y=\"{m}\" width=\"{}\" height=\"{}\" fill=\"#fafafa\" stroke=\"#bbb\"/>",
+        esc(shot),
+        w - 2.0 * m,
+        h - 2.0 * m
+    );
+    let mut t = xlo;
+    while t <= xhi {
+        let _ = write!(s, "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>", x(t), h - m + 16.0);
+        t += 1.0;
+    }
+    let mut t = ylo;
+    while t <= yhi {
+        let _ = write!(s, "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"end\">1e{t}</text>", m - 6.0, y(t) + 4.0);
+        t += 1.0;
+    }
+    let _ = write!(
+        s,
+        "<text x=\"{}\" y=\"{}\" font-size=\"12\" text-anchor=\"middle\">core-s per production frame (log)</text><text x=\"14\" y=\"{}\" font-size=\"12\" text-anchor=\"middle\" transform=\"rotate(-90 14 {})\">error, upper bound (relMSE, log)</text>",
+        w / 2.0,
+        h - 14.0,
+        h / 2.0,
+        h / 2.0
+    );
+    let mut front: Vec<&(f64, f64, bool, String)> = pts.iter().filter(|p| p.2).collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let line: Vec<String> = front.iter().map(|p| format!("{:.1},{:.1}", x(p.0), y(p.1))).collect();
+    let _ = write!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"#1b7f3b\" stroke-width=\"1.5\"/>", line.join(" "));
+    for (px, py, on, label) in &pts {
+        let (c, r) = if *on { ("#1b7f3b", 5.0) } else { ("#b0b0b0", 3.5) };
+        let _ = write!(
+            s,
+            "<circle class=\"{}\" cx=\"{:.1}\" cy=\"{:.1}\" r=\"{r}\" fill=\"{c}\"><title>{}</title></circle>",
+            if *on { "pareto" } else { "dominated" },
+            x(*px),
+            y(*py),
+            esc(label)
+        );
+    }
+    s + "</svg>"
+}
+
 fn legend() -> String {
     let mut stops = String::new();
     for k in 0..=8 {
@@ -227,6 +302,19 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
     }
     let _ = writeln!(s, "</ul>");
     let _ = writeln!(s, "<h2>Cost against error</h2>{}", plot(r));
+    if !r.sweep.is_empty() {
+        let _ = writeln!(
+            s,
+            "<h2>Sweep</h2><p class=\"legend\">Each point: a Facade's settings and a production spp. x: cost per production frame plus the build amortised over the frames it serves; y: the error a production frame has at worst (the bias's upper end plus the Facade render's noise at that spp). Green: the Pareto front (no point is both cheaper and more accurate); grey: dominated. Hover a point for its settings; every point is in <code>sweep.csv</code>.</p>"
+        );
+        for sh in &r.shots {
+            let points: Vec<&super::summary::SweepRow> =
+                r.sweep.iter().filter(|p| p.shot == sh.name).collect();
+            if !points.is_empty() {
+                let _ = writeln!(s, "<h3>{}</h3>{}", esc(&sh.name), front(&sh.name, &points));
+            }
+        }
+    }
     let _ = writeln!(s, "<h2>Frames</h2>{}", legend());
     for (sh, frames) in r.shots.iter().zip(pictures) {
         let _ = writeln!(

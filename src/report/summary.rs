@@ -4,7 +4,8 @@
 //! [`csv`] are its other forms.
 
 use super::metrics::{ShotMetrics, Verdict};
-use crate::plan::ReportParams;
+use crate::plan::{ReportParams, SweepMetrics};
+use crate::settings::FacadeSettings;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -43,18 +44,107 @@ pub(crate) struct Totals {
     pub shots_without_savings: Vec<String>,
 }
 
+/// One point of a sweep for one shot: a Facade's settings and a production spp, what a
+/// frame costs with it and what error it leaves.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct SweepRow {
+    pub shot: String,
+    /// The swept Facade.
+    pub facade: String,
+    pub settings: FacadeSettings,
+    /// Production samples per pixel the point is projected to.
+    pub render_spp: u32,
+    /// Per production frame with this Facade, plus its build amortised over the frames
+    /// of every shot it serves.
+    pub cost_core_s: f64,
+    pub bias_relmse_ci95: Option<[f64; 2]>,
+    /// The error a production frame at `render_spp` has, at worst: the bias's upper end
+    /// plus the Facade render's noise at that spp. What the front trades against cost.
+    pub error_relmse_hi: Option<f64>,
+    pub verdict: Option<Verdict>,
+    /// On the shot's Pareto front: no other point is as cheap and as accurate.
+    pub pareto: bool,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub(crate) struct Report {
     pub sequence: String,
     pub totals: Totals,
     pub facades: Vec<FacadeRow>,
     pub shots: Vec<ReportShotRow>,
+    /// Every sweep point (empty without a `sweep:`).
+    #[serde(default)]
+    pub sweep: Vec<SweepRow>,
     /// Which figures are measured and which are projected.
     pub notes: Vec<String>,
 }
 
+/// A sweep's points from their metrics: one row per (point, render spp), the Pareto front
+/// marked per shot.
+pub(crate) fn sweep_rows(
+    p: &ReportParams,
+    points: Vec<(SweepMetrics, ShotMetrics)>,
+) -> Vec<SweepRow> {
+    let mut rows = Vec::new();
+    for (s, m) in points {
+        let spps: Vec<u32> = if p.sweep_render_spp.is_empty() {
+            vec![m.production.spp.get()]
+        } else {
+            p.sweep_render_spp.iter().map(|n| n.get()).collect()
+        };
+        let noise_per_spp = {
+            let v: Vec<f64> = m
+                .validated
+                .iter()
+                .filter_map(|f| Some(f.facade.as_ref()?.noise_relmse_per_spp))
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        for spp in spps {
+            let Some(model) = m.cost_model_facade else {
+                continue;
+            };
+            let frame = model.frame_core_s(m.production.pixels(), spp as f64);
+            let share = m.facade_share_core_s.unwrap_or(0.0) / m.frames.max(1) as f64;
+            rows.push(SweepRow {
+                shot: s.shot.clone(),
+                facade: s.facade.clone(),
+                settings: s.settings,
+                render_spp: spp,
+                cost_core_s: frame + share,
+                bias_relmse_ci95: m.bias_relmse_ci95,
+                error_relmse_hi: m
+                    .bias_relmse_ci95
+                    .zip(noise_per_spp)
+                    .map(|(ci, v)| ci[1] + v / spp as f64),
+                verdict: m.verdict,
+                pareto: false,
+            });
+        }
+    }
+    // The front: a point no other point of its shot beats on both axes.
+    let dominated: Vec<bool> = rows
+        .iter()
+        .map(|r| {
+            let Some(e) = r.error_relmse_hi else {
+                return true;
+            };
+            rows.iter().any(|q| {
+                q.shot == r.shot
+                    && q.error_relmse_hi.is_some_and(|qe| {
+                        qe <= e && q.cost_core_s <= r.cost_core_s && (qe < e || q.cost_core_s < r.cost_core_s)
+                    })
+            })
+        })
+        .collect();
+    for (r, d) in rows.iter_mut().zip(dominated) {
+        r.pareto = !d;
+    }
+    rows
+}
+
 /// The report of a sequence from its shots' metrics, in the order of `p.shots`.
-pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>) -> Report {
+pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>, sweep: Vec<SweepRow>) -> Report {
     let shots: Vec<ReportShotRow> = p
         .shots
         .iter()
@@ -107,6 +197,7 @@ pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>) -> Report {
         },
         facades,
         shots,
+        sweep,
         notes: vec![
             "Error: each validated frame's full-set reference and Facade render are rendered in rounds until each one's noise is a tenth of the budget (or validate.max_spp). Bias is the Facade's relMSE against the reference with noise removed (cross-product of independent halves), its 95% interval a bootstrap over 8x8-pixel blocks; verdict: within if the interval's top is within the budget, over if its bottom is over, else inconclusive (docs/measurement.md).".into(),
             "Cost: per frame = fixed (scene assembly, BVH, light tables, measured) + pixels x spp x CPU seconds per sample (measured in the validation renders), at the shot's production resolution and spp; per shot, that times its frames plus its share of its Facade's build (every build task's CPU, per-thread clocks).".into(),
@@ -228,6 +319,35 @@ pub(crate) fn markdown(r: &Report) -> String {
             let _ = writeln!(s, "  - equal-error speedup: {note}.");
         }
     }
+    if !r.sweep.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n## Sweep\n\nPer point: cost per production frame (plus the build amortised) and the error a production frame has at worst (bias's upper end + the Facade render's noise at that spp). **Bold**: on the shot's Pareto front.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| shot | resolution | capture spp | mesh | discontinuity | render spp | core-s/frame | bias (95%) | error (upper) | verdict |"
+        );
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+        for p in &r.sweep {
+            let b = if p.pareto { "**" } else { "" };
+            let _ = writeln!(
+                s,
+                "| {b}{}{b} | {} | {} | {} | {} | {} | {b}{:.3}{b} | {} | {b}{}{b} | {} |",
+                p.shot,
+                p.settings.capture.resolution,
+                p.settings.capture.spp,
+                p.settings.mesh.mode,
+                p.settings.mesh.discontinuity,
+                p.render_spp,
+                p.cost_core_s,
+                p.bias_relmse_ci95
+                    .map_or("-".into(), |c| format!("[{:.1e}, {:.1e}]", c[0], c[1])),
+                opt(p.error_relmse_hi, |e| format!("{e:.2e}")),
+                p.verdict.map_or("-", |v| v.name())
+            );
+        }
+    }
     let _ = writeln!(s, "\n## Facades\n");
     for f in &r.facades {
         let _ = writeln!(
@@ -248,6 +368,34 @@ pub(crate) fn markdown(r: &Report) -> String {
     let _ = writeln!(s);
     for n in &r.notes {
         let _ = writeln!(s, "_{n}_\n");
+    }
+    s
+}
+
+/// `sweep.csv`: one row per sweep point.
+pub(crate) fn sweep_csv(r: &Report) -> String {
+    let mut s = String::from(
+        "shot,facade,resolution,capture_spp,mesh,discontinuity,render_spp,cost_core_s,bias_relmse_ci95_lo,bias_relmse_ci95_hi,error_relmse_hi,verdict,pareto\n",
+    );
+    let o = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
+    for p in &r.sweep {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            csv_field(&p.shot),
+            csv_field(&p.facade),
+            p.settings.capture.resolution,
+            p.settings.capture.spp,
+            p.settings.mesh.mode,
+            p.settings.mesh.discontinuity,
+            p.render_spp,
+            p.cost_core_s,
+            o(p.bias_relmse_ci95.map(|c| c[0])),
+            o(p.bias_relmse_ci95.map(|c| c[1])),
+            o(p.error_relmse_hi),
+            p.verdict.map_or("", |v| v.name()),
+            p.pareto
+        );
     }
     s
 }

@@ -18,6 +18,9 @@ use std::sync::Arc;
 
 type Result<T, E = LoadError> = std::result::Result<T, E>;
 
+/// Combinations a sweep may have: each is a Facade to build and validate.
+const MAX_SWEEP_POINTS: usize = 256;
+
 /// Command-line settings that win over the sequence's and the config's.
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
@@ -122,6 +125,10 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         Some(n) => settings::check_spp(n.value).map_err(|e| input(cx.loc(&n.referenced), e.message))?,
     };
 
+    let sweep = match &file.sweep {
+        None => None,
+        Some(s) => Some(cx.sweep(s, &facades, &auto_facade, &file.shots)?),
+    };
     let mut shots = Vec::new();
     let mut shot_names = HashSet::new();
     let mut slugs = HashSet::new();
@@ -180,6 +187,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         auto_facade,
         shots,
         run,
+        sweep,
     })
 }
 
@@ -254,6 +262,109 @@ impl Cx<'_> {
         Ok(FacadeDef {
             name: f.name.value.clone(),
             settings: s,
+        })
+    }
+
+    /// The sweep's points: every combination of its axes, each checked against every
+    /// Facade it could apply to (the automatic ones have the preset's settings).
+    fn sweep(
+        &self,
+        s: &Spanned<yaml::SweepSpec>,
+        facades: &[FacadeDef],
+        auto: &FacadeDef,
+        shots: &[ShotSpec],
+    ) -> Result<super::Sweep> {
+        let a = &s.value.axes.value;
+        let mut points = vec![super::SweepPoint::default()];
+        fn expand<T: Copy>(
+            points: Vec<super::SweepPoint>,
+            values: &[T],
+            set: impl Fn(&mut super::SweepPoint, T),
+        ) -> Vec<super::SweepPoint> {
+            let mut out = Vec::with_capacity(points.len() * values.len());
+            for p in points {
+                for &v in values {
+                    let mut q = p;
+                    set(&mut q, v);
+                    out.push(q);
+                }
+            }
+            out
+        }
+        let nonempty = |l: &Location, n: usize| -> Result<()> {
+            if n == 0 {
+                return self.err(l, "expected at least one value on a sweep axis");
+            }
+            Ok(())
+        };
+        if let Some(r) = &a.resolution {
+            nonempty(&r.referenced, r.value.len())?;
+            points = expand(points, &r.value, |p, v| p.resolution = Some(v));
+        }
+        if let Some(n) = &a.spp {
+            nonempty(&n.referenced, n.value.len())?;
+            let spp: Vec<settings::Spp> = n
+                .value
+                .iter()
+                .map(|&v| settings::check_spp(v).map_err(|e| input(self.loc(&n.referenced), e.message)))
+                .collect::<Result<_>>()?;
+            points = expand(points, &spp, |p, v| p.spp = Some(v));
+        }
+        if let Some(m) = &a.mesh {
+            nonempty(&m.referenced, m.value.len())?;
+            let modes: Vec<MeshMode> = m
+                .value
+                .iter()
+                .map(|v| v.parse::<MeshMode>().map_err(|e| input(self.loc(&m.referenced), e.message)))
+                .collect::<Result<_>>()?;
+            points = expand(points, &modes, |p, v| p.mesh = Some(v));
+        }
+        if let Some(d) = &a.discontinuity {
+            nonempty(&d.referenced, d.value.len())?;
+            points = expand(points, &d.value, |p, v| p.discontinuity = Some(v));
+        }
+        let render_spp = match &a.render_spp {
+            None => Vec::new(),
+            Some(n) => {
+                nonempty(&n.referenced, n.value.len())?;
+                n.value
+                    .iter()
+                    .map(|&v| settings::check_spp(v).map_err(|e| input(self.loc(&n.referenced), e.message)))
+                    .collect::<Result<_>>()?
+            }
+        };
+        if points.len() > MAX_SWEEP_POINTS {
+            return self.err(
+                &s.value.axes.referenced,
+                format!("the sweep has {} combinations; at most {MAX_SWEEP_POINTS} are allowed", points.len()),
+            );
+        }
+        // A combination that no Facade could be built with is refused here, at the axes.
+        for p in &points {
+            for f in facades.iter().chain(std::iter::once(auto)) {
+                if let Err(e) = p.apply(&f.settings).check() {
+                    return self.err(
+                        &s.value.axes.referenced,
+                        format!("a sweep combination fails for Facade `{}`: {}: {}", f.name, e.setting.describe(), e.message),
+                    );
+                }
+            }
+        }
+        let names: Vec<String> = match &s.value.shots {
+            None => Vec::new(),
+            Some(list) => {
+                for n in list {
+                    if !shots.iter().any(|s| s.name.value == n.value) {
+                        return self.err(&n.referenced, format!("the sweep names shot `{}`, which the sequence does not have", n.value));
+                    }
+                }
+                list.iter().map(|n| n.value.clone()).collect()
+            }
+        };
+        Ok(super::Sweep {
+            shots: names,
+            points,
+            render_spp,
         })
     }
 

@@ -92,6 +92,47 @@ pub struct Sequence {
     pub auto_facade: FacadeDef,
     pub shots: Vec<Shot>,
     pub run: RunConfig,
+    pub sweep: Option<Sweep>,
+}
+
+/// Settings to try for the Facades of some shots: every combination of the axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// Shots whose Facades are swept (all of them when the file names none).
+    pub shots: Vec<String>,
+    /// Each combination, as overrides of a Facade's own settings.
+    pub points: Vec<SweepPoint>,
+    /// Production spp the points are projected to (empty: each shot's own).
+    pub render_spp: Vec<Spp>,
+}
+
+/// One combination of a sweep's axes; `None` keeps the Facade's own value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SweepPoint {
+    pub resolution: Option<u32>,
+    pub spp: Option<Spp>,
+    pub mesh: Option<crate::settings::MeshMode>,
+    pub discontinuity: Option<crate::settings::Discontinuity>,
+}
+
+impl SweepPoint {
+    /// A Facade's settings with this point's values in place of its own.
+    pub fn apply(&self, base: &FacadeSettings) -> FacadeSettings {
+        let mut s = *base;
+        if let Some(r) = self.resolution {
+            s.capture.resolution = r;
+        }
+        if let Some(n) = self.spp {
+            s.capture.spp = n;
+        }
+        if let Some(m) = self.mesh {
+            s.mesh.mode = m;
+        }
+        if let Some(d) = self.discontinuity {
+            s.mesh.discontinuity = d;
+        }
+        s
+    }
 }
 
 /// A Facade to build: its name and everything that decides its content, checked (the

@@ -33,6 +33,38 @@ pub(crate) struct SequenceFile {
     #[serde(default)]
     pub facades: Vec<FacadeEntry>,
     pub shots: Vec<ShotSpec>,
+    /// Settings to try beside each swept Facade's own (`sweep:`).
+    #[serde(default)]
+    pub sweep: Option<Spanned<SweepSpec>>,
+}
+
+/// A sweep: every combination of the axes' values, for the Facades of `shots`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SweepSpec {
+    /// The shots whose Facades are swept (default: every shot with a Facade).
+    #[serde(default)]
+    pub shots: Option<Vec<Spanned<String>>>,
+    pub axes: Spanned<SweepAxes>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SweepAxes {
+    /// Face resolutions.
+    #[serde(default)]
+    pub resolution: Option<Spanned<Vec<u32>>>,
+    /// Capture samples per pixel.
+    #[serde(default)]
+    pub spp: Option<Spanned<Vec<u32>>>,
+    /// `uniform:G` / `adaptive:TOL`.
+    #[serde(default)]
+    pub mesh: Option<Spanned<Vec<String>>>,
+    #[serde(default)]
+    pub discontinuity: Option<Spanned<Vec<Discontinuity>>>,
+    /// Production samples per pixel the points' costs and noise are projected to.
+    #[serde(default)]
+    pub render_spp: Option<Spanned<Vec<u32>>>,
 }
 
 /// An explicit Facade; unset keys come from the quality preset.

@@ -4,23 +4,35 @@
 
 use super::{Outcome, Result, TaskInput, params, read_json, write_file, write_json};
 use crate::error::{IoContext, IoOp};
-use crate::plan::{ReportParams, TaskKind};
+use crate::plan::{MetricsParams, ReportParams, TaskKind};
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::ShotMetrics;
 use crate::report::{html, summary};
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let p: ReportParams = params(t, t.params)?;
-    let entries: Vec<_> = t
-        .upstream
-        .iter()
-        .filter(|u| u.kind == TaskKind::ShotMetrics)
-        .collect();
+    // The shots' own metrics, and a sweep's points (their parameters say which).
+    let mut entries = Vec::new();
+    let mut points = Vec::new();
+    for u in t.upstream.iter().filter(|u| u.kind == TaskKind::ShotMetrics) {
+        let mp: MetricsParams = params(t, &u.params)?;
+        match mp.sweep {
+            None => entries.push(u),
+            Some(s) => points.push((
+                s,
+                read_json::<ShotMetrics>(&t.cache.output(&u.manifest.key, "metrics.json"))?,
+            )),
+        }
+    }
     let metrics: Vec<ShotMetrics> = entries
         .iter()
         .map(|u| read_json(&t.cache.output(&u.manifest.key, "metrics.json")))
         .collect::<Result<_>>()?;
-    let report = summary::build(&p, metrics);
+    let sweep = summary::sweep_rows(&p, points);
+    let report = summary::build(&p, metrics, sweep);
+    if !report.sweep.is_empty() {
+        write_file(&t.out.join("sweep.csv"), summary::sweep_csv(&report).as_bytes())?;
+    }
     write_json(&t.out.join("report.json"), &report)?;
     write_file(
         &t.out.join("report.md"),
