@@ -12,6 +12,9 @@ presets:
     # `resolution_scale`) and samples per pixel. Costs are projected to them.
     resolution: [320, 180]
     spp: 64
+    # Render every frame of each shot at those settings (with its Facade; the full set
+    # for a shot without one) to OUTPUT/shots/<shot>/<shot>.####.exr, `chunk` frames a task.
+    frames: { render: false, chunk: 8 }
     facade:
       # Pixels per face side (a power of two for adaptive meshes). A face covers 90
       # degrees: 256 would match a 160-pixel-wide, 50-degree shot for `visible` use;
@@ -36,6 +39,7 @@ presets:
   final:
     resolution: [1920, 1080]
     spp: 256
+    frames: { render: true, chunk: 4 }
     facade:
       resolution: 512
       tiles: 4

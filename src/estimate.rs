@@ -11,7 +11,13 @@
 //!   term has to be subtracted, so the estimate is not a small difference of large
 //!   numbers when the renders are noisy.
 //!
-//! Both are made relative as relMSE is: divided by `R^2 + RELMSE_EPSILON`.
+//! Both are made relative as relMSE is: divided by `R^2 + RELMSE_EPSILON`. For the bias,
+//! that `R` must come from samples the numerator does not use: dividing by the mean of
+//! `Ra` and `Rb` weights pixels where the reference came out dark more, exactly where
+//! `(Fa - Ra)(Fb - Rb)` came out large, and read a Cornell box 10% too bright as 14% more
+//! biased than it is (10% too dark: 7% less). The reference renders a third stream for
+//! the denominator; what is left is second order (E[1/X] > 1/E[X]) and always makes the
+//! bias read a little high, the conservative side.
 
 /// The relMSE denominator's offset: keeps near-black pixels from dominating.
 pub(crate) const RELMSE_EPSILON: f64 = 0.01;
@@ -107,6 +113,7 @@ impl Blocks {
 pub(crate) fn bias_blocks(
     test: Halves,
     reference: Halves,
+    denominator: Pixels,
     width: u32,
     height: u32,
     mask: &[bool],
@@ -116,7 +123,7 @@ pub(crate) fn bias_blocks(
             .map(|c| {
                 let da = test.a[i][c] as f64 - reference.a[i][c] as f64;
                 let db = test.b[i][c] as f64 - reference.b[i][c] as f64;
-                relative(da * db, reference.mean(i, c))
+                relative(da * db, denominator[i][c] as f64)
             })
             .sum::<f64>()
             / 3.0
@@ -285,14 +292,15 @@ mod tests {
             let mut rng = SplitMix(1000 + seed);
             // A converged reference (2% noise per half) and a noisy test render (30%).
             let (ra, rb) = render(&truth, 0.02, &mut rng);
+            let (rc, _) = render(&truth, 0.02, &mut rng);
             let (fa, fb) = render(&scaled, 0.3, &mut rng);
             let (ua, ub) = render(&truth, 0.3, &mut rng);
             let reference = Halves { a: &ra, b: &rb };
-            let blocks = bias_blocks(Halves { a: &fa, b: &fb }, reference, w, h, &mask);
+            let blocks = bias_blocks(Halves { a: &fa, b: &fb }, reference, &rc, w, h, &mask);
             let e = bootstrap_mean(&[blocks], seed).unwrap();
             covered += (e.ci95.lo <= true_bias && true_bias <= e.ci95.hi) as u32;
             sum += e.value;
-            let unbiased = bias_blocks(Halves { a: &ua, b: &ub }, reference, w, h, &mask);
+            let unbiased = bias_blocks(Halves { a: &ua, b: &ub }, reference, &rc, w, h, &mask);
             let z = bootstrap_mean(&[unbiased], seed).unwrap();
             covered_zero += (z.ci95.lo <= 0.0 && 0.0 <= z.ci95.hi) as u32;
         }

@@ -177,6 +177,15 @@ pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) ->
     let summary = runner::run_plan(seq, plan, &cache, &opts, reporter);
     RunRecord::new(seq, plan, &summary).write(&seq.output)?;
 
+    // The frames stage's frames, under OUTPUT/shots/<shot>/.
+    for (task, record) in plan.tasks.iter().zip(&summary.records) {
+        if task.key_input.kind == TaskKind::FrameChunk
+            && matches!(record.status, Status::Run | Status::Cached)
+            && let Some(shot) = seq.shots.iter().find(|s| Some(&s.name) == task.shot.as_ref())
+        {
+            cache.copy_outputs_to(&task.key, &seq.output.join("shots").join(&shot.slug))?;
+        }
+    }
     let report_dir = seq.output.join("report");
     if let Some(r) = summary.records.last()
         && r.kind == TaskKind::Report

@@ -28,17 +28,19 @@ pub enum TaskKind {
     MeshFace,
     FacadeAsset,
     ValidationRender,
+    FrameChunk,
     ShotMetrics,
     Report,
 }
 
 impl TaskKind {
-    pub(crate) const ALL: [TaskKind; 7] = [
+    pub(crate) const ALL: [TaskKind; 8] = [
         TaskKind::CaptureTile,
         TaskKind::AssembleFace,
         TaskKind::MeshFace,
         TaskKind::FacadeAsset,
         TaskKind::ValidationRender,
+        TaskKind::FrameChunk,
         TaskKind::ShotMetrics,
         TaskKind::Report,
     ];
@@ -50,6 +52,7 @@ impl TaskKind {
             TaskKind::MeshFace => "mesh_face",
             TaskKind::FacadeAsset => "facade_asset",
             TaskKind::ValidationRender => "validation_render",
+            TaskKind::FrameChunk => "frame_chunk",
             TaskKind::ShotMetrics => "shot_metrics",
             TaskKind::Report => "report",
         }
@@ -173,6 +176,19 @@ pub(crate) struct RenderParams {
     pub camera: CameraParams,
     pub convergence: Convergence,
     pub measured: Measured,
+    pub seed: u64,
+}
+
+/// A chunk of a shot's production frames: rendered at its production settings with its
+/// Facade (or the full set, without one).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub(crate) struct FrameChunkParams {
+    pub variant: Variant,
+    pub mode: FacadeMode,
+    /// The shot's file-name-safe name: frames are `<slug>.####.exr`.
+    pub slug: String,
+    pub frames: Vec<(i64, CameraParams)>,
+    pub spp: crate::settings::Spp,
     pub seed: u64,
 }
 
@@ -375,6 +391,60 @@ impl Builder {
         renders
     }
 
+    /// A shot's production frames in chunks of `seq.frames.chunk`, with its Facade (name
+    /// and asset task) or, without one, the full set.
+    fn frame_chunks(
+        &mut self,
+        seq: &Sequence,
+        shot: &crate::sequence::Shot,
+        facade: Option<(&str, usize)>,
+    ) -> Vec<usize> {
+        let frames: Vec<i64> = (shot.first..=shot.last).collect();
+        let fg = (InputRole::Foreground, shot.foreground_hash);
+        let mut out = Vec::new();
+        for chunk in frames.chunks(seq.frames.chunk.get() as usize) {
+            let p = FrameChunkParams {
+                variant: if facade.is_some() { Variant::Facade } else { Variant::Full },
+                mode: shot.mode,
+                slug: shot.slug.clone(),
+                frames: chunk
+                    .iter()
+                    .map(|&f| {
+                        let k = shot.camera.at(f);
+                        (
+                            f,
+                            CameraParams {
+                                position: k.position.to_array(),
+                                look_at: k.look_at.to_array(),
+                                up: shot.camera.up.to_array(),
+                                fov: k.fov,
+                                width: shot.production.width,
+                                height: shot.production.height,
+                            },
+                        )
+                    })
+                    .collect(),
+                spp: shot.production.spp,
+                seed: RENDER_SEED,
+            };
+            let (inputs, upstream) = match facade {
+                Some((_, asset)) => (BTreeMap::from([fg]), vec![asset]),
+                None => (BTreeMap::from([(InputRole::Set, seq.set_hash), fg]), vec![]),
+            };
+            let i = self.add(
+                format!("frame_chunk/{}/{}-{}", shot.name, chunk[0], chunk[chunk.len() - 1]),
+                TaskKind::FrameChunk,
+                &p,
+                inputs,
+                upstream,
+            );
+            self.tasks[i].shot = Some(shot.name.clone());
+            self.tasks[i].facade = facade.map(|(n, _)| n.to_string());
+            out.push(i);
+        }
+        out
+    }
+
     /// The tasks that build one Facade (capture tiles, faces, meshes, asset); returns the
     /// asset task. Tasks another Facade already has (same key) are shared.
     fn facade(&mut self, name: &str, settings: &FacadeSettings, seq: &Sequence) -> usize {
@@ -487,6 +557,9 @@ pub fn plan(seq: &Sequence) -> Plan {
         let mut up = b.validation_renders(seq, shot, facade.map(|f| (f, asset_of[f].0)), "");
         if let Some(name) = facade {
             up.push(asset_of[name].0);
+        }
+        if seq.frames.render {
+            up.extend(b.frame_chunks(seq, shot, facade.map(|f| (f, asset_of[f].0))));
         }
         let p = MetricsParams {
             frames: shot.frame_count(),

@@ -150,11 +150,29 @@ pub(crate) struct ShotMetrics {
     pub equal_error_note: Option<String>,
     pub memory_full_bytes: u64,
     pub memory_facade_bytes: Option<u64>,
+    /// Where the frames stage rendered the shot's frames: what they cost, against the
+    /// projection.
+    pub rendered_frames: Option<RenderedFrames>,
+}
+
+/// The frames stage's measured cost beside the projection for the same frames.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct RenderedFrames {
+    pub frames: u64,
+    /// Measured: CPU seconds per frame (whole frame_chunk tasks, per-thread clocks).
+    pub core_s_per_frame: f64,
+    /// The projection for those frames (with the Facade, or the full set without one).
+    pub projected_core_s_per_frame: f64,
+    /// (projected - measured) / measured, in percent.
+    pub projection_error_percent: f64,
 }
 
 /// One render as the metrics read it.
 pub(crate) struct RenderInput<'a> {
     pub halves: Halves<'a>,
+    /// A reference's third stream, independent of its halves: the bias's relMSE
+    /// denominator (`estimate` says why).
+    pub denominator: Option<estimate::Pixels<'a>>,
     pub spp: u32,
     pub converged: bool,
     pub cost: RenderCost,
@@ -247,7 +265,10 @@ pub(crate) fn frame_metrics(
     };
     let fac_figures = figures(f, reference.halves, mask);
     let c = compare(&mean_of(f.halves), &mean_of(reference.halves), mask);
-    let blocks = estimate::bias_blocks(f.halves, reference.halves, width, height, mask);
+    let reference_mean = mean_of(reference.halves);
+    let denominator = reference.denominator.unwrap_or(&reference_mean);
+    let blocks =
+        estimate::bias_blocks(f.halves, reference.halves, denominator, width, height, mask);
     let bias = estimate::bootstrap_mean(std::slice::from_ref(&blocks), BOOTSTRAP_SEED);
     let m = FrameMetrics {
         frame,
@@ -273,6 +294,8 @@ pub(crate) struct ShotCosts {
     pub validation_core_s: f64,
     pub memory_full_bytes: u64,
     pub memory_facade_bytes: Option<u64>,
+    /// Frames the frames stage rendered and their CPU seconds, if it ran.
+    pub rendered_frames: Option<(u64, f64)>,
 }
 
 fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
@@ -281,11 +304,7 @@ fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
 }
 
 /// The verdict and its reason, from the shot's interval and its frames' noise.
-fn verdict(
-    budget: f64,
-    ci: Option<[f64; 2]>,
-    frames: &[FrameMetrics],
-) -> (Verdict, String) {
+fn verdict(budget: f64, ci: Option<[f64; 2]>, frames: &[FrameMetrics]) -> (Verdict, String) {
     let Some([lo, hi]) = ci else {
         return (
             Verdict::Inconclusive,
@@ -381,12 +400,11 @@ pub(crate) fn shot_metrics(
     let blocks: Vec<Blocks> = frames.iter().filter_map(|(_, b)| b.clone()).collect();
     let validated: Vec<FrameMetrics> = frames.into_iter().map(|(f, _)| f).collect();
     let has_facade = validated.iter().any(|f| f.facade.is_some());
-    let model_full = FrameCostModel::of(validated.iter().map(|f| &f.reference)).unwrap_or(
-        FrameCostModel {
+    let model_full =
+        FrameCostModel::of(validated.iter().map(|f| &f.reference)).unwrap_or(FrameCostModel {
             fixed_core_s: 0.0,
             core_s_per_sample: 0.0,
-        },
-    );
+        });
     let model_facade = FrameCostModel::of(validated.iter().filter_map(|f| f.facade.as_ref()));
     let (pixels, spp) = (p.production.pixels(), p.production.spp.get() as f64);
     let per_full = model_full.frame_core_s(pixels, spp);
@@ -435,11 +453,23 @@ pub(crate) fn shot_metrics(
         error_budget: p.error_budget,
         verdict,
         verdict_reason: reason,
-        equal_error_speedup: eq.as_ref().map(|e| e.full_core_s / e.facade_core_s.max(1e-12)),
+        equal_error_speedup: eq
+            .as_ref()
+            .map(|e| e.full_core_s / e.facade_core_s.max(1e-12)),
         equal_error: eq,
         equal_error_note: eq_note,
         memory_full_bytes: costs.memory_full_bytes,
         memory_facade_bytes: costs.memory_facade_bytes,
+        rendered_frames: costs.rendered_frames.filter(|(n, _)| *n > 0).map(|(n, core_s)| {
+            let measured = core_s / n as f64;
+            let projected = per_facade.unwrap_or(per_full);
+            RenderedFrames {
+                frames: n,
+                core_s_per_frame: measured,
+                projected_core_s_per_frame: projected,
+                projection_error_percent: 100.0 * (projected - measured) / measured.max(1e-12),
+            }
+        }),
         validated,
     }
 }
@@ -484,7 +514,10 @@ mod tests {
         let f = [frame(0.005)];
         assert_eq!(verdict(0.05, Some([0.0, 0.01]), &f).0, Verdict::Within);
         assert_eq!(verdict(0.05, Some([0.06, 0.09]), &f).0, Verdict::Over);
-        assert_eq!(verdict(0.05, Some([0.04, 0.06]), &f).0, Verdict::Inconclusive);
+        assert_eq!(
+            verdict(0.05, Some([0.04, 0.06]), &f).0,
+            Verdict::Inconclusive
+        );
         let (v, why) = verdict(0.05, Some([0.0, 0.01]), &[frame(0.02)]);
         assert_eq!(v, Verdict::Inconclusive);
         assert!(why.contains("noise"), "{why}");
@@ -508,7 +541,10 @@ mod tests {
         assert!((e.target_relmse - 0.01).abs() < 1e-9, "{}", e.target_relmse);
         let speedup = e.full_core_s / e.facade_core_s;
         let expected = (2.48 * 31.8) / (0.44 * 4.1) * (0.01 - 8.5e-4) / 0.01;
-        assert!((speedup - expected).abs() < 1e-6 * expected, "{speedup} vs {expected}");
+        assert!(
+            (speedup - expected).abs() < 1e-6 * expected,
+            "{speedup} vs {expected}"
+        );
         assert!((35.0..45.0).contains(&speedup), "{speedup}");
         // Below the bias floor there is no speedup, and the note says why.
         let err = equal_error(&[frame(0.005)], &production, 0.02).unwrap_err();
@@ -516,4 +552,146 @@ mod tests {
     }
 
     use crate::settings::Spp;
+}
+
+/// The interval's coverage on real renders: the estimate's own unit test checks it on
+/// Gaussian noise, but Monte Carlo noise is heavy-tailed (a few paths that find the light
+/// carry most of a dim pixel's value), so the bootstrap is checked here on path-traced
+/// pictures whose bias is known.
+#[cfg(test)]
+mod known_bias {
+    use crate::estimate::{self, Halves, RELMSE_EPSILON};
+    use crate::render::{self, Prepared, RenderSettings};
+    use crate::scene::{self, Camera, Scene};
+    use crate::settings::Spp;
+    use std::path::Path;
+
+    /// `scene` seen by `camera` at `spp` samples per pixel, all cores.
+    fn render(scene: &Scene, camera: &Camera, spp: u32, seed: u64) -> Vec<[f32; 4]> {
+        let prepared = Prepared::at(scene, camera.clone());
+        let settings = RenderSettings {
+            spp: Spp::new(spp).expect("spp > 0"),
+            seed,
+            ..Default::default()
+        };
+        render::render(&prepared, &settings)
+            .expect("the Cornell box renders")
+            .0
+            .rgba
+    }
+
+    /// A stand-in Facade with a known bias: the Cornell box with its light `k` times as
+    /// bright. Its only emitter is the light (no environment, no sun), so the expected
+    /// image is exactly `k` times the reference's and the bias relMSE is
+    /// `(k-1)^2 T^2 / (T^2 + eps)` averaged over pixels and channels, T the expected image
+    /// (from a render at 1024 spp: with 2048 the figure moves by 0.05%). Over 20 seeds, each
+    /// a reference and a "Facade" render in independent halves, the 95% interval covers
+    /// the truth at least 18 times and the estimates average within 25% of it; the
+    /// unscaled scene against the reference gets an interval around 0 as often.
+    ///
+    /// This test found the estimator's first-order error: with the reference's own mean
+    /// (Ra + Rb) / 2 as the relMSE denominator it read +14% (18/20 covered), because the
+    /// denominator's noise is in the numerator's factors too (to first order
+    /// `4 (k-1) T^2 Var(R) / (T^2 + eps)^2`; -7% with k = 0.9). The denominator now comes
+    /// from a third, independent reference stream `rc`, as the validation renders make it.
+    #[test]
+    fn the_interval_covers_the_bias_of_a_scaled_light_on_real_renders() {
+        const SIZE: u32 = 48;
+        const TRUTH_SPP: u32 = 1024;
+        const REFERENCE_HALF_SPP: u32 = 128;
+        const TEST_HALF_SPP: u32 = 32;
+        const SEEDS: u64 = 20;
+        let k = 1.1f32;
+
+        let start = std::time::Instant::now();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/cornell-box/scene.yaml");
+        let base = scene::load_file(&path).expect("the Cornell box loads");
+        assert!(
+            base.environment.is_none() && base.sun.is_none() && base.facade.is_none(),
+            "the Cornell box must have no light but its emitters for the bias to be known"
+        );
+        let mut camera = base.cameras[0].clone();
+        (camera.width, camera.height) = (SIZE, SIZE);
+        let mut scaled = base.clone();
+        let emitters = scaled
+            .meshes
+            .iter_mut()
+            .filter_map(|m| m.emission.as_mut())
+            .map(|e| *e *= k)
+            .count();
+        assert!(emitters > 0, "the Cornell box has a light");
+
+        let (w, h) = (camera.width, camera.height);
+        let mask = vec![true; (w * h) as usize];
+        let expected = render(&base, &camera, TRUTH_SPP, u64::MAX);
+        let kk = (k as f64 - 1.0).powi(2);
+        let truth = expected
+            .iter()
+            .flat_map(|p| p[..3].iter())
+            .map(|&t| {
+                let t = t as f64;
+                kk * t * t / (t * t + RELMSE_EPSILON)
+            })
+            .sum::<f64>()
+            / (3 * expected.len()) as f64;
+
+        let (mut covered, mut covered_zero, mut sum, mut sum_zero) = (0, 0, 0.0, 0.0);
+        let mut misses = Vec::new();
+        for trial in 0..SEEDS {
+            // Six renders per trial, every one with a seed of its own.
+            let seed = |role: u64| 1_000 + 8 * trial + role;
+            let (ra, rb, rc) = (
+                render(&base, &camera, REFERENCE_HALF_SPP, seed(0)),
+                render(&base, &camera, REFERENCE_HALF_SPP, seed(1)),
+                render(&base, &camera, REFERENCE_HALF_SPP, seed(6)),
+            );
+            let (fa, fb) = (
+                render(&scaled, &camera, TEST_HALF_SPP, seed(2)),
+                render(&scaled, &camera, TEST_HALF_SPP, seed(3)),
+            );
+            let (ua, ub) = (
+                render(&base, &camera, TEST_HALF_SPP, seed(4)),
+                render(&base, &camera, TEST_HALF_SPP, seed(5)),
+            );
+            let reference = Halves { a: &ra, b: &rb };
+            let blocks =
+                estimate::bias_blocks(Halves { a: &fa, b: &fb }, reference, &rc, w, h, &mask);
+            let e = estimate::bootstrap_mean(&[blocks], trial).expect("pixels were measured");
+            let unbiased =
+                estimate::bias_blocks(Halves { a: &ua, b: &ub }, reference, &rc, w, h, &mask);
+            let z = estimate::bootstrap_mean(&[unbiased], trial).expect("pixels were measured");
+            let line = format!(
+                "seed {trial:2}: bias {:.3e} [{:.3e}, {:.3e}]; unbiased {:.3e} [{:.3e}, {:.3e}]",
+                e.value, e.ci95.lo, e.ci95.hi, z.value, z.ci95.lo, z.ci95.hi
+            );
+            eprintln!("{line}");
+            if e.ci95.lo <= truth && truth <= e.ci95.hi {
+                covered += 1;
+            } else {
+                misses.push(trial);
+            }
+            covered_zero += (z.ci95.lo <= 0.0 && 0.0 <= z.ci95.hi) as u32;
+            sum += e.value;
+            sum_zero += z.value;
+        }
+        let mean = sum / SEEDS as f64;
+        eprintln!(
+            "{w}x{h}, reference 2x{REFERENCE_HALF_SPP} spp, test 2x{TEST_HALF_SPP} spp, truth \
+             from {TRUTH_SPP} spp: truth {truth:.4e}; covered {covered}/{SEEDS} (missed seeds \
+             {misses:?}); mean estimate {mean:.4e} ({:+.1}%); 0 covered {covered_zero}/{SEEDS}, \
+             mean unbiased estimate {:.2e}; {:.1} s",
+            100.0 * (mean / truth - 1.0),
+            sum_zero / SEEDS as f64,
+            start.elapsed().as_secs_f64()
+        );
+        assert!(
+            covered >= 18,
+            "covered the truth {truth:.4e} {covered}/{SEEDS} times"
+        );
+        assert!(covered_zero >= 18, "covered 0 {covered_zero}/{SEEDS} times");
+        assert!(
+            (mean - truth).abs() < 0.25 * truth,
+            "mean estimate {mean:.4e} vs truth {truth:.4e}"
+        );
+    }
 }

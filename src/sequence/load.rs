@@ -188,6 +188,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         shots,
         run,
         sweep,
+        frames: file.frames.unwrap_or(preset.frames),
     })
 }
 

@@ -93,6 +93,17 @@ pub struct Sequence {
     pub shots: Vec<Shot>,
     pub run: RunConfig,
     pub sweep: Option<Sweep>,
+    /// Whether the shots' production frames are rendered, and in chunks of how many.
+    pub frames: FramesStage,
+}
+
+/// The `frames` stage: every frame of every shot at its production settings.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FramesStage {
+    pub render: bool,
+    /// Frames per task.
+    pub chunk: std::num::NonZeroU32,
 }
 
 /// Settings to try for the Facades of some shots: every combination of the axes.

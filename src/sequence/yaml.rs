@@ -36,6 +36,9 @@ pub(crate) struct SequenceFile {
     /// Settings to try beside each swept Facade's own (`sweep:`).
     #[serde(default)]
     pub sweep: Option<Spanned<SweepSpec>>,
+    /// The frames stage (default: the preset's).
+    #[serde(default)]
+    pub frames: Option<super::FramesStage>,
 }
 
 /// A sweep: every combination of the axes' values, for the Facades of `shots`.
@@ -206,6 +209,7 @@ pub struct ConfigFile {
 pub struct Preset {
     pub resolution: [u32; 2],
     pub spp: Spp,
+    pub frames: super::FramesStage,
     pub facade: FacadeDefaults,
     pub validate: ValidateDefaults,
 }

@@ -10,6 +10,7 @@
 mod assemble_face;
 mod capture_tile;
 mod facade_asset;
+pub(crate) mod frame_chunk;
 mod mesh_face;
 mod report;
 mod shot_metrics;
@@ -132,6 +133,7 @@ pub(crate) fn execute(t: &TaskInput) -> Result<Outcome> {
         TaskKind::MeshFace => mesh_face::run(t),
         TaskKind::FacadeAsset => facade_asset::run(t),
         TaskKind::ValidationRender => validation_render::run(t),
+        TaskKind::FrameChunk => frame_chunk::run(t),
         TaskKind::ShotMetrics => shot_metrics::run(t),
         TaskKind::Report => report::run(t),
     }

@@ -9,7 +9,7 @@ use super::{
     write_file, write_json,
 };
 use crate::estimate::Halves;
-use crate::plan::{MetricsParams, RenderParams, TaskKind, Variant};
+use crate::plan::{FrameChunkParams, MetricsParams, RenderParams, TaskKind, Variant};
 use crate::report::flip;
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::{self, HEAT_HI, HEAT_LO, RenderInput, ShotCosts};
@@ -27,6 +27,8 @@ const FACADE_BUILD: [TaskKind; 4] = [
 struct Render {
     a: Vec<[f32; 4]>,
     b: Vec<[f32; 4]>,
+    /// A reference's third stream.
+    c: Option<Vec<[f32; 4]>>,
     record: ConvergenceRecord,
     cost: crate::render::RenderCost,
 }
@@ -38,9 +40,11 @@ impl Render {
             path: t.cache.output(k, ""),
             what: "the render's manifest has no render_cost".into(),
         })?;
+        let c = t.cache.output(k, "denominator.exr");
         Ok(Render {
             a: read_rgba(&t.cache.output(k, "half_a.exr"))?,
             b: read_rgba(&t.cache.output(k, "half_b.exr"))?,
+            c: if c.exists() { Some(read_rgba(&c)?) } else { None },
             record: read_json(&t.cache.output(k, "convergence.json"))?,
             cost,
         })
@@ -52,6 +56,7 @@ impl Render {
                 a: &self.a,
                 b: &self.b,
             },
+            denominator: self.c.as_deref(),
             spp: self.record.spp,
             converged: self.record.converged,
             cost: self.cost,
@@ -154,6 +159,17 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             validation_core_s,
             memory_full_bytes: mem_full,
             memory_facade_bytes: mem_facade,
+            rendered_frames: {
+                let chunks: Vec<_> = t
+                    .upstream
+                    .iter()
+                    .filter(|u| u.kind == TaskKind::FrameChunk)
+                    .map(|u| Ok((params::<FrameChunkParams>(t, &u.params)?.frames.len() as u64, u.manifest.cpu_seconds)))
+                    .collect::<Result<_>>()?;
+                (!chunks.is_empty()).then(|| {
+                    chunks.iter().fold((0, 0.0), |(n, s), (k, c)| (n + k, s + c))
+                })
+            },
         },
     );
     write_json(&t.out.join("metrics.json"), &m)?;

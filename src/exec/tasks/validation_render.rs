@@ -2,14 +2,15 @@
 //! or with its Facade, rendered in rounds until its own noise meets the target its
 //! parameters carry ([`Convergence`]). Every round renders two independent halves (their
 //! mean is the image, their difference estimates its noise; `estimate` explains). Writes
-//! `image.exr`, `half_a.exr`, `half_b.exr`, `mask.exr` (the pixels measured) and
+//! `image.exr`, `half_a.exr`, `half_b.exr`, for a reference `denominator.exr` (a third
+//! independent stream, the bias's relMSE denominator), `mask.exr` (the pixels measured) and
 //! `convergence.json` (deterministic: rounds, samples, noise); its CPU time, split into a
 //! fixed and a per-sample part, goes into the cache manifest.
 
 use super::{Outcome, Result, TaskError, TaskInput, params, write_json, write_mask, write_rgbaz};
 use crate::asset;
 use crate::estimate::{self, Halves};
-use crate::plan::{InputRole, Measured, RenderParams, TaskKind, Variant};
+use crate::plan::{CameraParams, InputRole, Measured, RenderParams, TaskKind, Variant};
 use crate::exr_io::Window;
 use crate::render::{self, Prepared, Rect, RenderCost, RenderSettings};
 use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
@@ -18,9 +19,8 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// The camera of a validation render.
-pub(crate) fn camera_of(p: &RenderParams) -> Camera {
-    let c = &p.camera;
+/// The camera of a validation render or a production frame.
+pub(crate) fn camera_of(c: &CameraParams) -> Camera {
     let (pos, look, up) = (
         DVec3::from_array(c.position),
         DVec3::from_array(c.look_at),
@@ -43,9 +43,14 @@ pub(crate) fn camera_of(p: &RenderParams) -> Camera {
     }
 }
 
-/// The scene a validation render draws: the set or the Facade, plus the foreground.
-pub(crate) fn render_scene(t: &TaskInput, p: &RenderParams, foreground: &Scene) -> Result<Scene> {
-    Ok(match p.variant {
+/// The scene a render draws: the set or the Facade (in `mode`), plus the foreground.
+pub(crate) fn render_scene(
+    t: &TaskInput,
+    variant: Variant,
+    mode: crate::scene::FacadeMode,
+    foreground: &Scene,
+) -> Result<Scene> {
+    Ok(match variant {
         Variant::Full => t.seq.set.with_objects_of(foreground),
         Variant::Facade => {
             let u = t
@@ -59,11 +64,21 @@ pub(crate) fn render_scene(t: &TaskInput, p: &RenderParams, foreground: &Scene) 
             let mut s = foreground.clone();
             s.facade = Some(FacadeInstance {
                 asset: Arc::new(a),
-                mode: p.mode,
+                mode,
             });
             s
         }
     })
+}
+
+/// The shot whose foreground the task renders (its key holds the foreground's hash).
+pub(super) fn shot_of<'t>(t: &TaskInput<'t>) -> Result<&'t crate::sequence::Shot> {
+    let want = t.inputs.get(&InputRole::Foreground);
+    t.seq
+        .shots
+        .iter()
+        .find(|s| Some(&s.foreground_hash) == want)
+        .ok_or_else(|| TaskError::Plan("no shot of the sequence has this foreground any more".into()))
 }
 
 /// One round of a convergent render: samples per pixel reached (both halves) and the
@@ -134,8 +149,8 @@ impl Sum {
         for (k, m) in mean.iter().enumerate() {
             let (x, y) = (tile.x + k as u32 % tile.width, tile.y + k as u32 / tile.width);
             let i = (y * self.width + x) as usize;
-            for c in 0..4 {
-                self.rgba[i][c] += m[c] as f64 * spp as f64;
+            for (s, v) in self.rgba[i].iter_mut().zip(m) {
+                *s += *v as f64 * spp as f64;
             }
             self.spp[i] += spp;
         }
@@ -170,18 +185,10 @@ fn measured_rect(mask: &[bool], width: u32, height: u32) -> Rect {
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let p: RenderParams = params(t, t.params)?;
-    let want = t.inputs.get(&InputRole::Foreground);
-    let shot = t
-        .seq
-        .shots
-        .iter()
-        .find(|s| Some(&s.foreground_hash) == want)
-        .ok_or_else(|| {
-            TaskError::Plan("no shot of the sequence has this foreground any more".into())
-        })?;
-    let camera = camera_of(&p);
+    let shot = shot_of(t)?;
+    let camera = camera_of(&p.camera);
     let cpu = crate::cpu_time::thread_cpu_seconds();
-    let scene = render_scene(t, &p, &shot.foreground)?;
+    let scene = render_scene(t, p.variant, p.mode, &shot.foreground)?;
     let prepared = Prepared::at(&scene, camera.clone());
     let prepare_cpu_s = crate::cpu_time::thread_cpu_seconds() - cpu;
     let mask = match p.measured {
@@ -198,11 +205,19 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     // sample that holds for whole production frames); later rounds only the rectangle
     // of the pixels measured, all that the noise target is about.
     let measured = measured_rect(&mask, width, height);
-    let mut sums = [0, 1].map(|_| Sum {
-        width,
-        rgba: vec![[0.0; 4]; pixels],
-        spp: vec![0; pixels],
-    });
+    // Halves a and b; a reference also renders a third stream, c, as the bias's relMSE
+    // denominator: it must be independent of the halves (`estimate` says why).
+    let streams = match p.variant {
+        Variant::Full => 3,
+        Variant::Facade => 2,
+    };
+    let mut sums: Vec<Sum> = (0..streams)
+        .map(|_| Sum {
+            width,
+            rgba: vec![[0.0; 4]; pixels],
+            spp: vec![0; pixels],
+        })
+        .collect();
     let mut first = None;
     let (mut rounds, mut cost, mut rays, mut dropped, mut memory_bytes) =
         (Vec::new(), RenderCost::default(), 0, 0, 0);
@@ -226,7 +241,9 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
                 },
             )?;
             sum.add(tile, &img.rgba, per_half);
-            if round == 0 {
+            // The cost model counts the halves' whole-frame round: a production frame
+            // renders no third stream.
+            if round == 0 && h < 2 {
                 cost.render_cpu_s += stats.cpu_seconds;
                 cost.samples += stats.samples;
             } else {
@@ -275,6 +292,9 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     write_rgbaz(&t.out.join("half_a.exr"), window, a, &z)?;
     write_rgbaz(&t.out.join("half_b.exr"), window, b, &z)?;
     write_rgbaz(&t.out.join("image.exr"), window, &image, &z)?;
+    if let Some(c) = sums.get(2) {
+        write_rgbaz(&t.out.join("denominator.exr"), window, &c.mean(), &z)?;
+    }
     write_mask(&t.out.join("mask.exr"), window, &mask)?;
     let record = ConvergenceRecord {
         target: c,
