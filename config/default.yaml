@@ -27,6 +27,10 @@ presets:
       # rubber sheet is edge-on and invisible while a hole shows black; away from it
       # (lighting a foreground that moves) cutting is more accurate (docs/facade.md).
       discontinuity: cut
+      # Automatic Facades (shots with `facade: auto`) get the cheapest settings of a
+      # ladder below these whose bias meets the budget of every shot they serve
+      # (docs/measurement.md); false keeps these settings. Explicit Facades keep theirs.
+      select: true
     validate:
       frames: [first, last]   # first, middle, last, or frame numbers
       resolution_scale: 0.5   # of `resolution`
@@ -46,6 +50,7 @@ presets:
       spp: 256
       mesh: adaptive:0.002
       discontinuity: cut
+      select: true
     validate:
       frames: [first, middle, last]
       resolution_scale: 0.25

@@ -80,7 +80,12 @@ pub(crate) struct Blocks {
 impl Blocks {
     /// `value(i)` summed over the masked pixels of each `BLOCK` x `BLOCK` block; blocks
     /// without a masked pixel are left out.
-    pub(crate) fn of(width: u32, height: u32, mask: &[bool], value: impl Fn(usize) -> f64) -> Blocks {
+    pub(crate) fn of(
+        width: u32,
+        height: u32,
+        mask: &[bool],
+        value: impl Fn(usize) -> f64,
+    ) -> Blocks {
         let (bw, bh) = (width.div_ceil(BLOCK), height.div_ceil(BLOCK));
         let mut sums = vec![0.0; (bw * bh) as usize];
         let mut counts = vec![0u32; (bw * bh) as usize];
@@ -215,7 +220,11 @@ mod tests {
 
     /// A render of `truth` as two halves with per-pixel noise of standard deviation
     /// `sigma * truth` (Monte Carlo noise grows with radiance) in each half.
-    fn render(truth: &[[f32; 4]], sigma: f64, rng: &mut SplitMix) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
+    fn render(
+        truth: &[[f32; 4]],
+        sigma: f64,
+        rng: &mut SplitMix,
+    ) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
         let mut half = || {
             truth
                 .iter()
@@ -250,7 +259,10 @@ mod tests {
         let b = Blocks::of(w, h, &mask, |i| i as f64);
         let n: u32 = b.counts.iter().sum();
         assert_eq!(n as usize, mask.iter().filter(|m| **m).count());
-        let expected: f64 = (0..(w * h) as usize).filter(|&i| mask[i]).map(|i| i as f64).sum();
+        let expected: f64 = (0..(w * h) as usize)
+            .filter(|&i| mask[i])
+            .map(|i| i as f64)
+            .sum();
         assert_eq!(b.sums.iter().sum::<f64>(), expected);
         assert_eq!(b.sums.len(), 6, "3 x 2 blocks of 8, all with pixels");
     }
@@ -267,7 +279,11 @@ mod tests {
         let truth: Vec<[f32; 4]> = (0..w * h)
             .map(|i| {
                 let (x, y) = ((i % w) as f32 / w as f32, (i / w) as f32 / h as f32);
-                let disc = if (x - 0.5).powi(2) + (y - 0.5).powi(2) < 0.05 { 2.0 } else { 0.0 };
+                let disc = if (x - 0.5).powi(2) + (y - 0.5).powi(2) < 0.05 {
+                    2.0
+                } else {
+                    0.0
+                };
                 let v = 0.05 + 0.5 * x + disc;
                 [v, 0.8 * v, 0.6 * v, 1.0]
             })
@@ -304,7 +320,10 @@ mod tests {
             let z = bootstrap_mean(&[unbiased], seed).unwrap();
             covered_zero += (z.ci95.lo <= 0.0 && 0.0 <= z.ci95.hi) as u32;
         }
-        assert!(covered >= 180, "covered {covered}/{seeds} (truth {true_bias:.3e})");
+        assert!(
+            covered >= 180,
+            "covered {covered}/{seeds} (truth {true_bias:.3e})"
+        );
         assert!(covered_zero >= 180, "zero covered {covered_zero}/{seeds}");
         let mean = sum / seeds as f64;
         assert!(

@@ -332,6 +332,25 @@ pub struct FacadeSettings {
 }
 
 impl FacadeSettings {
+    /// These settings at another face resolution, with as many tiles as keep a tile's
+    /// size (at least one, at most as many as before): tiles split the work, not the
+    /// content (a tile's pixels are those of the whole face), so a coarser capture needs
+    /// fewer tasks.
+    pub(crate) fn with_resolution(&self, resolution: u32) -> FacadeSettings {
+        let mut s = *self;
+        let per_tile = self
+            .capture
+            .resolution
+            .div_ceil(self.capture.tiles.max(1))
+            .max(1);
+        s.capture.resolution = resolution;
+        // Never more tiles than the settings had: a finer capture keeps their tiles.
+        s.capture.tiles = resolution
+            .div_ceil(per_tile)
+            .clamp(1, self.capture.tiles.max(1));
+        s
+    }
+
     pub(crate) fn check(&self) -> Result<(), SettingError> {
         self.capture.check()?;
         self.mesh.check(self.capture.resolution)

@@ -7,9 +7,9 @@ use std::path::Path;
 
 /// Bottom to top. A module may use modules listed before it, never after.
 const LAYERS: &[&str] = &[
-    "error", "settings", "hash", "estimate", "atomic", "fsread", "cpu_time", "exr_io", "cubemap", "asset",
-    "scene", "render", "facade", "sequence", "plan", "cache", "report", "exec", "progress",
-    "commands", "cli",
+    "error", "settings", "hash", "estimate", "atomic", "fsread", "cpu_time", "exr_io", "cubemap",
+    "asset", "scene", "render", "facade", "sequence", "plan", "cache", "report", "exec",
+    "progress", "commands", "cli",
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {

@@ -531,7 +531,10 @@ fn a_run_killed_with_sigkill_resumes_from_the_cache() {
 /// entries survive a gc that names the sequence (and nothing it needs is rebuilt).
 #[test]
 fn cache_gc_keeps_the_entries_of_every_quality() {
-    let dir = sequence_dir("orch_gc_quality", &sequence_text(SHOT_A));
+    // Small production frames: `final` renders every frame (its frames stage) and
+    // validates to a tighter budget.
+    let text = sequence_text(SHOT_A).replace("shots:\n", "resolution: [48, 36]\nshots:\n");
+    let dir = sequence_dir("orch_gc_quality", &text);
     run(&dir, "seq.yaml");
     let final_run = [
         "run",

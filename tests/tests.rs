@@ -8,6 +8,7 @@ mod closed_form;
 mod determinism;
 mod facade;
 mod limits;
+mod measurement;
 mod mitsuba_reference;
 mod orchestrator;
 mod robustness;

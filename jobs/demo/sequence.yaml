@@ -49,7 +49,7 @@ shots:
 sweep:
   shots: [sh010]
   axes:
-    resolution: [32, 128]
+    resolution: [64, 128]
     mesh: [uniform:4, uniform:16, adaptive:0.05, adaptive:0.01]
     discontinuity: [keep, cut]
     render_spp: [16, 64, 256]

@@ -181,7 +181,10 @@ pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) ->
     for (task, record) in plan.tasks.iter().zip(&summary.records) {
         if task.key_input.kind == TaskKind::FrameChunk
             && matches!(record.status, Status::Run | Status::Cached)
-            && let Some(shot) = seq.shots.iter().find(|s| Some(&s.name) == task.shot.as_ref())
+            && let Some(shot) = seq
+                .shots
+                .iter()
+                .find(|s| Some(&s.name) == task.shot.as_ref())
         {
             cache.copy_outputs_to(&task.key, &seq.output.join("shots").join(&shot.slug))?;
         }

@@ -27,6 +27,7 @@ pub enum TaskKind {
     AssembleFace,
     MeshFace,
     FacadeAsset,
+    FacadeSelect,
     ValidationRender,
     FrameChunk,
     ShotMetrics,
@@ -34,11 +35,12 @@ pub enum TaskKind {
 }
 
 impl TaskKind {
-    pub(crate) const ALL: [TaskKind; 8] = [
+    pub(crate) const ALL: [TaskKind; 9] = [
         TaskKind::CaptureTile,
         TaskKind::AssembleFace,
         TaskKind::MeshFace,
         TaskKind::FacadeAsset,
+        TaskKind::FacadeSelect,
         TaskKind::ValidationRender,
         TaskKind::FrameChunk,
         TaskKind::ShotMetrics,
@@ -51,6 +53,7 @@ impl TaskKind {
             TaskKind::AssembleFace => "assemble_face",
             TaskKind::MeshFace => "mesh_face",
             TaskKind::FacadeAsset => "facade_asset",
+            TaskKind::FacadeSelect => "facade_select",
             TaskKind::ValidationRender => "validation_render",
             TaskKind::FrameChunk => "frame_chunk",
             TaskKind::ShotMetrics => "shot_metrics",
@@ -206,6 +209,57 @@ pub(crate) struct MetricsParams {
     pub sweep: Option<SweepMetrics>,
 }
 
+/// An automatic Facade's selection: its candidates' settings, cheapest-capture first.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub(crate) struct SelectParams {
+    pub facade: String,
+    pub candidates: Vec<FacadeSettings>,
+    pub shots: Vec<String>,
+}
+
+/// The settings an automatic Facade's selection tries, from what its shots need: a
+/// face pixel need not be finer than the finest pixel of a shot that shows it (`visible`
+/// shots: 90 degrees over the face against the shot's horizontal fov over its width),
+/// and no finer than the preset's. Below that, halving down to a sixteenth (8 at least), at
+/// the preset's capture spp and mesh, with tiles of the preset's size
+/// ([`FacadeSettings::with_resolution`]), so that a coarser candidate is fewer tasks
+/// and a sweep point at the same resolution shares its capture.
+pub(crate) fn candidates(
+    base: &FacadeSettings,
+    shots: &[&crate::sequence::Shot],
+) -> Vec<FacadeSettings> {
+    let need = shots
+        .iter()
+        .filter(|s| s.mode == FacadeMode::Visible)
+        .map(|s| {
+            let fov = s
+                .camera
+                .keys
+                .iter()
+                .map(|k| k.fov)
+                .fold(f64::INFINITY, f64::min);
+            (90.0 * s.production.width as f64 / fov.max(1e-6)).ceil() as u32
+        })
+        .max();
+    let top = need.map_or(base.capture.resolution, |n| {
+        n.max(8).next_power_of_two().min(base.capture.resolution)
+    });
+    let mut out = Vec::new();
+    for res in [top / 16, top / 8, top / 4, top / 2, top] {
+        if res < 8 || (res != base.capture.resolution && base.mesh.check(res).is_err()) {
+            continue;
+        }
+        let s = base.with_resolution(res);
+        if s.check().is_ok() && !out.contains(&s) {
+            out.push(s);
+        }
+    }
+    if out.is_empty() {
+        out.push(*base);
+    }
+    out
+}
+
 /// The Facade a sweep point's metrics measure: a swept Facade with the point's settings.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub(crate) struct SweepMetrics {
@@ -225,6 +279,8 @@ pub(crate) struct ReportParams {
     /// Production spp a sweep's points are projected to (empty: each shot's own).
     #[serde(default)]
     pub sweep_render_spp: Vec<crate::settings::Spp>,
+    /// Each Facade's planned settings (a selected one reports the chosen instead).
+    pub facade_settings: BTreeMap<String, FacadeSettings>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -323,15 +379,18 @@ impl Builder {
     /// with a Facade (its name and asset task), the Facade render. `variant` tells a sweep
     /// point's Facade renders apart in their ids. References have no Facade in their key,
     /// so every Facade and sweep point of a shot shares them.
+    /// Also returns the frame of each distinct reference, in upstream order: frames that
+    /// share a camera are one render, and the metrics label it with its first frame.
     fn validation_renders(
         &mut self,
         seq: &Sequence,
         shot: &crate::sequence::Shot,
         facade: Option<(&str, usize)>,
         variant: &str,
-    ) -> Vec<usize> {
+    ) -> (Vec<usize>, Vec<i64>) {
         let b = self;
         let mut renders = Vec::new();
+        let mut frames = Vec::new();
         for &frame in &shot.validate.frames {
             let k = shot.camera.at(frame);
             let camera = CameraParams {
@@ -362,6 +421,7 @@ impl Builder {
             b.tasks[i].frame = Some(frame);
             if !renders.contains(&i) {
                 renders.push(i);
+                frames.push(frame);
             }
             if let Some((name, asset)) = facade {
                 let p = RenderParams {
@@ -372,7 +432,11 @@ impl Builder {
                     measured: Measured::of(shot.mode),
                     seed: RENDER_SEED,
                 };
-                let suffix = if variant.is_empty() { String::new() } else { format!("/{variant}") };
+                let suffix = if variant.is_empty() {
+                    String::new()
+                } else {
+                    format!("/{variant}")
+                };
                 let i = b.add(
                     format!("validation_render/{}/{frame}/facade{suffix}", shot.name),
                     TaskKind::ValidationRender,
@@ -388,7 +452,7 @@ impl Builder {
                 }
             }
         }
-        renders
+        (renders, frames)
     }
 
     /// A shot's production frames in chunks of `seq.frames.chunk`, with its Facade (name
@@ -404,7 +468,11 @@ impl Builder {
         let mut out = Vec::new();
         for chunk in frames.chunks(seq.frames.chunk.get() as usize) {
             let p = FrameChunkParams {
-                variant: if facade.is_some() { Variant::Facade } else { Variant::Full },
+                variant: if facade.is_some() {
+                    Variant::Facade
+                } else {
+                    Variant::Full
+                },
                 mode: shot.mode,
                 slug: shot.slug.clone(),
                 frames: chunk
@@ -432,7 +500,12 @@ impl Builder {
                 None => (BTreeMap::from([(InputRole::Set, seq.set_hash), fg]), vec![]),
             };
             let i = self.add(
-                format!("frame_chunk/{}/{}-{}", shot.name, chunk[0], chunk[chunk.len() - 1]),
+                format!(
+                    "frame_chunk/{}/{}-{}",
+                    shot.name,
+                    chunk[0],
+                    chunk[chunk.len() - 1]
+                ),
                 TaskKind::FrameChunk,
                 &p,
                 inputs,
@@ -443,6 +516,91 @@ impl Builder {
             out.push(i);
         }
         out
+    }
+
+    /// A Facade variant (a sweep point, a selection's candidate) built, validated on one
+    /// shot against the shared references, and measured: returns its asset task and the
+    /// metrics task. `role` tells the metrics tasks' ids apart.
+    fn variant_metrics(
+        &mut self,
+        seq: &Sequence,
+        shot: &crate::sequence::Shot,
+        facade: &str,
+        settings: &FacadeSettings,
+        shared_by: u32,
+        role: &str,
+    ) -> (usize, usize) {
+        let variant = format!("{facade}~{}", point_label(settings));
+        let asset = self.facade(&variant, settings, seq);
+        let (mut up, validated) =
+            self.validation_renders(seq, shot, Some((&variant, asset)), &variant);
+        up.push(asset);
+        let p = MetricsParams {
+            frames: shot.frame_count(),
+            production: shot.production,
+            validated,
+            error_budget: shot.validate.error_budget,
+            mode: shot.mode,
+            facade_shared_by: shared_by,
+            sweep: Some(SweepMetrics {
+                shot: shot.name.clone(),
+                facade: facade.to_string(),
+                settings: *settings,
+            }),
+        };
+        let i = self.add(
+            format!("shot_metrics/{}/{role}/{variant}", shot.name),
+            TaskKind::ShotMetrics,
+            &p,
+            BTreeMap::new(),
+            up,
+        );
+        self.tasks[i].shot = Some(shot.name.clone());
+        self.tasks[i].facade = Some(variant);
+        (asset, i)
+    }
+
+    /// An automatic Facade's selection: every candidate built and validated on every
+    /// shot it serves (metrics tasks as a sweep's), and the task that picks one and
+    /// outputs its asset, which the shots then use as their Facade. Returns that task.
+    fn select(&mut self, seq: &Sequence, def: &FacadeDef, u: &FacadeUse) -> usize {
+        let shots: Vec<&crate::sequence::Shot> = seq
+            .shots
+            .iter()
+            .filter(|s| u.shots.contains(&s.name))
+            .collect();
+        let cands = candidates(&def.settings, &shots);
+        let mut up = Vec::new();
+        for c in &cands {
+            for shot in &shots {
+                let (asset, metrics) = self.variant_metrics(
+                    seq,
+                    shot,
+                    &def.name,
+                    c,
+                    u.shots.len() as u32,
+                    "candidate",
+                );
+                if !up.contains(&asset) {
+                    up.push(asset);
+                }
+                up.push(metrics);
+            }
+        }
+        let p = SelectParams {
+            facade: def.name.clone(),
+            candidates: cands,
+            shots: u.shots.clone(),
+        };
+        let i = self.add(
+            format!("facade_select/{}", def.name),
+            TaskKind::FacadeSelect,
+            &p,
+            BTreeMap::new(),
+            up,
+        );
+        self.tasks[i].facade = Some(def.name.clone());
+        i
     }
 
     /// The tasks that build one Facade (capture tiles, faces, meshes, asset); returns the
@@ -538,8 +696,12 @@ pub fn plan(seq: &Sequence) -> Plan {
         by_key: Default::default(),
     };
     let mut asset_of: BTreeMap<String, (usize, &FacadeDef)> = BTreeMap::new();
-    for (def, _) in &uses {
-        let i = b.facade(&def.name, &def.settings, seq);
+    for (def, u) in &uses {
+        let i = if u.auto && seq.select_facades {
+            b.select(seq, def, u)
+        } else {
+            b.facade(&def.name, &def.settings, seq)
+        };
         asset_of.insert(def.name.clone(), (i, def));
     }
 
@@ -554,7 +716,8 @@ pub fn plan(seq: &Sequence) -> Plan {
     let mut metrics = Vec::new();
     for shot in &seq.shots {
         let facade = facade_of_shot.get(shot.name.as_str()).copied();
-        let mut up = b.validation_renders(seq, shot, facade.map(|f| (f, asset_of[f].0)), "");
+        let (mut up, validated) =
+            b.validation_renders(seq, shot, facade.map(|f| (f, asset_of[f].0)), "");
         if let Some(name) = facade {
             up.push(asset_of[name].0);
         }
@@ -564,7 +727,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         let p = MetricsParams {
             frames: shot.frame_count(),
             production: shot.production,
-            validated: shot.validate.frames.clone(),
+            validated: validated.clone(),
             error_budget: shot.validate.error_budget,
             mode: shot.mode,
             facade_shared_by: facade.map_or(0, |f| shared_by[f]),
@@ -592,32 +755,8 @@ pub fn plan(seq: &Sequence) -> Plan {
             let (_, def) = asset_of[name];
             for point in &sweep.points {
                 let settings = point.apply(&def.settings);
-                let variant = format!("{name}~{}", point_label(&settings));
-                let asset = b.facade(&variant, &settings, seq);
-                let mut up = b.validation_renders(seq, shot, Some((&variant, asset)), &variant);
-                up.push(asset);
-                let p = MetricsParams {
-                    frames: shot.frame_count(),
-                    production: shot.production,
-                    validated: shot.validate.frames.clone(),
-                    error_budget: shot.validate.error_budget,
-                    mode: shot.mode,
-                    facade_shared_by: shared_by[name],
-                    sweep: Some(SweepMetrics {
-                        shot: shot.name.clone(),
-                        facade: name.to_string(),
-                        settings,
-                    }),
-                };
-                let i = b.add(
-                    format!("shot_metrics/{}/sweep/{variant}", shot.name),
-                    TaskKind::ShotMetrics,
-                    &p,
-                    BTreeMap::new(),
-                    up,
-                );
-                b.tasks[i].shot = Some(shot.name.clone());
-                b.tasks[i].facade = Some(variant);
+                let (_, i) =
+                    b.variant_metrics(seq, shot, name, &settings, shared_by[name], "sweep");
                 if !metrics.contains(&i) {
                     metrics.push(i);
                 }
@@ -638,7 +777,14 @@ pub fn plan(seq: &Sequence) -> Plan {
         price_per_core_hour: seq.run.price_per_core_hour,
         shots,
         facades: facades.clone(),
-        sweep_render_spp: seq.sweep.as_ref().map_or(Vec::new(), |s| s.render_spp.clone()),
+        sweep_render_spp: seq
+            .sweep
+            .as_ref()
+            .map_or(Vec::new(), |s| s.render_spp.clone()),
+        facade_settings: uses
+            .iter()
+            .map(|(d, _)| (d.name.clone(), d.settings))
+            .collect(),
     };
     b.add(
         format!("report/{}", seq.name),

@@ -147,8 +147,12 @@ fn front(shot: &str, points: &[&super::summary::SweepRow]) -> String {
     if pts.is_empty() {
         return String::new();
     }
-    let lo = |f: fn(&(f64, f64, bool, String)) -> f64| pts.iter().map(f).fold(f64::INFINITY, f64::min).floor();
-    let hi = |f: fn(&(f64, f64, bool, String)) -> f64| pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max).ceil();
+    let lo = |f: fn(&(f64, f64, bool, String)) -> f64| {
+        pts.iter().map(f).fold(f64::INFINITY, f64::min).floor()
+    };
+    let hi = |f: fn(&(f64, f64, bool, String)) -> f64| {
+        pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max).ceil()
+    };
     let (xlo, xhi) = (lo(|p| p.0), hi(|p| p.0).max(lo(|p| p.0) + 1.0));
     let (ylo, yhi) = (lo(|p| p.1), hi(|p| p.1).max(lo(|p| p.1) + 1.0));
     let x = |v: f64| m + (v - xlo) / (xhi - xlo) * (w - 2.0 * m);
@@ -161,12 +165,22 @@ fn front(shot: &str, points: &[&super::summary::SweepRow]) -> String {
     );
     let mut t = xlo;
     while t <= xhi {
-        let _ = write!(s, "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>", x(t), h - m + 16.0);
+        let _ = write!(
+            s,
+            "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>",
+            x(t),
+            h - m + 16.0
+        );
         t += 1.0;
     }
     let mut t = ylo;
     while t <= yhi {
-        let _ = write!(s, "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"end\">1e{t}</text>", m - 6.0, y(t) + 4.0);
+        let _ = write!(
+            s,
+            "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"end\">1e{t}</text>",
+            m - 6.0,
+            y(t) + 4.0
+        );
         t += 1.0;
     }
     let _ = write!(
@@ -179,10 +193,21 @@ fn front(shot: &str, points: &[&super::summary::SweepRow]) -> String {
     );
     let mut front: Vec<&(f64, f64, bool, String)> = pts.iter().filter(|p| p.2).collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let line: Vec<String> = front.iter().map(|p| format!("{:.1},{:.1}", x(p.0), y(p.1))).collect();
-    let _ = write!(s, "<polyline points=\"{}\" fill=\"none\" stroke=\"#1b7f3b\" stroke-width=\"1.5\"/>", line.join(" "));
+    let line: Vec<String> = front
+        .iter()
+        .map(|p| format!("{:.1},{:.1}", x(p.0), y(p.1)))
+        .collect();
+    let _ = write!(
+        s,
+        "<polyline points=\"{}\" fill=\"none\" stroke=\"#1b7f3b\" stroke-width=\"1.5\"/>",
+        line.join(" ")
+    );
     for (px, py, on, label) in &pts {
-        let (c, r) = if *on { ("#1b7f3b", 5.0) } else { ("#b0b0b0", 3.5) };
+        let (c, r) = if *on {
+            ("#1b7f3b", 5.0)
+        } else {
+            ("#b0b0b0", 3.5)
+        };
         let _ = write!(
             s,
             "<circle class=\"{}\" cx=\"{:.1}\" cy=\"{:.1}\" r=\"{r}\" fill=\"{c}\"><title>{}</title></circle>",
@@ -266,9 +291,14 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
             Some(Verdict::Within) => {
                 format!("<span class=\"good\">within {:.0e}</span>", m.error_budget)
             }
-            Some(Verdict::Over) => format!("<span class=\"bad\">over {:.0e}</span>", m.error_budget),
+            Some(Verdict::Over) => {
+                format!("<span class=\"bad\">over {:.0e}</span>", m.error_budget)
+            }
             Some(Verdict::Inconclusive) => {
-                format!("<span class=\"bad\">inconclusive</span> ({:.0e})", m.error_budget)
+                format!(
+                    "<span class=\"bad\">inconclusive</span> ({:.0e})",
+                    m.error_budget
+                )
             }
             None => "&ndash;".into(),
         };
@@ -279,8 +309,17 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
                 format!("{v:.1}%")
             }
         });
-        let [production, full, facade, projected_full, projected_facade, speedup, bias, noise, flip] =
-            super::summary::shot_figures(m, "&ndash;");
+        let [
+            production,
+            full,
+            facade,
+            projected_full,
+            projected_facade,
+            speedup,
+            bias,
+            noise,
+            flip,
+        ] = super::summary::shot_figures(m, "&ndash;");
         let _ = writeln!(
             s,
             "<tr class=\"shot\"><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{:?}</td><td>{}</td><td>{production}</td><td>{full}</td><td>{facade}</td><td>{projected_full}</td><td>{projected_facade}</td><td>{savings}</td><td>{speedup}</td><td>{}</td><td>{noise}</td><td>{flip}</td><td>{budget}</td></tr>",
@@ -297,7 +336,12 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
             let _ = writeln!(s, "<li><b>{}</b>: {}</li>", esc(&sh.name), esc(why));
         }
         if let Some(note) = &sh.metrics.equal_error_note {
-            let _ = writeln!(s, "<li><b>{}</b> equal-error speedup: {}</li>", esc(&sh.name), esc(note));
+            let _ = writeln!(
+                s,
+                "<li><b>{}</b> equal-error speedup: {}</li>",
+                esc(&sh.name),
+                esc(note)
+            );
         }
     }
     let _ = writeln!(s, "</ul>");

@@ -311,10 +311,16 @@ fn verdict(budget: f64, ci: Option<[f64; 2]>, frames: &[FrameMetrics]) -> (Verdi
             "no pixel was measured (is the foreground in view?)".into(),
         );
     };
-    // Noise this large leaves the interval too wide to trust beside the budget.
+    // Noise this large, left by a render the max_spp cap stopped, leaves the interval
+    // too wide to trust beside the budget. (Renders that met their own noise target can
+    // still add up to more against the reference when the Facade is much brighter: the
+    // interval then speaks for itself.)
+    let capped = |f: &FrameMetrics| {
+        !f.reference.converged || f.facade.as_ref().is_some_and(|r| !r.converged)
+    };
     if let Some(f) = frames
         .iter()
-        .find(|f| f.noise_relmse.is_some_and(|n| n > budget / 4.0))
+        .find(|f| capped(f) && f.noise_relmse.is_some_and(|n| n > budget / 4.0))
     {
         return (
             Verdict::Inconclusive,
@@ -460,16 +466,19 @@ pub(crate) fn shot_metrics(
         equal_error_note: eq_note,
         memory_full_bytes: costs.memory_full_bytes,
         memory_facade_bytes: costs.memory_facade_bytes,
-        rendered_frames: costs.rendered_frames.filter(|(n, _)| *n > 0).map(|(n, core_s)| {
-            let measured = core_s / n as f64;
-            let projected = per_facade.unwrap_or(per_full);
-            RenderedFrames {
-                frames: n,
-                core_s_per_frame: measured,
-                projected_core_s_per_frame: projected,
-                projection_error_percent: 100.0 * (projected - measured) / measured.max(1e-12),
-            }
-        }),
+        rendered_frames: costs
+            .rendered_frames
+            .filter(|(n, _)| *n > 0)
+            .map(|(n, core_s)| {
+                let measured = core_s / n as f64;
+                let projected = per_facade.unwrap_or(per_full);
+                RenderedFrames {
+                    frames: n,
+                    core_s_per_frame: measured,
+                    projected_core_s_per_frame: projected,
+                    projection_error_percent: 100.0 * (projected - measured) / measured.max(1e-12),
+                }
+            }),
         validated,
     }
 }
@@ -518,9 +527,17 @@ mod tests {
             verdict(0.05, Some([0.04, 0.06]), &f).0,
             Verdict::Inconclusive
         );
-        let (v, why) = verdict(0.05, Some([0.0, 0.01]), &[frame(0.02)]);
+        // Noise over a quarter of the budget makes it inconclusive when the cap stopped
+        // a render, not when both met their own targets (the interval then decides).
+        let mut capped = frame(0.02);
+        capped.reference.converged = false;
+        let (v, why) = verdict(0.05, Some([0.0, 0.01]), &[capped]);
         assert_eq!(v, Verdict::Inconclusive);
         assert!(why.contains("noise"), "{why}");
+        assert_eq!(
+            verdict(0.05, Some([0.0, 0.01]), &[frame(0.02)]).0,
+            Verdict::Within
+        );
         assert_eq!(verdict(0.05, None, &f).0, Verdict::Inconclusive);
     }
 

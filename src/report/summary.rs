@@ -7,6 +7,7 @@ use super::metrics::{ShotMetrics, Verdict};
 use crate::plan::{ReportParams, SweepMetrics};
 use crate::settings::FacadeSettings;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -25,6 +26,26 @@ pub(crate) struct FacadeRow {
     pub shots: Vec<String>,
     pub reasons: Vec<String>,
     pub build_cost_core_s: Option<f64>,
+    /// The settings it was built with: chosen by its selection, or as planned.
+    pub settings: Option<FacadeSettings>,
+    /// For an automatic Facade whose settings were selected: why, and what failed.
+    pub selection: Option<Selection>,
+}
+
+/// What the report shows of a Facade's selection (`selection.json` of its task).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Selection {
+    pub why: String,
+    pub candidates: usize,
+    /// The most expensive candidate cheaper than the chosen one, which failed.
+    pub next_cheaper_failed: Option<FailedCandidate>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct FailedCandidate {
+    pub settings: FacadeSettings,
+    pub cost_core_s: f64,
+    pub bias_relmse_hi: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -132,7 +153,9 @@ pub(crate) fn sweep_rows(
             rows.iter().any(|q| {
                 q.shot == r.shot
                     && q.error_relmse_hi.is_some_and(|qe| {
-                        qe <= e && q.cost_core_s <= r.cost_core_s && (qe < e || q.cost_core_s < r.cost_core_s)
+                        qe <= e
+                            && q.cost_core_s <= r.cost_core_s
+                            && (qe < e || q.cost_core_s < r.cost_core_s)
                     })
             })
         })
@@ -144,7 +167,12 @@ pub(crate) fn sweep_rows(
 }
 
 /// The report of a sequence from its shots' metrics, in the order of `p.shots`.
-pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>, sweep: Vec<SweepRow>) -> Report {
+pub(crate) fn build(
+    p: &ReportParams,
+    metrics: Vec<ShotMetrics>,
+    sweep: Vec<SweepRow>,
+    selections: &BTreeMap<String, (FacadeSettings, Selection)>,
+) -> Report {
     let shots: Vec<ReportShotRow> = p
         .shots
         .iter()
@@ -179,6 +207,11 @@ pub(crate) fn build(p: &ReportParams, metrics: Vec<ShotMetrics>, sweep: Vec<Swee
                 .iter()
                 .find(|s| s.facade.as_deref() == Some(f.facade.as_str()))
                 .and_then(|s| s.metrics.facade_build_core_s),
+            settings: selections
+                .get(&f.facade)
+                .map(|(s, _)| *s)
+                .or_else(|| p.facade_settings.get(&f.facade).copied()),
+            selection: selections.get(&f.facade).map(|(_, s)| s.clone()),
         })
         .collect();
     Report {
@@ -292,8 +325,17 @@ pub(crate) fn markdown(r: &Report) -> String {
     );
     for sh in &r.shots {
         let m = &sh.metrics;
-        let [production, full, facade, projected_full, projected_facade, speedup, bias, noise, flip] =
-            shot_figures(m, "-");
+        let [
+            production,
+            full,
+            facade,
+            projected_full,
+            projected_facade,
+            speedup,
+            bias,
+            noise,
+            flip,
+        ] = shot_figures(m, "-");
         let _ = writeln!(
             s,
             "| {} | {} | {:?} | {} | {production} | {full} | {facade} | {projected_full} | {projected_facade} | {} | {speedup} | {bias} | {noise} | {flip} | {} |",
@@ -328,7 +370,10 @@ pub(crate) fn markdown(r: &Report) -> String {
             s,
             "| shot | resolution | capture spp | mesh | discontinuity | render spp | core-s/frame | bias (95%) | error (upper) | verdict |"
         );
-        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+        let _ = writeln!(
+            s,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        );
         for p in &r.sweep {
             let b = if p.pareto { "**" } else { "" };
             let _ = writeln!(
@@ -363,6 +408,30 @@ pub(crate) fn markdown(r: &Report) -> String {
         );
         for reason in &f.reasons {
             let _ = writeln!(s, "  - {reason}");
+        }
+        if let Some(st) = &f.settings {
+            let _ = writeln!(
+                s,
+                "  - settings: resolution {}, tiles {}, capture spp {}, mesh {}, {}",
+                st.capture.resolution,
+                st.capture.tiles,
+                st.capture.spp,
+                st.mesh.mode,
+                st.mesh.discontinuity
+            );
+        }
+        if let Some(sel) = &f.selection {
+            let _ = writeln!(s, "  - selected: {}", sel.why);
+            if let Some(c) = &sel.next_cheaper_failed {
+                let _ = writeln!(
+                    s,
+                    "  - next cheaper candidate (resolution {}, capture spp {}, {:.1} core-s) failed: bias up to {}",
+                    c.settings.capture.resolution,
+                    c.settings.capture.spp,
+                    c.cost_core_s,
+                    opt(c.bias_relmse_hi, |e| format!("{e:.2e}"))
+                );
+            }
         }
     }
     let _ = writeln!(s);

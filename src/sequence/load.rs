@@ -122,7 +122,9 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
     };
     let production_spp = match &file.spp {
         None => preset.spp,
-        Some(n) => settings::check_spp(n.value).map_err(|e| input(cx.loc(&n.referenced), e.message))?,
+        Some(n) => {
+            settings::check_spp(n.value).map_err(|e| input(cx.loc(&n.referenced), e.message))?
+        }
     };
 
     let sweep = match &file.sweep {
@@ -189,6 +191,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         run,
         sweep,
         frames: file.frames.unwrap_or(preset.frames),
+        select_facades: file.select_facades.unwrap_or(preset.facade.select),
     })
 }
 
@@ -307,7 +310,9 @@ impl Cx<'_> {
             let spp: Vec<settings::Spp> = n
                 .value
                 .iter()
-                .map(|&v| settings::check_spp(v).map_err(|e| input(self.loc(&n.referenced), e.message)))
+                .map(|&v| {
+                    settings::check_spp(v).map_err(|e| input(self.loc(&n.referenced), e.message))
+                })
                 .collect::<Result<_>>()?;
             points = expand(points, &spp, |p, v| p.spp = Some(v));
         }
@@ -316,7 +321,10 @@ impl Cx<'_> {
             let modes: Vec<MeshMode> = m
                 .value
                 .iter()
-                .map(|v| v.parse::<MeshMode>().map_err(|e| input(self.loc(&m.referenced), e.message)))
+                .map(|v| {
+                    v.parse::<MeshMode>()
+                        .map_err(|e| input(self.loc(&m.referenced), e.message))
+                })
                 .collect::<Result<_>>()?;
             points = expand(points, &modes, |p, v| p.mesh = Some(v));
         }
@@ -330,14 +338,20 @@ impl Cx<'_> {
                 nonempty(&n.referenced, n.value.len())?;
                 n.value
                     .iter()
-                    .map(|&v| settings::check_spp(v).map_err(|e| input(self.loc(&n.referenced), e.message)))
+                    .map(|&v| {
+                        settings::check_spp(v)
+                            .map_err(|e| input(self.loc(&n.referenced), e.message))
+                    })
                     .collect::<Result<_>>()?
             }
         };
         if points.len() > MAX_SWEEP_POINTS {
             return self.err(
                 &s.value.axes.referenced,
-                format!("the sweep has {} combinations; at most {MAX_SWEEP_POINTS} are allowed", points.len()),
+                format!(
+                    "the sweep has {} combinations; at most {MAX_SWEEP_POINTS} are allowed",
+                    points.len()
+                ),
             );
         }
         // A combination that no Facade could be built with is refused here, at the axes.
@@ -346,7 +360,12 @@ impl Cx<'_> {
                 if let Err(e) = p.apply(&f.settings).check() {
                     return self.err(
                         &s.value.axes.referenced,
-                        format!("a sweep combination fails for Facade `{}`: {}: {}", f.name, e.setting.describe(), e.message),
+                        format!(
+                            "a sweep combination fails for Facade `{}`: {}: {}",
+                            f.name,
+                            e.setting.describe(),
+                            e.message
+                        ),
                     );
                 }
             }
@@ -356,7 +375,13 @@ impl Cx<'_> {
             Some(list) => {
                 for n in list {
                     if !shots.iter().any(|s| s.name.value == n.value) {
-                        return self.err(&n.referenced, format!("the sweep names shot `{}`, which the sequence does not have", n.value));
+                        return self.err(
+                            &n.referenced,
+                            format!(
+                                "the sweep names shot `{}`, which the sequence does not have",
+                                n.value
+                            ),
+                        );
                     }
                 }
                 list.iter().map(|n| n.value.clone()).collect()

@@ -95,6 +95,9 @@ pub struct Sequence {
     pub sweep: Option<Sweep>,
     /// Whether the shots' production frames are rendered, and in chunks of how many.
     pub frames: FramesStage,
+    /// Whether automatic Facades get the cheapest settings that meet their shots'
+    /// budgets (a ladder below `auto_facade`'s), rather than `auto_facade`'s.
+    pub select_facades: bool,
 }
 
 /// The `frames` stage: every frame of every shot at its production settings.
@@ -129,10 +132,10 @@ pub struct SweepPoint {
 impl SweepPoint {
     /// A Facade's settings with this point's values in place of its own.
     pub fn apply(&self, base: &FacadeSettings) -> FacadeSettings {
-        let mut s = *base;
-        if let Some(r) = self.resolution {
-            s.capture.resolution = r;
-        }
+        let mut s = match self.resolution {
+            Some(r) => base.with_resolution(r),
+            None => *base,
+        };
         if let Some(n) = self.spp {
             s.capture.spp = n;
         }

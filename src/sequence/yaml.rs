@@ -39,6 +39,9 @@ pub(crate) struct SequenceFile {
     /// The frames stage (default: the preset's).
     #[serde(default)]
     pub frames: Option<super::FramesStage>,
+    /// Whether automatic Facades get selected settings (default: the preset's).
+    #[serde(default)]
+    pub select_facades: Option<bool>,
 }
 
 /// A sweep: every combination of the axes' values, for the Facades of `shots`.
@@ -222,6 +225,7 @@ pub struct FacadeDefaults {
     pub spp: Spp,
     pub mesh: MeshMode,
     pub discontinuity: Discontinuity,
+    pub select: bool,
 }
 
 #[derive(Debug, Clone, Deserialize)]

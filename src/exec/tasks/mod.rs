@@ -10,6 +10,7 @@
 mod assemble_face;
 mod capture_tile;
 mod facade_asset;
+pub(crate) mod facade_select;
 pub(crate) mod frame_chunk;
 mod mesh_face;
 mod report;
@@ -132,6 +133,7 @@ pub(crate) fn execute(t: &TaskInput) -> Result<Outcome> {
         TaskKind::AssembleFace => assemble_face::run(t),
         TaskKind::MeshFace => mesh_face::run(t),
         TaskKind::FacadeAsset => facade_asset::run(t),
+        TaskKind::FacadeSelect => facade_select::run(t),
         TaskKind::ValidationRender => validation_render::run(t),
         TaskKind::FrameChunk => frame_chunk::run(t),
         TaskKind::ShotMetrics => shot_metrics::run(t),
@@ -147,6 +149,9 @@ fn params<T: for<'de> Deserialize<'de>>(t: &TaskInput, v: &serde_json::Value) ->
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).io(IoOp::Create, parent)?;
+    }
     crate::atomic::write_bytes_atomically(path, bytes).io(IoOp::Write, path)?;
     Ok(())
 }
@@ -200,7 +205,10 @@ fn write_mask(path: &Path, window: Window, mask: &[bool]) -> Result<()> {
 
 fn read_mask(path: &Path) -> Result<Vec<bool>> {
     let img = read_exr(path)?;
-    Ok(channel(&img, path, "mask")?.iter().map(|&v| v > 0.5).collect())
+    Ok(channel(&img, path, "mask")?
+        .iter()
+        .map(|&v| v > 0.5)
+        .collect())
 }
 
 fn read_exr(path: &Path) -> Result<exr_io::ExrImage> {

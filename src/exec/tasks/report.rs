@@ -14,7 +14,11 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     // The shots' own metrics, and a sweep's points (their parameters say which).
     let mut entries = Vec::new();
     let mut points = Vec::new();
-    for u in t.upstream.iter().filter(|u| u.kind == TaskKind::ShotMetrics) {
+    for u in t
+        .upstream
+        .iter()
+        .filter(|u| u.kind == TaskKind::ShotMetrics)
+    {
         let mp: MetricsParams = params(t, &u.params)?;
         match mp.sweep {
             None => entries.push(u),
@@ -29,9 +33,35 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         .map(|u| read_json(&t.cache.output(&u.manifest.key, "metrics.json")))
         .collect::<Result<_>>()?;
     let sweep = summary::sweep_rows(&p, points);
-    let report = summary::build(&p, metrics, sweep);
+    // Selected Facades: what their facade_select tasks chose, and why.
+    let mut selections = std::collections::BTreeMap::new();
+    for m in t
+        .transitive
+        .iter()
+        .filter(|m| m.kind == TaskKind::FacadeSelect)
+    {
+        let s: super::facade_select::Selection =
+            read_json(&t.cache.output(&m.key, "selection.json"))?;
+        let shown = summary::Selection {
+            why: s.why.clone(),
+            candidates: s.candidates.len(),
+            next_cheaper_failed: s
+                .next_cheaper_failed
+                .as_ref()
+                .map(|c| summary::FailedCandidate {
+                    settings: c.settings,
+                    cost_core_s: c.cost_core_s,
+                    bias_relmse_hi: c.bias_relmse_hi,
+                }),
+        };
+        selections.insert(s.facade.clone(), (s.settings, shown));
+    }
+    let report = summary::build(&p, metrics, sweep, &selections);
     if !report.sweep.is_empty() {
-        write_file(&t.out.join("sweep.csv"), summary::sweep_csv(&report).as_bytes())?;
+        write_file(
+            &t.out.join("sweep.csv"),
+            summary::sweep_csv(&report).as_bytes(),
+        )?;
     }
     write_json(&t.out.join("report.json"), &report)?;
     write_file(

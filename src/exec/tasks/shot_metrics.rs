@@ -16,11 +16,13 @@ use crate::report::metrics::{self, HEAT_HI, HEAT_LO, RenderInput, ShotCosts};
 use crate::scene::FacadeMode;
 
 /// The kinds of task whose CPU time is a Facade's build cost.
-const FACADE_BUILD: [TaskKind; 4] = [
+/// A selected Facade's build counts every candidate's: what the selection cost.
+const FACADE_BUILD: [TaskKind; 5] = [
     TaskKind::CaptureTile,
     TaskKind::AssembleFace,
     TaskKind::MeshFace,
     TaskKind::FacadeAsset,
+    TaskKind::FacadeSelect,
 ];
 
 /// A validation render's outputs, read back.
@@ -36,15 +38,22 @@ struct Render {
 impl Render {
     fn read(t: &TaskInput, u: &Upstream) -> Result<Render> {
         let k = &u.manifest.key;
-        let cost = u.manifest.render_cost.ok_or_else(|| TaskError::UpstreamOutput {
-            path: t.cache.output(k, ""),
-            what: "the render's manifest has no render_cost".into(),
-        })?;
+        let cost = u
+            .manifest
+            .render_cost
+            .ok_or_else(|| TaskError::UpstreamOutput {
+                path: t.cache.output(k, ""),
+                what: "the render's manifest has no render_cost".into(),
+            })?;
         let c = t.cache.output(k, "denominator.exr");
         Ok(Render {
             a: read_rgba(&t.cache.output(k, "half_a.exr"))?,
             b: read_rgba(&t.cache.output(k, "half_b.exr"))?,
-            c: if c.exists() { Some(read_rgba(&c)?) } else { None },
+            c: if c.exists() {
+                Some(read_rgba(&c)?)
+            } else {
+                None
+            },
             record: read_json(&t.cache.output(k, "convergence.json"))?,
             cost,
         })
@@ -143,7 +152,10 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     }
     // The Facade's build: every task upstream that captured, assembled, meshed or
     // packaged it, by their own CPU clocks.
-    let has_asset = t.upstream.iter().any(|u| u.kind == TaskKind::FacadeAsset);
+    let has_asset = t
+        .upstream
+        .iter()
+        .any(|u| matches!(u.kind, TaskKind::FacadeAsset | TaskKind::FacadeSelect));
     let build = has_asset.then(|| {
         t.transitive
             .iter()
@@ -164,10 +176,17 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
                     .upstream
                     .iter()
                     .filter(|u| u.kind == TaskKind::FrameChunk)
-                    .map(|u| Ok((params::<FrameChunkParams>(t, &u.params)?.frames.len() as u64, u.manifest.cpu_seconds)))
+                    .map(|u| {
+                        Ok((
+                            params::<FrameChunkParams>(t, &u.params)?.frames.len() as u64,
+                            u.manifest.cpu_seconds,
+                        ))
+                    })
                     .collect::<Result<_>>()?;
                 (!chunks.is_empty()).then(|| {
-                    chunks.iter().fold((0, 0.0), |(n, s), (k, c)| (n + k, s + c))
+                    chunks
+                        .iter()
+                        .fold((0, 0.0), |(n, s), (k, c)| (n + k, s + c))
                 })
             },
         },

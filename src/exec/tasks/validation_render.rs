@@ -10,8 +10,8 @@
 use super::{Outcome, Result, TaskError, TaskInput, params, write_json, write_mask, write_rgbaz};
 use crate::asset;
 use crate::estimate::{self, Halves};
-use crate::plan::{CameraParams, InputRole, Measured, RenderParams, TaskKind, Variant};
 use crate::exr_io::Window;
+use crate::plan::{CameraParams, InputRole, Measured, RenderParams, TaskKind, Variant};
 use crate::render::{self, Prepared, Rect, RenderCost, RenderSettings};
 use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
 use crate::settings::{Convergence, MaxDepth, Spp};
@@ -56,7 +56,7 @@ pub(crate) fn render_scene(
             let u = t
                 .upstream
                 .iter()
-                .find(|u| u.kind == TaskKind::FacadeAsset)
+                .find(|u| matches!(u.kind, TaskKind::FacadeAsset | TaskKind::FacadeSelect))
                 .ok_or_else(|| {
                     TaskError::Plan("a Facade render without a Facade upstream".into())
                 })?;
@@ -78,7 +78,9 @@ pub(super) fn shot_of<'t>(t: &TaskInput<'t>) -> Result<&'t crate::sequence::Shot
         .shots
         .iter()
         .find(|s| Some(&s.foreground_hash) == want)
-        .ok_or_else(|| TaskError::Plan("no shot of the sequence has this foreground any more".into()))
+        .ok_or_else(|| {
+            TaskError::Plan("no shot of the sequence has this foreground any more".into())
+        })
 }
 
 /// One round of a convergent render: samples per pixel reached (both halves) and the
@@ -147,7 +149,10 @@ struct Sum {
 impl Sum {
     fn add(&mut self, tile: Rect, mean: &[[f32; 4]], spp: u32) {
         for (k, m) in mean.iter().enumerate() {
-            let (x, y) = (tile.x + k as u32 % tile.width, tile.y + k as u32 / tile.width);
+            let (x, y) = (
+                tile.x + k as u32 % tile.width,
+                tile.y + k as u32 / tile.width,
+            );
             let i = (y * self.width + x) as usize;
             for (s, v) in self.rgba[i].iter_mut().zip(m) {
                 *s += *v as f64 * spp as f64;
@@ -173,7 +178,12 @@ fn measured_rect(mask: &[bool], width: u32, height: u32) -> Rect {
         (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
     }
     if x1 < x0 {
-        return Rect { x: 0, y: 0, width, height };
+        return Rect {
+            x: 0,
+            y: 0,
+            width,
+            height,
+        };
     }
     Rect {
         x: x0,
@@ -197,10 +207,16 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     };
 
     let c = p.convergence;
-    let max_half = c.max_spp.get().div_ceil(2);
+    // Each half gets at most half the cap (an odd cap is rounded down; at least 1 each).
+    let max_half = (c.max_spp.get() / 2).max(1);
     let pixels = mask.len();
     let (width, height) = (camera.width, camera.height);
-    let whole = Rect { x: 0, y: 0, width, height };
+    let whole = Rect {
+        x: 0,
+        y: 0,
+        width,
+        height,
+    };
     // The first round renders the whole frame (the report's pictures, and a cost per
     // sample that holds for whole production frames); later rounds only the rectangle
     // of the pixels measured, all that the noise target is about.
@@ -225,7 +241,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     cost.pixels = pixels as u64;
     let mut measuring_cpu_s = 0.0;
     let mut spp = 0;
-    let mut per_half = c.first_spp.get().div_ceil(2).min(max_half);
+    let mut per_half = (c.first_spp.get() / 2).clamp(1, max_half);
     let (halves, noise, converged) = loop {
         let round = rounds.len() as u32;
         let tile = if round == 0 { whole } else { measured };
@@ -271,7 +287,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         // Noise falls as 1/spp: aim a little past the target, and grow by at least half
         // so a near miss does not take many small rounds.
         let aim = (spp as f64 * noise / c.noise_target * 1.1).ceil();
-        let next = aim.clamp((spp + spp.div_ceil(2)) as f64, max_half as f64) as u32;
+        let next = aim.max((spp + spp.div_ceil(2)) as f64).min(max_half as f64) as u32;
         per_half = next - spp;
     };
     let (_, z) = first.expect("at least one round");
@@ -318,7 +334,11 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             record.rounds.len(),
             noise,
             c.noise_target,
-            if converged { "" } else { ", not reached by max_spp" }
+            if converged {
+                ""
+            } else {
+                ", not reached by max_spp"
+            }
         ),
         render_cost: Some(cost),
     })

@@ -1,0 +1,149 @@
+//! facade_select: an automatic Facade's settings, chosen from its candidates' measured
+//! metrics: the cheapest candidate whose bias interval is within the budget of every
+//! shot the Facade serves. Outputs the chosen candidate's `asset/` (the shots' renders
+//! read it as they read a facade_asset's) and `selection.json` (why).
+
+use super::{Outcome, Result, TaskError, TaskInput, params, read_json, write_file, write_json};
+use crate::error::{IoContext, IoOp};
+use crate::plan::{MetricsParams, SelectParams, TaskKind};
+use crate::report::metrics::{ShotMetrics, Verdict};
+use crate::settings::FacadeSettings;
+use serde::{Deserialize, Serialize};
+
+/// One candidate as the selection saw it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Candidate {
+    pub settings: FacadeSettings,
+    /// Projected cost of every shot the Facade serves with this candidate, its build
+    /// included (core-s).
+    pub cost_core_s: f64,
+    /// The largest upper end of a served shot's bias interval.
+    pub bias_relmse_hi: Option<f64>,
+    /// Whether every served shot's verdict is `within`.
+    pub meets_budget: bool,
+    pub verdicts: Vec<(String, Option<Verdict>)>,
+}
+
+/// `selection.json`, and what the report shows of it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Selection {
+    pub facade: String,
+    pub settings: FacadeSettings,
+    pub why: String,
+    /// The most expensive candidate cheaper than the chosen one, which failed.
+    pub next_cheaper_failed: Option<Candidate>,
+    pub candidates: Vec<Candidate>,
+}
+
+pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
+    let p: SelectParams = params(t, t.params)?;
+    let mut candidates: Vec<Candidate> = p
+        .candidates
+        .iter()
+        .map(|s| Candidate {
+            settings: *s,
+            cost_core_s: 0.0,
+            bias_relmse_hi: None,
+            meets_budget: true,
+            verdicts: Vec::new(),
+        })
+        .collect();
+    for u in t
+        .upstream
+        .iter()
+        .filter(|u| u.kind == TaskKind::ShotMetrics)
+    {
+        let mp: MetricsParams = params(t, &u.params)?;
+        let Some(point) = mp.sweep else { continue };
+        let Some(c) = candidates.iter_mut().find(|c| c.settings == point.settings) else {
+            continue;
+        };
+        let m: ShotMetrics = read_json(&t.cache.output(&u.manifest.key, "metrics.json"))?;
+        c.cost_core_s += m.projected_cost_facade_core_s.unwrap_or(f64::INFINITY);
+        let hi = m.bias_relmse_ci95.map(|ci| ci[1]);
+        c.bias_relmse_hi = match (c.bias_relmse_hi, hi) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
+        c.meets_budget &= m.verdict == Some(Verdict::Within);
+        c.verdicts.push((point.shot, m.verdict));
+    }
+    let by_cost = |a: &&Candidate, b: &&Candidate| a.cost_core_s.total_cmp(&b.cost_core_s);
+    let passing = candidates.iter().filter(|c| c.meets_budget).min_by(by_cost);
+    let (chosen, why) = match passing {
+        Some(c) => {
+            let cheapest = candidates.iter().all(|o| o.cost_core_s >= c.cost_core_s);
+            (
+                c.clone(),
+                format!(
+                    "the cheapest of {} candidates whose bias is within the budget of every shot it serves ({}; bias at most {:.2e}){}",
+                    candidates.len(),
+                    p.shots.join(", "),
+                    c.bias_relmse_hi.unwrap_or(0.0),
+                    if cheapest {
+                        "; it is the cheapest candidate of all: nothing cheaper was tried"
+                    } else {
+                        ""
+                    }
+                ),
+            )
+        }
+        None => {
+            let best = candidates
+                .iter()
+                .min_by(|a, b| {
+                    a.bias_relmse_hi
+                        .unwrap_or(f64::INFINITY)
+                        .total_cmp(&b.bias_relmse_hi.unwrap_or(f64::INFINITY))
+                })
+                .ok_or_else(|| TaskError::Plan("a selection without candidates".into()))?;
+            (
+                best.clone(),
+                format!(
+                    "no candidate meets the budget of every shot; this one has the smallest bias (at most {:.2e}): raise the preset's Facade settings or the budget",
+                    best.bias_relmse_hi.unwrap_or(f64::NAN)
+                ),
+            )
+        }
+    };
+    let next_cheaper_failed = candidates
+        .iter()
+        .filter(|c| !c.meets_budget && c.cost_core_s < chosen.cost_core_s)
+        .max_by(|a, b| a.cost_core_s.total_cmp(&b.cost_core_s))
+        .cloned();
+    // The chosen candidate's asset, file by file as its manifest lists them.
+    let asset = t
+        .upstream
+        .iter()
+        .filter(|u| u.kind == TaskKind::FacadeAsset)
+        .find(|u| {
+            params::<crate::plan::AssetParams>(t, &u.params)
+                .is_ok_and(|a| a.settings == chosen.settings)
+        })
+        .ok_or_else(|| TaskError::Plan("the chosen candidate's asset is not upstream".into()))?;
+    for name in asset.manifest.outputs.keys() {
+        let src = t.cache.output(&asset.manifest.key, name);
+        write_file(
+            &t.out.join(name),
+            &std::fs::read(&src).io(IoOp::Read, &src)?,
+        )?;
+    }
+    let selection = Selection {
+        facade: p.facade.clone(),
+        settings: chosen.settings,
+        why,
+        next_cheaper_failed,
+        candidates,
+    };
+    write_json(&t.out.join("selection.json"), &selection)?;
+    Ok(Outcome {
+        log: format!(
+            "{}: resolution {}, capture spp {}, {}",
+            p.facade,
+            chosen.settings.capture.resolution,
+            chosen.settings.capture.spp,
+            selection.why
+        ),
+        ..Default::default()
+    })
+}
