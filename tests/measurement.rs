@@ -782,3 +782,607 @@ fn an_odd_max_spp_is_not_exceeded() {
         }
     }
 }
+
+// Automatic selection (docs/measurement.md, "Automatic selection"): shots with
+// `facade: auto` under `select_facades`.
+
+/// The preset's Facade settings as the binary reads them (config/default.yaml):
+/// (resolution, tiles, spp, mesh, discontinuity, select).
+fn preset_facade(quality: &str) -> (u64, u64, u64, String, String, bool) {
+    let c = facade::sequence::load::config();
+    let f = &c
+        .presets
+        .get(quality)
+        .unwrap_or_else(|| panic!("config/default.yaml has no preset `{quality}`"))
+        .facade;
+    (
+        f.resolution as u64,
+        f.tiles as u64,
+        f.spp.get() as u64,
+        f.mesh.to_string(),
+        f.discontinuity.to_string(),
+        f.select,
+    )
+}
+
+/// A Facade's settings in report.json / selection.json: (resolution, tiles, spp, mesh,
+/// discontinuity).
+#[track_caller]
+fn facade_settings(s: &Value) -> (u64, u64, u64, String, String) {
+    let c = &s["capture"];
+    let m = &s["mesh"];
+    (
+        c["resolution"].as_u64().unwrap_or_else(|| panic!("{s}")),
+        c["tiles"].as_u64().unwrap_or_else(|| panic!("{s}")),
+        c["spp"].as_u64().unwrap_or_else(|| panic!("{s}")),
+        m["mode"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{s}"))
+            .to_string(),
+        m["discontinuity"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{s}"))
+            .to_string(),
+    )
+}
+
+/// A candidate's label in task ids: `res=R,spp=S,mesh=M,D`.
+fn candidate_label(res: u64, spp: u64, mesh: &str, discontinuity: &str) -> String {
+    format!("res={res},spp={spp},mesh={mesh},{discontinuity}")
+}
+
+fn facade_named<'a>(report: &'a Value, name: &str) -> &'a Value {
+    report["facades"]
+        .as_array()
+        .expect("report.json has `facades`")
+        .iter()
+        .find(|f| f["name"] == name)
+        .unwrap_or_else(|| panic!("report.json has no Facade `{name}`: {report:#}"))
+}
+
+/// The outputs of the task `id` of a run in `dir` (its cache entry's `out/`).
+#[track_caller]
+fn task_out(dir: &Path, run: &Value, id: &str) -> std::path::PathBuf {
+    let key = task_record(run, id)["key"].as_str().unwrap().to_string();
+    dir.join("cache/entries").join(key).join("out")
+}
+
+/// The output hashes of the task `id` (its cache entry's manifest).
+#[track_caller]
+fn task_output_hashes(dir: &Path, run: &Value, id: &str) -> BTreeMap<String, String> {
+    let key = task_record(run, id)["key"].as_str().unwrap().to_string();
+    let m = read_json(&dir.join("cache/entries").join(key).join("manifest.json"));
+    m["outputs"]
+        .as_object()
+        .unwrap_or_else(|| panic!("{id}: a manifest without outputs: {m}"))
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_str().unwrap().to_string()))
+        .collect()
+}
+
+/// The ladder docs/measurement.md describes for shots that need `top` (the preset's
+/// resolution at most): `top` down to a sixteenth of it, never below 8, coarsest first.
+fn ladder(top: u64) -> Vec<u64> {
+    (0..=4)
+        .rev()
+        .map(|k| top >> k)
+        .filter(|&r| r >= 8)
+        .collect()
+}
+
+/// A plan's automatic selection, read from `facade plan --format json`: per
+/// facade_select task, its Facade's name and its candidates (from the ids of its
+/// upstream facade_asset tasks, `facade_asset/<facade>~res=R,spp=S,mesh=M,D`), by
+/// resolution: (spp, mesh, discontinuity).
+fn planned_candidates(plan: &Value) -> BTreeMap<String, BTreeMap<u64, (u64, String, String)>> {
+    let tasks = plan["tasks"].as_array().unwrap();
+    let by_key: BTreeMap<&str, &Value> = tasks
+        .iter()
+        .map(|t| (t["key"].as_str().unwrap(), t))
+        .collect();
+    let mut out = BTreeMap::new();
+    for t in tasks.iter().filter(|t| t["kind"] == "facade_select") {
+        let id = t["id"].as_str().unwrap();
+        let name = id.strip_prefix("facade_select/").unwrap().to_string();
+        let mut cands = BTreeMap::new();
+        for k in t["upstream"].as_array().unwrap() {
+            let u = by_key[k.as_str().unwrap()];
+            if u["kind"] != "facade_asset" {
+                continue;
+            }
+            let uid = u["id"].as_str().unwrap();
+            let label = uid
+                .strip_prefix(&format!("facade_asset/{name}~"))
+                .unwrap_or_else(|| panic!("{id} reads the asset {uid}"));
+            let fields: Vec<&str> = label.split(',').collect();
+            assert_eq!(fields.len(), 4, "{uid}");
+            let res: u64 = fields[0].strip_prefix("res=").unwrap().parse().unwrap();
+            let spp: u64 = fields[1].strip_prefix("spp=").unwrap().parse().unwrap();
+            let mesh = fields[2].strip_prefix("mesh=").unwrap().to_string();
+            assert!(
+                cands
+                    .insert(res, (spp, mesh, fields[3].to_string()))
+                    .is_none(),
+                "{id}: two candidates at resolution {res}"
+            );
+        }
+        out.insert(name, cands);
+    }
+    out
+}
+
+/// The number of capture tiles the plan has for the Facade (or candidate) `name`.
+fn capture_tiles_of(plan: &Value, name: &str) -> usize {
+    let prefix = format!("capture_tile/{name}/");
+    plan["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| t["id"].as_str().unwrap().starts_with(&prefix))
+        .count()
+}
+
+/// Check 6: `select_facades: false` keeps the preset's settings for an automatic Facade:
+/// no facade_select task nor candidates in the plan (the same sequence with the key on
+/// has them), one build at the preset's tiles, and report.json gives the Facade the
+/// preview preset's settings (read from config/default.yaml) with no selection.
+#[test]
+fn select_facades_false_keeps_the_presets_settings() {
+    let t = Instant::now();
+    let (res, tiles, spp, mesh, discontinuity, _) = preset_facade("preview");
+    let shots = shot("sh010", "auto", VALIDATE);
+    let with = |select: bool| {
+        sequence(
+            "  []\n",
+            &shots,
+            &format!("quality: preview\nselect_facades: {select}\n"),
+        )
+    };
+    let dir = sequence_dir("measure_select_off", &with(false));
+    std::fs::write(dir.join("on.yaml"), with(true)).unwrap();
+    let on = plan(&dir, "on.yaml");
+    assert_eq!(
+        counts(&on).get("facade_select"),
+        Some(&1),
+        "the same sequence with select_facades: true selects"
+    );
+
+    let p = plan(&dir, "seq.yaml");
+    let c = counts(&p);
+    assert_eq!(c.get("facade_select").copied().unwrap_or(0), 0, "{c:?}");
+    assert_eq!(c["facade_asset"], 1, "one build, no candidates: {c:?}");
+    for t in p["tasks"].as_array().unwrap() {
+        let id = t["id"].as_str().unwrap();
+        assert!(
+            !id.contains('~') && !id.contains("/candidate/"),
+            "{id}: a candidate with select_facades: false"
+        );
+    }
+    let facades = p["facades"].as_array().unwrap();
+    assert_eq!(facades.len(), 1, "{facades:#?}");
+    assert_eq!(facades[0]["auto"], true);
+    let name = facades[0]["facade"].as_str().unwrap();
+    assert_eq!(
+        capture_tiles_of(&p, name) as u64,
+        6 * tiles * tiles,
+        "the preset's {tiles} x {tiles} tiles a face"
+    );
+
+    let r = run(&dir, "seq.yaml");
+    assert!(
+        r["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|x| x["kind"] != "facade_select"),
+        "{r:#}"
+    );
+    let report = report(&dir);
+    let f = facade_named(&report, name);
+    assert_eq!(f["auto"], true);
+    assert_eq!(f["selection"], Value::Null, "nothing was selected: {f:#}");
+    assert_eq!(
+        facade_settings(&f["settings"]),
+        (res, tiles, spp, mesh, discontinuity),
+        "the preview preset's Facade settings: {f:#}"
+    );
+    let s = shot_named(&report, "sh010");
+    assert_eq!(s["facade"], name, "{s}");
+    interval(&s["bias_relmse_ci95"], "sh010 bias_relmse_ci95");
+    eprintln!("select off: {:.1} s", t.elapsed().as_secs_f64());
+}
+
+/// Check 7: With selection on (the preset's default, no key in the sequence), every
+/// automatic Facade has one facade_select task whose candidates are the documented ladder:
+/// a halving ladder from what its shots need (the preset's resolution for a `lighting`
+/// shot; 90 x width / fov rounded up to a power of two for a `visible` one, here 64) down
+/// to a sixteenth of it, each at least 8, at the preset's capture spp and mesh, in tiles no
+/// larger than the preset's; explicit Facades are built as written. Run: report.json's
+/// automatic Facade has one of the candidates' settings, whose own verdict is `within`
+/// for its shot, and the explicit Facade has no selection and its settings as written.
+#[test]
+fn selection_plans_the_ladder_and_chooses_a_passing_candidate() {
+    let t = Instant::now();
+    let (res, tiles, spp, mesh, discontinuity, select) = preset_facade("preview");
+    assert!(select, "the preview preset selects automatic Facades");
+    let tile_size = res.div_ceil(tiles);
+
+    // Plan only: two automatic Facades (a lighting shot; a visible shot that needs less
+    // than the preset) and an explicit one, at 40x30 production.
+    let visible = "  - name: sh030
+    frames: [1, 10]
+    camera: { position: [0.5, 0.3, 0.5], look_at: [0, 0, 0], fov: 90 }
+    foreground:
+      materials: { grey: { diffuse: [0.8, 0.8, 0.8] } }
+      objects: [{ shape: sphere, subdivisions: 4, material: grey, transform: { scale: 0.2 } }]
+    mode: visible
+    facade: auto
+    validate: { frames: [first], resolution_scale: 0.25, spp: 8, max_spp: 4096, error_budget: 0.05 }
+";
+    let shots = [
+        shot("sh010", "auto", VALIDATE),
+        shot("sh020", "box", VALIDATE),
+        visible.to_string(),
+    ]
+    .concat();
+    let text =
+        sequence(COARSE, &shots, "").replace("resolution: [160, 120]", "resolution: [40, 30]");
+    let dir = sequence_dir("measure_select_ladder", &text);
+    let p = plan(&dir, "seq.yaml");
+    let uses = p["facades"].as_array().unwrap();
+    let autos: BTreeMap<String, Vec<String>> = uses
+        .iter()
+        .filter(|u| u["auto"] == true)
+        .map(|u| {
+            (
+                u["facade"].as_str().unwrap().to_string(),
+                u["shots"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|s| s.as_str().unwrap().to_string())
+                    .collect(),
+            )
+        })
+        .collect();
+    assert_eq!(autos.len(), 2, "two automatic Facades: {uses:#?}");
+    let selections = planned_candidates(&p);
+    assert_eq!(
+        selections.keys().collect::<Vec<_>>(),
+        autos.keys().collect::<Vec<_>>(),
+        "one facade_select task per automatic Facade, none for `box`"
+    );
+    assert_eq!(counts(&p)["facade_select"], 2);
+    // 90 x 40 / 90 = 40 -> 64 for sh030; sh010 (lighting) needs no more than the preset.
+    let need = |shots: &[String]| {
+        if shots == ["sh030"] {
+            64.min(res)
+        } else {
+            assert_eq!(shots, ["sh010"]);
+            res
+        }
+    };
+    for (name, cands) in &selections {
+        let top = need(&autos[name]);
+        let got: Vec<u64> = cands.keys().copied().collect();
+        assert_eq!(got, ladder(top), "{name} (serving {:?})", autos[name]);
+        assert_eq!(*got.last().unwrap(), top, "{name}");
+        assert!(got.iter().all(|r| (8..=res).contains(r)), "{name}: {got:?}");
+        for w in got.windows(2) {
+            assert_eq!(w[1], 2 * w[0], "{name}: not a halving ladder: {got:?}");
+        }
+        for (&r, (s, m, d)) in cands {
+            assert_eq!(
+                (s, m.as_str(), d.as_str()),
+                (&spp, mesh.as_str(), discontinuity.as_str()),
+                "{name} at {r}"
+            );
+            let variant = format!("{name}~{}", candidate_label(r, spp, &mesh, &discontinuity));
+            let per_side = r.div_ceil(tile_size).clamp(1, tiles);
+            assert_eq!(
+                capture_tiles_of(&p, &variant) as u64,
+                6 * per_side * per_side,
+                "{variant}: tiles of at most {tile_size} pixels"
+            );
+            for shot in &autos[name] {
+                let id = format!("shot_metrics/{shot}/candidate/{variant}");
+                assert!(
+                    p["tasks"].as_array().unwrap().iter().any(|t| t["id"] == id),
+                    "no {id}"
+                );
+            }
+        }
+    }
+    assert_eq!(capture_tiles_of(&p, "box"), 6, "`box` is built as written");
+    assert!(
+        p["tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|t| t["id"] == "facade_asset/box")
+    );
+
+    // Run: the lighting shot's automatic Facade and the explicit one, at 160x120.
+    let shots = [
+        shot("sh010", "auto", VALIDATE),
+        shot("sh020", "box", VALIDATE),
+    ]
+    .concat();
+    std::fs::write(dir.join("run.yaml"), sequence(COARSE, &shots, "")).unwrap();
+    let p = plan(&dir, "run.yaml");
+    let selections = planned_candidates(&p);
+    assert_eq!(selections.len(), 1, "{selections:?}");
+    let (name, cands) = selections.iter().next().unwrap();
+    assert_eq!(cands.keys().copied().collect::<Vec<_>>(), ladder(res));
+    let r = run(&dir, "run.yaml");
+    let report = report(&dir);
+    let f = facade_named(&report, name);
+    assert_eq!(f["auto"], true);
+    let chosen = facade_settings(&f["settings"]);
+    assert!(
+        cands.contains_key(&chosen.0),
+        "{name} got resolution {}, not a candidate's ({:?})",
+        chosen.0,
+        cands.keys()
+    );
+    assert_eq!(
+        (chosen.2, chosen.3.as_str(), chosen.4.as_str()),
+        (spp, mesh.as_str(), discontinuity.as_str())
+    );
+    assert_eq!(chosen.1, chosen.0.div_ceil(tile_size).clamp(1, tiles));
+    let sel = &f["selection"];
+    assert_eq!(sel["candidates"], cands.len(), "{sel}");
+    assert!(!sel["why"].as_str().unwrap().is_empty(), "{sel}");
+    let own = read_json(
+        &task_out(
+            &dir,
+            &r,
+            &format!(
+                "shot_metrics/sh010/candidate/{name}~{}",
+                candidate_label(chosen.0, chosen.2, &chosen.3, &chosen.4)
+            ),
+        )
+        .join("metrics.json"),
+    );
+    assert_eq!(own["verdict"], "within", "the chosen candidate: {own:#}");
+    let s = shot_named(&report, "sh010");
+    assert_eq!(s["facade"], name.as_str());
+    assert_eq!(s["verdict"], "within", "{}", s["verdict_reason"]);
+
+    let b = facade_named(&report, "box");
+    assert_eq!(b["auto"], false);
+    assert_eq!(b["selection"], Value::Null, "{b:#}");
+    assert_eq!(
+        facade_settings(&b["settings"]),
+        (8, 1, 4, "uniform:1".to_string(), "cut".to_string()),
+        "`box` as written: {b:#}"
+    );
+    assert_eq!(shot_named(&report, "sh020")["facade"], "box");
+    eprintln!("selection ladder: {:.1} s", t.elapsed().as_secs_f64());
+}
+
+/// A candidate as its own shot_metrics task measured it:
+/// (cost core-s, verdict, upper end of the bias interval).
+#[track_caller]
+fn candidate_metrics(dir: &Path, run: &Value, shot: &str, variant: &str) -> (f64, String, f64) {
+    let id = format!("shot_metrics/{shot}/candidate/{variant}");
+    let m = read_json(&task_out(dir, run, &id).join("metrics.json"));
+    (
+        num(&m["projected_cost_facade_core_s"], &id),
+        m["verdict"].as_str().unwrap().to_string(),
+        interval(&m["bias_relmse_ci95"], &id)[1],
+    )
+}
+
+/// Check 8: The selection takes the coarsest (cheapest by construction) candidate that
+/// passes, and says which coarser one failed. With a budget of 0.005 on this shot (a Facade captured at the camera, 0.9
+/// from the sphere it lights, at 40x30 and one production frame of 1 spp, so that the
+/// build dominates the costs) the coarsest candidate's bias interval reaches about 9e-3
+/// (not `within`) and the next, about 3e-3, passes. Asserted from the candidates' own
+/// metrics: the chosen settings are the coarsest `within` candidate's, a coarser one
+/// failed, `next_cheaper_failed` is the candidate just coarser than the chosen one, with
+/// its cost and bias as measured and its bias over the budget; and the shot itself is
+/// `within`.
+#[test]
+fn selection_takes_the_coarsest_passing_candidate_and_names_the_coarser_failure() {
+    let t = Instant::now();
+    let budget = 0.005;
+    let (res, _, spp, mesh, discontinuity, _) = preset_facade("preview");
+    let shots = shot(
+        "sh010",
+        "auto",
+        &format!("spp: 8, max_spp: 4096, error_budget: {budget}"),
+    )
+    .replace("frames: [1, 10]", "frames: [1, 1]")
+    .replace("resolution_scale: 0.25", "resolution_scale: 1");
+    let text = sequence("  []\n", &shots, "quality: preview\n").replace(
+        "resolution: [160, 120]\nspp: 32",
+        "resolution: [40, 30]\nspp: 1",
+    );
+    let dir = sequence_dir("measure_select_cheapest", &text);
+    let r = run(&dir, "seq.yaml");
+    let report = report(&dir);
+    let s = shot_named(&report, "sh010");
+    let name = s["facade"]
+        .as_str()
+        .expect("sh010 has a Facade")
+        .to_string();
+    assert_eq!(s["error_budget"], budget);
+
+    // Every candidate, by its own metrics.
+    let cands: Vec<(u64, (f64, String, f64))> = ladder(res)
+        .into_iter()
+        .map(|r_| {
+            let variant = format!("{name}~{}", candidate_label(r_, spp, &mesh, &discontinuity));
+            (r_, candidate_metrics(&dir, &r, "sh010", &variant))
+        })
+        .collect();
+    let show = format!("{cands:#?}");
+    let (coarsest, (_, v, hi)) = &cands[0];
+    assert!(
+        v != "within" && *hi > budget,
+        "the coarsest candidate ({coarsest}) should fail a budget of {budget}: {show}"
+    );
+    let passing: Vec<&(u64, (f64, String, f64))> = cands
+        .iter()
+        .filter(|(_, (_, v, _))| v == "within")
+        .collect();
+    let cheapest = passing
+        .first()
+        .unwrap_or_else(|| panic!("no candidate passes: {show}"));
+    let f = facade_named(&report, &name);
+    let chosen = facade_settings(&f["settings"]);
+    assert_eq!(
+        chosen.0, cheapest.0,
+        "the coarsest passing candidate is {}: {show}",
+        cheapest.0
+    );
+    assert!(chosen.0 > *coarsest, "{show}");
+
+    let failed = &f["selection"]["next_cheaper_failed"];
+    assert!(
+        !failed.is_null(),
+        "a coarser candidate failed and cost less, but next_cheaper_failed is null: {show}\n{f:#}"
+    );
+    let failed_res = facade_settings(&failed["settings"]).0;
+    let k = cands.iter().position(|c| c.0 == chosen.0).unwrap();
+    let expected = &cands[k - 1];
+    assert_eq!(failed_res, expected.0, "{show}\n{failed:#}");
+    let (cost, verdict, hi) = &expected.1;
+    assert_ne!(verdict, "within");
+    let got_cost = num(&failed["cost_core_s"], "next_cheaper_failed.cost_core_s");
+    let got_hi = num(
+        &failed["bias_relmse_hi"],
+        "next_cheaper_failed.bias_relmse_hi",
+    );
+    assert!(
+        (got_cost - cost).abs() <= 1e-12 * cost.abs(),
+        "{got_cost} vs {cost}"
+    );
+    assert_eq!(got_hi, *hi);
+    assert!(got_hi > budget, "{failed:#}: its bias is within {budget}");
+    assert!(failed_res < chosen.0);
+
+    assert_eq!(s["verdict"], "within", "{}", s["verdict_reason"]);
+    assert!(interval(&s["bias_relmse_ci95"], "sh010")[1] <= budget);
+    eprintln!("selection cheapest: {:.1} s", t.elapsed().as_secs_f64());
+}
+
+/// Check 9: The shot's Facade renders use the chosen asset: facade_select's outputs are the
+/// chosen candidate's asset file for file, the shot's Facade render reads facade_select,
+/// and its renders and metrics are those of the chosen candidate's own validation: the
+/// same render outputs, and the same bias (to 1e-12), interval and noise.
+#[test]
+fn shots_render_with_the_chosen_candidates_asset() {
+    let t = Instant::now();
+    let dir = sequence_dir(
+        "measure_select_asset",
+        &sequence("  []\n", &shot("sh010", "auto", VALIDATE), ""),
+    );
+    let r = run(&dir, "seq.yaml");
+    let report = report(&dir);
+    let s = shot_named(&report, "sh010");
+    let name = s["facade"]
+        .as_str()
+        .expect("sh010 has a Facade")
+        .to_string();
+    let f = facade_named(&report, &name);
+    assert!(!f["selection"].is_null(), "{f:#}");
+    let (res, _, spp, mesh, disc) = facade_settings(&f["settings"]);
+    let variant = format!("{name}~{}", candidate_label(res, spp, &mesh, &disc));
+
+    // The asset: facade_select's outputs beside selection.json are the candidate's.
+    let asset = task_output_hashes(&dir, &r, &format!("facade_asset/{variant}"));
+    let mut selected = task_output_hashes(&dir, &r, &format!("facade_select/{name}"));
+    assert!(selected.remove("selection.json").is_some());
+    assert_eq!(selected, asset, "facade_select outputs the chosen asset");
+    let selection =
+        read_json(&task_out(&dir, &r, &format!("facade_select/{name}")).join("selection.json"));
+    assert_eq!(selection["settings"], f["settings"]);
+
+    // The shot's Facade render reads the selection, and renders what the candidate's did.
+    let p = plan(&dir, "seq.yaml");
+    let tasks = p["tasks"].as_array().unwrap();
+    let key_of = |id: &str| {
+        tasks
+            .iter()
+            .find(|t| t["id"] == id)
+            .unwrap_or_else(|| panic!("no {id} in the plan"))["key"]
+            .clone()
+    };
+    let render = "validation_render/sh010/1/facade";
+    let upstream = &tasks.iter().find(|t| t["id"] == render).unwrap()["upstream"];
+    assert_eq!(
+        upstream,
+        &serde_json::json!([key_of(&format!("facade_select/{name}"))]),
+        "{render} reads the selection"
+    );
+    assert_eq!(
+        task_output_hashes(&dir, &r, render),
+        task_output_hashes(&dir, &r, &format!("{render}/{variant}")),
+        "the shot's Facade render and the chosen candidate's"
+    );
+
+    let own = read_json(
+        &task_out(&dir, &r, &format!("shot_metrics/sh010/candidate/{variant}"))
+            .join("metrics.json"),
+    );
+    let close = |a: &Value, b: &Value, what: &str| {
+        let (a, b) = (num(a, what), num(b, what));
+        assert!(
+            (a - b).abs() <= 1e-12,
+            "{what}: the shot's {a}, the candidate's {b}"
+        );
+    };
+    close(&s["bias_relmse"], &own["bias_relmse"], "bias_relmse");
+    close(&s["noise_relmse"], &own["noise_relmse"], "noise_relmse");
+    let (a, b) = (
+        interval(&s["bias_relmse_ci95"], "shot"),
+        interval(&own["bias_relmse_ci95"], "candidate"),
+    );
+    for k in 0..2 {
+        close(&a[k].into(), &b[k].into(), "bias_relmse_ci95");
+    }
+    assert_eq!(s["verdict"], own["verdict"]);
+    let (fs, fo) = (
+        s["validated"].as_array().unwrap(),
+        own["validated"].as_array().unwrap(),
+    );
+    assert_eq!(fs.len(), fo.len());
+    for (x, y) in fs.iter().zip(fo) {
+        assert_eq!(x["frame"], y["frame"]);
+        close(&x["bias_relmse"], &y["bias_relmse"], "frame bias_relmse");
+        assert_eq!(x["facade"]["spp"], y["facade"]["spp"]);
+        assert_eq!(x["pixels_compared"], y["pixels_compared"]);
+    }
+    eprintln!("selection asset: {:.1} s", t.elapsed().as_secs_f64());
+}
+
+/// The selection depends on deterministic figures only: when it ranked candidates by
+/// measured CPU times, candidates within the timing noise of each other (all five pass a
+/// budget of 0.05 here, the three coarsest cost within about 15% of each other) were
+/// picked at random, and fresh caches of the same sequence chose 16, then 8, 8, 8.
+#[test]
+fn fresh_runs_of_one_sequence_select_the_same_candidate() {
+    let dir = sequence_dir(
+        "measure_select_repeat",
+        &sequence("  []\n", &shot("sh010", "auto", VALIDATE), ""),
+    );
+    let mut chosen = BTreeSet::new();
+    for k in 0..4 {
+        let cache = format!("cache{k}");
+        let out = format!("out{k}");
+        facade_ok(
+            &dir,
+            &["run", "seq.yaml", "--output", &out, "--cache", &cache],
+        );
+        let r = read_json(&dir.join(&out).join("report/report.json"));
+        let f = &r["facades"][0];
+        chosen.insert(facade_settings(&f["settings"]).0);
+    }
+    assert_eq!(
+        chosen.len(),
+        1,
+        "four fresh runs chose the resolutions {chosen:?}"
+    );
+}

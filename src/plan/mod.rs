@@ -402,11 +402,16 @@ impl Builder {
                 height: shot.validate.height,
             };
             let fg = (InputRole::Foreground, shot.foreground_hash);
+            // Without a Facade there is no error to measure, only the cost: one round.
+            let mut convergence = shot.validate.convergence();
+            if facade.is_none() {
+                convergence.max_spp = convergence.first_spp;
+            }
             let p = RenderParams {
                 variant: Variant::Full,
                 mode: FacadeMode::Visible,
                 camera: camera.clone(),
-                convergence: shot.validate.convergence(),
+                convergence,
                 measured: Measured::of(shot.mode),
                 seed: RENDER_SEED,
             };

@@ -367,7 +367,11 @@ pub(crate) fn page(r: &Report, pictures: &[Vec<(i64, [String; 3])>]) -> String {
             esc(&sh.name)
         );
         for (frame, names) in frames {
-            for (name, what) in names.iter().zip(["full set", "Facade", "difference"]) {
+            for (name, what) in names.iter().zip([
+                "full set (converged on the measured pixels, the rest at the first round's spp)",
+                "Facade",
+                "difference",
+            ]) {
                 if !name.is_empty() {
                     let _ = writeln!(
                         s,

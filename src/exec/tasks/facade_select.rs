@@ -1,7 +1,13 @@
 //! facade_select: an automatic Facade's settings, chosen from its candidates' measured
-//! metrics: the cheapest candidate whose bias interval is within the budget of every
+//! metrics: the coarsest candidate whose bias interval is within the budget of every
 //! shot the Facade serves. Outputs the chosen candidate's `asset/` (the shots' renders
 //! read it as they read a facade_asset's) and `selection.json` (why).
+//!
+//! The candidates come coarsest first (`plan::candidates`), which is cheapest first by
+//! construction (fewer capture samples, texels and tasks). Measured costs would rank
+//! them too, but CPU times vary from run to run, and two candidates within that noise
+//! of each other would be picked at random; the choice decides every render downstream,
+//! so it must depend only on deterministic figures: the verdicts.
 
 use super::{Outcome, Result, TaskError, TaskInput, params, read_json, write_file, write_json};
 use crate::error::{IoContext, IoOp};
@@ -68,20 +74,19 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         c.meets_budget &= m.verdict == Some(Verdict::Within);
         c.verdicts.push((point.shot, m.verdict));
     }
-    let by_cost = |a: &&Candidate, b: &&Candidate| a.cost_core_s.total_cmp(&b.cost_core_s);
-    let passing = candidates.iter().filter(|c| c.meets_budget).min_by(by_cost);
+    let passing = candidates.iter().position(|c| c.meets_budget);
     let (chosen, why) = match passing {
-        Some(c) => {
-            let cheapest = candidates.iter().all(|o| o.cost_core_s >= c.cost_core_s);
+        Some(k) => {
+            let c = &candidates[k];
             (
                 c.clone(),
                 format!(
-                    "the cheapest of {} candidates whose bias is within the budget of every shot it serves ({}; bias at most {:.2e}){}",
+                    "the coarsest of {} candidates whose bias is within the budget of every shot it serves ({}; bias at most {:.2e}){}",
                     candidates.len(),
                     p.shots.join(", "),
                     c.bias_relmse_hi.unwrap_or(0.0),
-                    if cheapest {
-                        "; it is the cheapest candidate of all: nothing cheaper was tried"
+                    if k == 0 {
+                        "; it is the coarsest candidate: nothing cheaper was tried"
                     } else {
                         ""
                     }
@@ -106,11 +111,10 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             )
         }
     };
-    let next_cheaper_failed = candidates
-        .iter()
-        .filter(|c| !c.meets_budget && c.cost_core_s < chosen.cost_core_s)
-        .max_by(|a, b| a.cost_core_s.total_cmp(&b.cost_core_s))
-        .cloned();
+    // The next coarser candidate, which failed (every coarser one did).
+    let next_cheaper_failed = passing
+        .and_then(|k| k.checked_sub(1))
+        .map(|k| candidates[k].clone());
     // The chosen candidate's asset, file by file as its manifest lists them.
     let asset = t
         .upstream
