@@ -6,6 +6,13 @@ use std::process::ExitCode;
 const INTERRUPTED: u8 = 130;
 
 fn main() -> ExitCode {
+    // A reader that stops early (`facade plan | head`) ends the output, as for any Unix
+    // tool: the default SIGPIPE action, not a panic on the failed write (Rust ignores the
+    // signal by default).
+    // SAFETY: called first, before any thread exists; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = facade::cli::Cli::parse();
     match facade::cli::run(cli) {
         Ok(Outcome::Done) => ExitCode::SUCCESS,

@@ -331,3 +331,24 @@ fn a_bad_facade_setting_in_a_sequence_points_at_its_key_not_at_a_flag() {
         );
     }
 }
+
+/// A reader that stops early (`facade plan --format json | head -c 100`) ends the
+/// output quietly, as for any Unix tool: no panic, no backtrace.
+#[test]
+fn a_closed_output_pipe_ends_the_command_quietly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let dir = temp_dir("cli_closed_pipe");
+    let mut child = facade_command(&dir, &["plan", "--format", "json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 64];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    // stdout is dropped here: the pipe is closed with most of the plan unwritten.
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(out.status.code(), Some(101), "{stderr}");
+}
