@@ -42,6 +42,15 @@ pub(crate) struct Halves<'a> {
 }
 
 impl Halves<'_> {
+    /// The image the halves make: their mean, pixel by pixel.
+    pub(crate) fn image(&self) -> Vec<[f32; 4]> {
+        self.a
+            .iter()
+            .zip(self.b)
+            .map(|(a, b)| [0, 1, 2, 3].map(|c| 0.5 * a[c] + 0.5 * b[c]))
+            .collect()
+    }
+
     fn mean(&self, i: usize, c: usize) -> f64 {
         0.5 * (self.a[i][c] as f64 + self.b[i][c] as f64)
     }

@@ -61,6 +61,12 @@ impl TaskKind {
         }
     }
 
+    /// Whether the kind's output is a Facade asset (`asset/`) that renders read: a built
+    /// one, or the one a selection chose.
+    pub(crate) fn outputs_asset(self) -> bool {
+        matches!(self, TaskKind::FacadeAsset | TaskKind::FacadeSelect)
+    }
+
     /// Bump when the kind's code changes what it produces: every key of that kind (and
     /// downstream) changes with it.
     pub(crate) fn version(self) -> u32 {
@@ -258,6 +264,27 @@ pub(crate) fn candidates(
         out.push(*base);
     }
     out
+}
+
+impl MetricsParams {
+    /// A shot's metrics over its distinct validated frames (`validation_renders` gives
+    /// them), its Facade shared by `shared_by` shots; `sweep` for a variant's.
+    fn of(
+        shot: &crate::sequence::Shot,
+        validated: Vec<i64>,
+        shared_by: u32,
+        sweep: Option<SweepMetrics>,
+    ) -> MetricsParams {
+        MetricsParams {
+            frames: shot.frame_count(),
+            production: shot.production,
+            validated,
+            error_budget: shot.validate.error_budget,
+            mode: shot.mode,
+            facade_shared_by: shared_by,
+            sweep,
+        }
+    }
 }
 
 /// The Facade a sweep point's metrics measure: a swept Facade with the point's settings.
@@ -540,19 +567,16 @@ impl Builder {
         let (mut up, validated) =
             self.validation_renders(seq, shot, Some((&variant, asset)), &variant);
         up.push(asset);
-        let p = MetricsParams {
-            frames: shot.frame_count(),
-            production: shot.production,
+        let p = MetricsParams::of(
+            shot,
             validated,
-            error_budget: shot.validate.error_budget,
-            mode: shot.mode,
-            facade_shared_by: shared_by,
-            sweep: Some(SweepMetrics {
+            shared_by,
+            Some(SweepMetrics {
                 shot: shot.name.clone(),
                 facade: facade.to_string(),
                 settings: *settings,
             }),
-        };
+        );
         let i = self.add(
             format!("shot_metrics/{}/{role}/{variant}", shot.name),
             TaskKind::ShotMetrics,
@@ -729,15 +753,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         if seq.frames.render {
             up.extend(b.frame_chunks(seq, shot, facade.map(|f| (f, asset_of[f].0))));
         }
-        let p = MetricsParams {
-            frames: shot.frame_count(),
-            production: shot.production,
-            validated: validated.clone(),
-            error_budget: shot.validate.error_budget,
-            mode: shot.mode,
-            facade_shared_by: facade.map_or(0, |f| shared_by[f]),
-            sweep: None,
-        };
+        let p = MetricsParams::of(shot, validated, facade.map_or(0, |f| shared_by[f]), None);
         let i = b.add(
             format!("shot_metrics/{}", shot.name),
             TaskKind::ShotMetrics,

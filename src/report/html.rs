@@ -27,6 +27,19 @@ figcaption{font-size:12px;color:#555}.legend{font-size:12px;color:#555}
 .summary{display:flex;gap:2em;flex-wrap:wrap}.summary div{background:#f7f7f7;padding:.6em 1em;border-radius:6px}
 .summary b{display:block;font-size:20px}";
 
+/// Labels `1e{t}` under a log axis for each whole t from `lo` to `hi`, at `x(t)`.
+fn decade_ticks(s: &mut String, lo: f64, hi: f64, x: impl Fn(f64) -> f64, y: f64) {
+    let mut t = lo;
+    while t <= hi {
+        let _ = write!(
+            s,
+            "<text x=\"{}\" y=\"{y}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>",
+            x(t)
+        );
+        t += 1.0;
+    }
+}
+
 /// The cost-against-error plot: savings (y) against the upper end of the Facade's bias
 /// interval (x, log scale), coloured by verdict.
 fn plot(r: &Report) -> String {
@@ -69,16 +82,7 @@ fn plot(r: &Report) -> String {
         y(0.0),
         y(0.0)
     );
-    let mut t = xlo.ceil();
-    while t <= xhi {
-        let _ = write!(
-            s,
-            "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>",
-            x(t),
-            h - m + 16.0
-        );
-        t += 1.0;
-    }
+    decade_ticks(&mut s, xlo.ceil(), xhi, x, h - m + 16.0);
     for v in [0.0, 25.0, 50.0, 75.0, 100.0] {
         if v >= ylo {
             let _ = write!(
@@ -163,16 +167,7 @@ fn front(shot: &str, points: &[&super::summary::SweepRow]) -> String {
         w - 2.0 * m,
         h - 2.0 * m
     );
-    let mut t = xlo;
-    while t <= xhi {
-        let _ = write!(
-            s,
-            "<text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">1e{t}</text>",
-            x(t),
-            h - m + 16.0
-        );
-        t += 1.0;
-    }
+    decade_ticks(&mut s, xlo, xhi, x, h - m + 16.0);
     let mut t = ylo;
     while t <= yhi {
         let _ = write!(

@@ -223,15 +223,6 @@ fn compare(x: &[[f32; 4]], y: &[[f32; 4]], mask: &[bool]) -> Compared {
     }
 }
 
-fn mean_of(halves: Halves) -> Vec<[f32; 4]> {
-    halves
-        .a
-        .iter()
-        .zip(halves.b)
-        .map(|(a, b)| [0, 1, 2, 3].map(|c| 0.5 * a[c] + 0.5 * b[c]))
-        .collect()
-}
-
 /// The seed of every interval: fixed, so a report is the same on every run.
 const BOOTSTRAP_SEED: u64 = 0xb007_57a9;
 
@@ -264,8 +255,8 @@ pub(crate) fn frame_metrics(
         return (m, None);
     };
     let fac_figures = figures(f, reference.halves, mask);
-    let c = compare(&mean_of(f.halves), &mean_of(reference.halves), mask);
-    let reference_mean = mean_of(reference.halves);
+    let reference_mean = reference.halves.image();
+    let c = compare(&f.halves.image(), &reference_mean, mask);
     let denominator = reference.denominator.unwrap_or(&reference_mean);
     let blocks =
         estimate::bias_blocks(f.halves, reference.halves, denominator, width, height, mask);

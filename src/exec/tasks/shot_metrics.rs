@@ -71,14 +71,6 @@ impl Render {
             cost: self.cost,
         }
     }
-
-    fn mean(&self) -> Vec<[f32; 4]> {
-        self.a
-            .iter()
-            .zip(&self.b)
-            .map(|(a, b)| [0, 1, 2, 3].map(|c| 0.5 * a[c] + 0.5 * b[c]))
-            .collect()
-    }
 }
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
@@ -120,7 +112,10 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         mem_facade = Some(mem_facade.unwrap_or(0).max(fu.manifest.memory_bytes));
         let test = Render::read(t, fu)?;
         // Pictures: both renders at one exposure, and where they differ.
-        let (a, b) = (test.mean(), reference.mean());
+        let (a, b) = (
+            test.input().halves.image(),
+            reference.input().halves.image(),
+        );
         let exp = images::exposure(&b);
         let pictures = [
             images::tonemap(&b, exp, true),
@@ -152,10 +147,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     }
     // The Facade's build: every task upstream that captured, assembled, meshed or
     // packaged it, by their own CPU clocks.
-    let has_asset = t
-        .upstream
-        .iter()
-        .any(|u| matches!(u.kind, TaskKind::FacadeAsset | TaskKind::FacadeSelect));
+    let has_asset = t.upstream.iter().any(|u| u.kind.outputs_asset());
     let build = has_asset.then(|| {
         t.transitive
             .iter()

@@ -11,7 +11,7 @@ use super::{Outcome, Result, TaskError, TaskInput, params, write_json, write_mas
 use crate::asset;
 use crate::estimate::{self, Halves};
 use crate::exr_io::Window;
-use crate::plan::{CameraParams, InputRole, Measured, RenderParams, TaskKind, Variant};
+use crate::plan::{CameraParams, InputRole, Measured, RenderParams, Variant};
 use crate::render::{self, Prepared, Rect, RenderCost, RenderSettings};
 use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
 use crate::settings::{Convergence, MaxDepth, Spp};
@@ -56,7 +56,7 @@ pub(crate) fn render_scene(
             let u = t
                 .upstream
                 .iter()
-                .find(|u| matches!(u.kind, TaskKind::FacadeAsset | TaskKind::FacadeSelect))
+                .find(|u| u.kind.outputs_asset())
                 .ok_or_else(|| {
                     TaskError::Plan("a Facade render without a Facade upstream".into())
                 })?;
@@ -300,11 +300,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         full_height: height,
     };
     let (a, b) = &halves;
-    let image: Vec<[f32; 4]> = a
-        .iter()
-        .zip(b)
-        .map(|(a, b)| [0, 1, 2, 3].map(|c| 0.5 * a[c] + 0.5 * b[c]))
-        .collect();
+    let image = Halves { a, b }.image();
     write_rgbaz(&t.out.join("half_a.exr"), window, a, &z)?;
     write_rgbaz(&t.out.join("half_b.exr"), window, b, &z)?;
     write_rgbaz(&t.out.join("image.exr"), window, &image, &z)?;
