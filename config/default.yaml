@@ -58,9 +58,24 @@ presets:
       max_spp: 16384
       error_budget: 0.01
 
+# How tasks run; a sequence's own `run:` block overrides these key by key, --backend and
+# --workers override both (docs/farm.md).
 run:
-  workers: 0                  # 0: one per core
+  # local: worker threads in this process; process: each task a `facade task run` child
+  # (a crash in one task can't take the run down); slurm: each task a Slurm job.
+  backend: local
+  workers: 0                  # local and process: tasks at once (0: one per core)
   retries: 1                  # extra attempts for a failing task before giving up on it
+  task_timeout_s: null        # a running attempt longer than this fails (null: no limit)
+  slurm:
+    partition: null           # --partition (null: the cluster's default)
+    account: null             # --account
+    time_limit: null          # --time per job, in Slurm's syntax (30, 1:00:00, 1-0)
+    cpus_per_task: 1          # --cpus-per-task, also each task's render threads
+    extra_args: []            # more sbatch options, one argument each
+    max_jobs: 200             # jobs in the queue at once, at most
+    tasks_per_job: 1          # ready tasks of one kind that share a job
+    poll_seconds: 0.5         # between two squeue calls
   # A shot reuses a Facade (facade: auto) while the parallax its camera path causes on
   # the nearest captured surface stays under this many pixels of that shot.
   parallax_pixels: 2.0

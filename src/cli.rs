@@ -110,6 +110,9 @@ pub enum Command {
     /// The cache.
     #[command(subcommand)]
     Cache(CacheCommand),
+    /// Write a sequence's uncached tasks for another scheduler.
+    #[command(subcommand)]
+    Export(ExportCommand),
     /// Render one camera of a scene file to OpenEXR.
     Render(RenderArgs),
     /// Bake a set into a Facade asset (six captured faces, their meshes, USD, manifest).
@@ -185,6 +188,10 @@ pub struct OverrideArgs {
     /// Parallel tasks (default: the config's, 0 = one per core).
     #[arg(long)]
     pub workers: Option<usize>,
+    /// Where tasks run: local (threads), process (a child per task), slurm (a job per
+    /// task). Default: the sequence's `run.backend`, else the config's.
+    #[arg(long, value_enum)]
+    pub backend: Option<crate::settings::Backend>,
     /// Quality preset of config/default.yaml.
     #[arg(long)]
     pub quality: Option<String>,
@@ -212,11 +219,11 @@ pub struct ReportArgs {
 
 #[derive(Subcommand, Debug)]
 pub enum TaskCommand {
-    /// Run one task alone from its key (how a farm node runs it).
+    /// Run tasks alone from their keys and the cache (how a farm node runs them).
     Run {
-        /// The task's key (64 hex digits, as `facade plan` prints it).
-        #[arg(value_parser = parse_task_key)]
-        key: crate::hash::TaskKey,
+        /// The tasks' keys (64 hex digits, as `facade plan` prints them), run in turn.
+        #[arg(value_parser = parse_task_key, required = true)]
+        keys: Vec<crate::hash::TaskKey>,
         #[arg(long)]
         cache: PathBuf,
         #[arg(long, default_value_t = 0)]
@@ -227,6 +234,21 @@ pub enum TaskCommand {
 fn parse_task_key(s: &str) -> std::result::Result<crate::hash::TaskKey, String> {
     crate::hash::TaskKey::parse(s)
         .ok_or_else(|| format!("expected a 64-digit hex task key, found `{s}`"))
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ExportCommand {
+    /// An Open Job Description job template (jobtemplate-2023-09): a step per stage, a
+    /// task per uncached task, each running `facade task run KEY --cache DIR`.
+    Openjd {
+        /// The sequence file (default: the embedded demo).
+        sequence: Option<PathBuf>,
+        /// The template file to write.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        overrides: OverrideArgs,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -330,18 +352,52 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Plan(args) => done(plan_command(args)),
         Command::Report(args) => done(report_command(args)),
         Command::Task(TaskCommand::Run {
-            key,
+            keys,
             cache,
             threads,
         }) => {
-            let r = commands::task::task_run(key, &cache, threads)?;
+            let mut failed = None;
+            for (key, r) in commands::task::task_run(&keys, &cache, threads)? {
+                match r {
+                    Ok(r) => eprintln!(
+                        "ran {} ({}) in {:.2} s, {:.2} CPU s",
+                        r.id,
+                        r.key.short(),
+                        r.wall_seconds,
+                        r.cpu_seconds
+                    ),
+                    Err(e) => {
+                        if let Some(prev) = failed.replace(e) {
+                            eprintln!("error: task {}: {prev}", key.short());
+                        }
+                    }
+                }
+            }
+            match failed {
+                Some(e) => Err(e.into()),
+                None => Ok(Outcome::Done),
+            }
+        }
+        Command::Export(ExportCommand::Openjd {
+            sequence,
+            out,
+            overrides: o,
+        }) => {
+            let (seq, plan) = planned(&sequence, &o)?;
+            let e = commands::export::openjd(&seq, &plan, &out)?;
             eprintln!(
-                "ran {} ({}) in {:.2} s, {:.2} CPU s",
-                r.id,
-                r.key.short(),
-                r.wall_seconds,
-                r.cpu_seconds
+                "wrote {}: {} tasks in {} steps ({} cached, left out); run it with `openjd run {}`",
+                e.path.display(),
+                e.tasks,
+                e.steps,
+                e.cached,
+                e.path.display()
             );
+            for p in &e.need_values {
+                eprintln!(
+                    "note: {p} is not inside the template's folder, so it has no default: pass -p {p}=PATH"
+                );
+            }
             Ok(Outcome::Done)
         }
         Command::Cache(CacheCommand::Du { cache }) => {
@@ -579,6 +635,7 @@ fn overrides(o: &OverrideArgs) -> crate::sequence::Overrides {
         output: o.output.clone(),
         cache: o.cache.clone(),
         workers: o.workers,
+        backend: o.backend,
     }
 }
 
@@ -605,10 +662,15 @@ fn sequence_path(given: &Option<PathBuf>, o: &OverrideArgs) -> Result<PathBuf> {
     }
 }
 
-fn run_command(args: RunArgs) -> Result<Outcome> {
-    let path = sequence_path(&args.sequence, &args.overrides)?;
-    let mut ov = overrides(&args.overrides);
-    if args.sequence.is_none() && ov.output.is_none() {
+/// The sequence a run or an export names (default: the demo, into ./facade-out/),
+/// loaded and planned, its warnings printed.
+fn planned(
+    sequence: &Option<PathBuf>,
+    o: &OverrideArgs,
+) -> Result<(crate::sequence::Sequence, crate::plan::Plan)> {
+    let path = sequence_path(sequence, o)?;
+    let mut ov = overrides(o);
+    if sequence.is_none() && ov.output.is_none() {
         ov.output = Some(PathBuf::from("facade-out"));
     }
     let commands::run::Planned {
@@ -619,6 +681,11 @@ fn run_command(args: RunArgs) -> Result<Outcome> {
     for w in &warnings {
         eprintln!("warning: {w}");
     }
+    Ok((seq, plan))
+}
+
+fn run_command(args: RunArgs) -> Result<Outcome> {
+    let (seq, plan) = planned(&args.sequence, &args.overrides)?;
     runner::stop_on_ctrl_c();
     let r = commands::run::run_sequence(&seq, &plan, &mut crate::progress::Progress::new())?;
     let count = |s| r.summary.records.iter().filter(|x| x.status == s).count();

@@ -131,7 +131,7 @@ impl Reporter for Progress {
             return;
         }
         match e {
-            Event::RunStarted { tasks, workers } => {
+            Event::RunStarted { tasks, workers, .. } => {
                 self.bars = Some(Bars::new(*tasks, *workers));
                 return;
             }

@@ -497,3 +497,63 @@ mod tests {
         assert_eq!(at.check().unwrap_err().setting, Setting::CapturePoint);
     }
 }
+
+/// Where a run's tasks run (`run.backend`, `--backend`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// Worker threads in the driver's process.
+    #[default]
+    Local,
+    /// Each task a `facade task run` child process.
+    Process,
+    /// Each task (or a few small ones) a Slurm job.
+    Slurm,
+}
+
+impl std::fmt::Display for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Backend::Local => "local",
+            Backend::Process => "process",
+            Backend::Slurm => "slurm",
+        })
+    }
+}
+
+/// `run.slurm` in the config or a sequence's `run:` block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlurmConfig {
+    /// `--partition` (default: the cluster's default partition).
+    pub partition: Option<String>,
+    /// `--account`.
+    pub account: Option<String>,
+    /// `--time` per job, in Slurm's syntax (`30`, `1:00:00`, `1-0`).
+    pub time_limit: Option<String>,
+    /// `--cpus-per-task`; also the threads each task renders with.
+    pub cpus_per_task: u32,
+    /// More sbatch options, each one argument (`--qos=high`, `--exclude=node7`).
+    pub extra_args: Vec<String>,
+    /// Jobs in the queue at once (pending or running), at most.
+    pub max_jobs: usize,
+    /// Tasks of one kind that go in one job (Slurm's per-job overhead is ~1 s).
+    pub tasks_per_job: usize,
+    /// Seconds between two `squeue` calls.
+    pub poll_seconds: f64,
+}
+
+impl Default for SlurmConfig {
+    fn default() -> Self {
+        SlurmConfig {
+            partition: None,
+            account: None,
+            time_limit: None,
+            cpus_per_task: 1,
+            extra_args: Vec::new(),
+            max_jobs: 200,
+            tasks_per_job: 1,
+            poll_seconds: 0.5,
+        }
+    }
+}

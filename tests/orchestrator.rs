@@ -9,7 +9,7 @@ use std::os::unix::process::ExitStatusExt;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-const SHOT_A: &str = "  - name: sh010
+pub const SHOT_A: &str = "  - name: sh010
     frames: [1, 10]
     camera:
       keys:

@@ -14,10 +14,15 @@
 //! entries/<key>/out/...          its outputs
 //! content/<content key>          early cutoff: the key of an entry with these exact inputs
 //! specs/<key>.json               what `facade task run KEY` needs to run the task alone
+//! scenes/<content hash>.scene    the scenes tasks render, by content ([`scenes`])
+//! status/<key>.json              what the last `facade task run` of the key did, where
+//! slurm/<run id>/                the job scripts and logs of a run on Slurm
 //! tmp/                           entries being built
 //! trash/                         quarantined and replaced entries (emptied by `cache gc`)
 //! lock                           held by the run using the cache
 //! ```
+
+mod scenes;
 
 use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::hash::{ContentHash, FileHash, TaskKey, file_hash};
@@ -55,6 +60,16 @@ pub enum CacheError {
         #[source]
         source: serde_json::Error,
     },
+    /// A task renders a scene the cache does not hold.
+    #[error(
+        "the cache {} has no scene {}: run the sequence (or export it) from a machine that has its files first",
+        root.display(),
+        hash.short()
+    )]
+    NoScene { hash: ContentHash, root: PathBuf },
+    /// A stored scene is damaged (the next run of its sequence stores it again).
+    #[error("the stored scene {} is corrupt: {reason}; run its sequence again", path.display())]
+    CorruptScene { path: PathBuf, reason: String },
     /// There is no entry for a key whose outputs were asked for.
     #[error("the cache {} has no entry {}", root.display(), key.short())]
     NoEntry { key: TaskKey, root: PathBuf },
@@ -74,6 +89,8 @@ impl CacheError {
                 Culprit::Input
             }
             CacheError::BadSpec { .. }
+            | CacheError::NoScene { .. }
+            | CacheError::CorruptScene { .. }
             | CacheError::NoEntry { .. }
             | CacheError::Corrupt { .. }
             | CacheError::Io(_) => Culprit::Machine,
@@ -110,6 +127,31 @@ impl EntryManifest {
     }
 }
 
+/// A task run alone (`facade task run`), as it records itself in `status/<key>.json`:
+/// liveness and errors for the executor that started it. The entry, not this, says
+/// whether the task's result exists.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct TaskStatus {
+    pub state: TaskState,
+    /// The machine: a Slurm node's name where the task ran in a Slurm job.
+    pub host: String,
+    /// The Slurm job, if it ran in one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub job: Option<String>,
+    pub pid: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum TaskState {
+    Running,
+    Done,
+    Failed,
+}
+
+#[derive(Debug, Clone)]
 pub struct Cache {
     root: PathBuf,
 }
@@ -142,7 +184,9 @@ impl Cache {
             root: root.to_path_buf(),
             source,
         };
-        for sub in ["entries", "content", "specs", "tmp", "trash"] {
+        for sub in [
+            "entries", "content", "specs", "scenes", "status", "tmp", "trash",
+        ] {
             fs::create_dir_all(root.join(sub)).map_err(unusable)?;
         }
         // Writable? (A read-only cache is a bad input, not a crash halfway through a run.)
@@ -178,6 +222,37 @@ impl Cache {
             return Err(IoError::new(IoOp::Lock, &path, e).into());
         }
         Ok(CacheLock { _file: file })
+    }
+
+    /// The cache's folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The same cache named by an absolute path (for processes started elsewhere).
+    pub(crate) fn absolute(&self) -> Cache {
+        Cache {
+            root: std::path::absolute(&self.root).unwrap_or_else(|_| self.root.clone()),
+        }
+    }
+
+    /// A folder of the cache for a farm executor's own files (job scripts and logs).
+    pub(crate) fn farm_dir(&self, engine: &str, run: &str) -> PathBuf {
+        self.root.join(engine).join(run)
+    }
+
+    /// Records what a task run alone is doing (the farm executors read it).
+    pub(crate) fn write_status(&self, key: &TaskKey, status: &TaskStatus) -> Result<()> {
+        let p = self.root.join("status").join(format!("{}.json", key.hex()));
+        let json = serde_json::to_vec_pretty(status).expect("a status serialises");
+        crate::atomic::write_bytes_atomically(&p, &json).io(IoOp::Write, &p)?;
+        Ok(())
+    }
+
+    /// What the last `facade task run` of `key` recorded, if it recorded anything.
+    pub(crate) fn read_status(&self, key: &TaskKey) -> Option<TaskStatus> {
+        let p = self.root.join("status").join(format!("{}.json", key.hex()));
+        serde_json::from_slice(&fs::read(p).ok()?).ok()
     }
 
     /// Where an entry lives (for inspection; reading and writing go through the methods).
@@ -538,7 +613,9 @@ impl Cache {
     /// Bytes held per area of the cache.
     pub(crate) fn disk_usage(&self) -> BTreeMap<String, u64> {
         let mut out = BTreeMap::new();
-        for sub in ["entries", "content", "specs", "tmp", "trash"] {
+        for sub in [
+            "entries", "content", "specs", "scenes", "status", "tmp", "trash",
+        ] {
             out.insert(sub.to_string(), dir_size(&self.root.join(sub)));
         }
         out
@@ -553,10 +630,20 @@ impl Cache {
             .collect()
     }
 
-    /// Removes every entry (and spec) not in `keep`, leftovers of interrupted runs, and
-    /// the trash. Returns (entries removed, bytes freed).
-    pub(crate) fn gc(&self, keep: &HashSet<TaskKey>) -> Result<(usize, u64)> {
+    /// Removes every entry (and spec) not in `keep`, every stored scene not in
+    /// `keep_scenes`, leftovers of interrupted runs, and the trash. Returns (entries
+    /// removed, bytes freed).
+    pub(crate) fn gc(
+        &self,
+        keep: &HashSet<TaskKey>,
+        keep_scenes: &HashSet<ContentHash>,
+    ) -> Result<(usize, u64)> {
         let before: u64 = self.disk_usage().values().sum();
+        for h in self.scene_hashes() {
+            if !keep_scenes.contains(&h) {
+                self.remove_scene(&h);
+            }
+        }
         let mut removed = 0;
         for k in self.entry_keys() {
             if !keep.contains(&k) {
@@ -658,7 +745,7 @@ fn output_files(out: &Path) -> std::result::Result<Vec<(String, PathBuf)>, IoErr
 }
 
 /// This machine's host name, as file names may hold it (`.` and `/` replaced).
-fn host_name() -> String {
+pub(crate) fn host_name() -> String {
     let mut buf = [0u8; 256];
     // SAFETY: gethostname writes at most buf.len() bytes into a buffer we own.
     let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };

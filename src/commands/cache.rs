@@ -2,7 +2,7 @@
 
 use super::Result;
 use crate::cache::Cache;
-use crate::hash::TaskKey;
+use crate::hash::{ContentHash, TaskKey};
 use crate::plan;
 use crate::sequence::{self, Overrides, Sequence};
 use std::collections::{BTreeMap, HashSet};
@@ -52,5 +52,9 @@ pub(crate) fn gc(sequences: &[PathBuf], cache: Option<&Path>) -> Result<(usize, 
     };
     let c = Cache::open(&first.cache)?;
     let _lock = c.lock()?;
-    Ok(c.gc(&needed_keys(&seqs))?)
+    let scenes: HashSet<ContentHash> = seqs
+        .iter()
+        .flat_map(|s| std::iter::once(s.set_hash).chain(s.shots.iter().map(|x| x.foreground_hash)))
+        .collect();
+    Ok(c.gc(&needed_keys(&seqs), &scenes)?)
 }

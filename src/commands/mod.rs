@@ -2,11 +2,13 @@
 //! library (sequence loader, planner, cache, scheduler, report) that returns what `cli`
 //! prints: [`demo`] (the embedded demo sequence), [`run`] (`facade run`, `run.json`),
 //! [`plan_view`] (`facade plan`: status, why, text/JSON/dot), [`task`] (`facade task
-//! run`), [`report`] (`facade report`: rebuild, compare), [`cache`] (`facade cache`),
+//! run`), [`export`] (`facade export openjd`), [`report`] (`facade report`: rebuild,
+//! compare), [`cache`] (`facade cache`),
 //! [`render`] (`facade render`).
 
 pub(crate) mod cache;
 pub mod demo;
+pub(crate) mod export;
 pub(crate) mod plan_view;
 pub(crate) mod render;
 pub(crate) mod report;
@@ -14,7 +16,7 @@ pub mod run;
 pub(crate) mod task;
 
 use crate::cache::CacheError;
-use crate::error::{Culprit, FileLoc, InputError, IoError};
+use crate::error::{Culprit, InputError, IoError};
 use crate::exec::runner::UpstreamError;
 use crate::exec::tasks::TaskError;
 use crate::hash::TaskKey;
@@ -49,9 +51,9 @@ pub enum Error {
         #[source]
         source: UpstreamError,
     },
-    /// The set a stored task read is not the set its sequence names now.
-    #[error("{set}: the set changed since task {task} was planned; plan the sequence again")]
-    SetChanged { set: FileLoc, task: String },
+    /// A farm engine would not take the run's jobs.
+    #[error(transparent)]
+    Slurm(#[from] crate::exec::slurm::SlurmError),
 }
 
 impl Error {
@@ -61,7 +63,8 @@ impl Error {
             Error::Cache(e) => e.culprit(),
             Error::Task(e) => e.culprit(),
             Error::Io(_) => Culprit::Machine,
-            Error::Input(_) | Error::Output { .. } | Error::SetChanged { .. } => Culprit::Input,
+            Error::Input(_) | Error::Output { .. } => Culprit::Input,
+            Error::Slurm(_) => Culprit::Machine,
             // Run it first: the user's to do. A corrupt or unreadable entry is not.
             Error::Upstream {
                 source: UpstreamError::Missing(_),

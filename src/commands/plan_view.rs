@@ -59,7 +59,9 @@ fn why(now: &KeyInput, before: Option<&KeyInput>) -> String {
     if now.version != b.version {
         out.push(format!("code version {} -> {}", b.version, now.version));
     }
-    if let (serde_json::Value::Object(x), serde_json::Value::Object(y)) = (&now.params, &b.params) {
+    if let (serde_json::Value::Object(x), serde_json::Value::Object(y)) =
+        (&now.params.to_value(), &b.params.to_value())
+    {
         for (k, v) in x {
             if y.get(k) != Some(v) {
                 out.push(format!(

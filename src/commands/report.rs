@@ -1,12 +1,13 @@
 //! `facade report OUTPUT` (the report rebuilt from the cache, without rendering) and
 //! `facade report --compare RUN_A RUN_B` (cost and error deltas).
 
+use super::Result;
 use super::run::{RunRecord, read_json};
-use super::task::{Stored, stored};
-use super::{Error, Result};
+use super::task::run_stored;
 use crate::cache::Cache;
 use crate::error::{FileLoc, InputError};
-use crate::exec::runner::{self, Commit};
+use crate::exec::runner::Commit;
+use crate::exec::tasks::Scenes;
 use crate::report::summary::Report;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -24,18 +25,8 @@ pub(crate) fn rebuild_report(output: &Path) -> Result<PathBuf> {
     })?;
     let cache = Cache::open(&run.cache)?;
     let _lock = cache.lock()?;
-    let Stored { spec, seq } = stored(&cache, &key)?;
-    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)
-        .map_err(|source| Error::Upstream { key, source })?;
-    runner::run_one(
-        &seq,
-        &cache,
-        &spec,
-        upstream,
-        transitive,
-        0,
-        Commit::Replace,
-    )?;
+    // From the cache alone: the sequence and its set need not exist any more.
+    run_stored(&cache, &Scenes::default(), key, 0, Commit::Replace)?;
     let dir = output.join("report");
     cache.copy_outputs_to(&key, &dir)?;
     Ok(dir)

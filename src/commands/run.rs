@@ -4,10 +4,16 @@
 use super::{Error, Result};
 use crate::cache::Cache;
 use crate::error::{FileLoc, InputError, IoContext, IoOp};
-use crate::exec::runner::{self, Reporter, RunOptions, RunSummary, Status, TaskRecord};
+use crate::exec::dispatch::{self, DispatchOptions};
+use crate::exec::executor::{Executor, Local};
+use crate::exec::process::Process;
+use crate::exec::runner::{Origin, Reporter, RunSummary, Status, TaskRecord};
+use crate::exec::slurm::Slurm;
+use crate::exec::tasks::Scenes;
 use crate::hash::TaskKey;
 use crate::plan::{FacadeUse, Plan, TaskKind};
 use crate::sequence::Sequence;
+use crate::settings::Backend;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -142,6 +148,86 @@ pub(crate) fn load_and_plan(
     })
 }
 
+/// Stores the scenes the plan's tasks render in the cache (so a task can run from the
+/// cache alone: another process, a farm node) and returns them, by hash, for this
+/// process's tasks.
+pub(crate) fn store_scenes(seq: &Sequence, cache: &Cache) -> Result<Scenes> {
+    let mut scenes = vec![(seq.set_hash, seq.set.clone())];
+    scenes.extend(
+        seq.shots
+            .iter()
+            .map(|s| (s.foreground_hash, s.foreground.clone())),
+    );
+    scenes.sort_by_key(|(h, _)| *h);
+    scenes.dedup_by_key(|(h, _)| *h);
+    for (_, scene) in &scenes {
+        cache.put_scene(scene)?;
+    }
+    Ok(Scenes::seeded(scenes))
+}
+
+/// The facade binary farm executors run (this one).
+fn facade_exe() -> Result<PathBuf> {
+    std::env::current_exe().map_err(|e| {
+        Error::Io(crate::error::IoError::new(
+            IoOp::Read,
+            Path::new("/proc/self/exe"),
+            e,
+        ))
+    })
+}
+
+/// A run's id: short, unique enough among a cache's runs, safe in job names.
+fn run_id() -> String {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    format!("{:x}{:04x}", t, std::process::id() & 0xffff)
+}
+
+/// Runs `plan` into `cache` on the sequence's backend.
+fn dispatch(
+    seq: &Sequence,
+    plan: &Plan,
+    cache: &Cache,
+    reporter: &mut dyn Reporter,
+) -> Result<RunSummary> {
+    let scenes = std::sync::Arc::new(store_scenes(seq, cache)?);
+    let workers = if seq.run.workers == 0 {
+        cores()
+    } else {
+        seq.run.workers
+    };
+    // Threads inside each task (render pools): workers x threads stays near the cores.
+    let threads = (cores() / workers).max(1);
+    let mut exec: Box<dyn Executor> = match seq.run.backend {
+        Backend::Local => Box::new(Local::start(cache, &scenes, workers, threads)),
+        Backend::Process => Box::new(Process::new(facade_exe()?, cache, workers, threads)),
+        Backend::Slurm => Box::new(Slurm::new(
+            seq.run.slurm.clone(),
+            facade_exe()?,
+            cache,
+            run_id(),
+        )?),
+    };
+    let opts = DispatchOptions {
+        retries: seq.run.retries,
+        task_timeout: seq
+            .run
+            .task_timeout_s
+            .map(std::time::Duration::from_secs_f64),
+        stop: None,
+    };
+    Ok(dispatch::run_plan(
+        &Origin::of(seq),
+        plan,
+        cache,
+        exec.as_mut(),
+        &opts,
+        reporter,
+    ))
+}
+
 pub struct RunResult {
     pub summary: RunSummary,
     pub report_dir: PathBuf,
@@ -164,17 +250,7 @@ pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) ->
     let _lock = cache.lock()?;
     // What a killed run on this host left half-built is of no use to anyone.
     cache.sweep_stale_tmp();
-    let workers = if seq.run.workers == 0 {
-        cores()
-    } else {
-        seq.run.workers
-    };
-    let opts = RunOptions {
-        workers,
-        retries: seq.run.retries,
-        threads_per_task: (cores() / workers).max(1),
-    };
-    let summary = runner::run_plan(seq, plan, &cache, &opts, reporter);
+    let summary = dispatch(seq, plan, &cache, reporter)?;
     RunRecord::new(seq, plan, &summary).write(&seq.output)?;
 
     // The frames stage's frames, under OUTPUT/shots/<shot>/.

@@ -1,56 +1,27 @@
-//! `facade task run KEY --cache DIR`: one task alone, from its spec and the upstream
-//! entries in the cache (how a farm node runs it), through the scheduler's own code.
+//! `facade task run KEY... --cache DIR`: tasks alone, each from its spec, the upstream
+//! entries and the stored scenes in the cache (how a farm node runs them), through the
+//! scheduler's own code. Nothing else is read: not the sequence, not the set's files.
 
 use super::{Error, Result};
-use crate::cache::Cache;
-use crate::error::FileLoc;
+use crate::cache::{Cache, TaskState, TaskStatus};
 use crate::exec::runner::{self, Commit, Status, TaskRecord, TaskSpec};
+use crate::exec::tasks::Scenes;
 use crate::hash::TaskKey;
-use crate::sequence::{self, Overrides, Sequence};
 use std::path::Path;
 
-/// A task as the cache describes it, with the sequence it was planned from, loaded as it
-/// was then (same quality) and checked to read the same set.
-pub(crate) struct Stored {
-    pub spec: TaskSpec,
-    pub seq: Sequence,
-}
-
-pub(crate) fn stored(cache: &Cache, key: &TaskKey) -> Result<Stored> {
-    let spec: TaskSpec = cache.read_spec(key)?;
-    let seq = sequence::load_file(
-        &spec.sequence,
-        &Overrides {
-            quality: Some(spec.quality.clone()),
-            ..Default::default()
-        },
-    )?;
-    if let Some(h) = spec.key_input.inputs.get(&crate::plan::InputRole::Set)
-        && *h != seq.set_hash
-    {
-        return Err(Error::SetChanged {
-            set: FileLoc::file_only(&seq.set_path),
-            task: spec.id,
-        });
-    }
-    Ok(Stored { spec, seq })
-}
-
-/// `facade task run KEY --cache DIR`.
-pub(crate) fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result<TaskRecord> {
-    let cache = Cache::open(cache_dir)?;
-    let Stored { spec, seq } = stored(&cache, &key)?;
-    let (upstream, transitive) = runner::inputs_from_cache(&cache, &spec)
+/// Runs one task of the cache into it, with `scenes` (shared between the keys of one
+/// command); `commit` says how its entry goes in.
+pub(crate) fn run_stored(
+    cache: &Cache,
+    scenes: &Scenes,
+    key: TaskKey,
+    threads: usize,
+    commit: Commit,
+) -> Result<TaskRecord> {
+    let spec: TaskSpec = cache.read_spec(&key)?;
+    let (upstream, transitive) = runner::inputs_from_cache(cache, &spec)
         .map_err(|source| Error::Upstream { key, source })?;
-    let m = runner::run_one(
-        &seq,
-        &cache,
-        &spec,
-        upstream,
-        transitive,
-        threads,
-        Commit::New,
-    )?;
+    let m = runner::run_one(scenes, cache, &spec, upstream, transitive, threads, commit)?;
     Ok(TaskRecord {
         key,
         id: spec.id,
@@ -62,5 +33,44 @@ pub(crate) fn task_run(key: TaskKey, cache_dir: &Path, threads: usize) -> Result
         cpu_seconds: m.cpu_seconds,
         error: None,
         log: Some(cache.manifest_path(&key)),
+        host: Some(host()),
     })
+}
+
+/// Where this runs: the Slurm node's name inside a Slurm job, else the host's.
+fn host() -> String {
+    std::env::var("SLURMD_NODENAME")
+        .ok()
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(crate::cache::host_name)
+}
+
+/// `facade task run KEY... --cache DIR`: runs each key in turn (a failed one does not
+/// stop the others) and records each one's status in the cache for the executor that
+/// started it. Returns each key's record or error, in order.
+pub(crate) fn task_run(
+    keys: &[TaskKey],
+    cache_dir: &Path,
+    threads: usize,
+) -> Result<Vec<(TaskKey, Result<TaskRecord>)>> {
+    let cache = Cache::open(cache_dir)?;
+    let scenes = Scenes::default();
+    let status = |state, error: Option<String>| TaskStatus {
+        state,
+        host: host(),
+        job: std::env::var("SLURM_JOB_ID").ok(),
+        pid: std::process::id(),
+        error,
+    };
+    let mut out = Vec::new();
+    for &key in keys {
+        let _ = cache.write_status(&key, &status(TaskState::Running, None));
+        let r = run_stored(&cache, &scenes, key, threads, Commit::New);
+        let _ = match &r {
+            Ok(_) => cache.write_status(&key, &status(TaskState::Done, None)),
+            Err(e) => cache.write_status(&key, &status(TaskState::Failed, Some(e.to_string()))),
+        };
+        out.push((key, r));
+    }
+    Ok(out)
 }

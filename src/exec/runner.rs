@@ -1,35 +1,78 @@
-//! The local scheduler. One owner of run state (this dispatcher) hands ready tasks to N
-//! worker threads and gets results back over channels; workers only do work. Every task
-//! is looked up in the cache by key first, then by content (early cutoff), and only then
-//! run; a failing task is retried, then its dependents are skipped while everything else
-//! still runs. The dispatcher prints nothing: it tells the [`Reporter`] its caller hands
-//! in what happens ([`Event`]), from `RunStarted` to `RunFinished`.
+//! What a run is made of, whichever executor runs it: the spec a task runs from alone
+//! ([`TaskSpec`]), what happens in a run ([`Event`], [`TaskRecord`]), and [`run_one`],
+//! the one code path that runs a task into the cache (worker threads, `facade task run`
+//! on a farm node, `facade report`). The dispatcher is [`super::dispatch`].
 
-use super::tasks::{self, TaskError, TaskInput, Upstream};
+use super::tasks::{self, Scenes, TaskError, TaskInput, Upstream};
 use crate::cache::{Cache, EntryManifest, Verification};
 use crate::hash::{ContentHash, TaskKey, hash_json};
-use crate::plan::{KeyInput, Plan, TaskKind};
-use crate::sequence::Sequence;
-use crossbeam::channel;
+use crate::plan::{KeyInput, Plan, TaskKind, TaskParams};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// Where a plan came from: a sequence file and the quality it was planned with.
+#[derive(Debug, Clone)]
+pub(crate) struct Origin {
+    pub sequence: PathBuf,
+    pub quality: String,
+}
+
+impl Origin {
+    pub(crate) fn of(seq: &crate::sequence::Sequence) -> Origin {
+        Origin {
+            sequence: std::fs::canonicalize(&seq.path).unwrap_or_else(|_| seq.path.clone()),
+            quality: seq.quality.clone(),
+        }
+    }
+}
+
 /// Everything `facade task run KEY` needs to run a task alone (written to the cache as
-/// the plan is run; a farm node needs only this and the cache).
+/// the plan is run): with the upstream entries and the stored scenes its key input
+/// names, a farm node needs only the cache.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub(crate) struct TaskSpec {
     pub key: TaskKey,
     pub id: String,
     pub key_input: KeyInput,
-    /// The sequence file (absolute) and the quality it was planned with.
+    /// The sequence file (absolute) and the quality it was planned with: for people and
+    /// `facade plan`'s explanations; running the task reads neither.
     pub sequence: PathBuf,
     pub quality: String,
-    /// Upstream tasks: kind, key, parameters.
-    pub upstream: Vec<(TaskKind, TaskKey, serde_json::Value)>,
+    /// Upstream tasks: key and parameters.
+    pub upstream: Vec<UpstreamSpec>,
     /// Every task upstream, directly or not.
     pub transitive: Vec<TaskKey>,
+}
+
+/// An upstream task in a [`TaskSpec`]: its key and its (typed) parameters.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "RawUpstreamSpec")]
+pub(crate) struct UpstreamSpec {
+    pub kind: TaskKind,
+    pub key: TaskKey,
+    pub params: TaskParams,
+}
+
+#[derive(Deserialize)]
+struct RawUpstreamSpec {
+    kind: TaskKind,
+    key: TaskKey,
+    params: serde_json::Value,
+}
+
+impl TryFrom<RawUpstreamSpec> for UpstreamSpec {
+    type Error = String;
+    fn try_from(r: RawUpstreamSpec) -> Result<Self, String> {
+        let params = TaskParams::read(r.kind, r.params)
+            .map_err(|e| format!("the parameters of upstream {}: {e}", r.key.short()))?;
+        Ok(UpstreamSpec {
+            kind: r.kind,
+            key: r.key,
+            params,
+        })
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -55,6 +98,9 @@ pub struct TaskRecord {
     pub error: Option<String>,
     /// Where the task's log is (its entry's manifest), if it has one.
     pub log: Option<PathBuf>,
+    /// The machine (a Slurm node) it ran on, where the executor knows.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<String>,
 }
 
 /// What happens in a run, in order: `RunStarted`, then per task `Cached`, `Skipped`, or
@@ -64,7 +110,10 @@ pub struct TaskRecord {
 pub enum Event {
     RunStarted {
         tasks: usize,
+        /// Progress lines worth showing (one per worker, at most a few).
         workers: usize,
+        /// The executor: `local`, `process`, `slurm`.
+        backend: &'static str,
     },
     Started {
         task: usize,
@@ -139,13 +188,6 @@ pub enum UpstreamError {
     Unreadable(TaskKey, #[source] crate::error::IoError),
 }
 
-pub(crate) struct RunOptions {
-    pub workers: usize,
-    pub retries: u32,
-    /// Threads inside each task (render pools): workers x threads stays near the cores.
-    pub threads_per_task: usize,
-}
-
 pub struct RunSummary {
     pub records: Vec<TaskRecord>,
     pub wall_seconds: f64,
@@ -190,7 +232,7 @@ pub(crate) fn content_key(input: &KeyInput, upstream: &[&EntryManifest]) -> Cont
 
 /// Runs one task into the cache: the code path of both the scheduler and `task run`.
 pub(crate) fn run_one(
-    seq: &Sequence,
+    scenes: &Scenes,
     cache: &Cache,
     spec: &TaskSpec,
     upstream: Vec<Upstream>,
@@ -205,6 +247,23 @@ pub(crate) fn run_one(
     {
         return Err(TaskError::Injected(pattern));
     }
+    // A slow task (PATTERN=SECONDS), for the farm tests that kill a node under it.
+    if let Ok(v) = std::env::var("FACADE_INJECT_SLEEP")
+        && let Some((pattern, secs)) = v.rsplit_once('=')
+        && !pattern.is_empty()
+        && spec.id.contains(pattern)
+        && let Ok(secs) = secs.parse::<f64>()
+    {
+        std::thread::sleep(std::time::Duration::from_secs_f64(secs.clamp(0.0, 3600.0)));
+    }
+    // A crash (abort: no unwinding, no cleanup), for the executors' fault tests.
+    if let Ok(pattern) = std::env::var("FACADE_INJECT_ABORT")
+        && !pattern.is_empty()
+        && spec.id.contains(&pattern)
+    {
+        eprintln!("FACADE_INJECT_ABORT: aborting in {}", spec.id);
+        std::process::abort();
+    }
     let refs: Vec<&EntryManifest> = upstream.iter().map(|u| &u.manifest).collect();
     let ck = content_key(&spec.key_input, &refs);
     let tmp = cache.begin(&spec.key)?;
@@ -212,7 +271,7 @@ pub(crate) fn run_one(
     let wall = Instant::now();
     let cpu = crate::cpu_time::thread_cpu_seconds();
     let input = TaskInput {
-        seq,
+        scenes,
         kind: spec.key_input.kind,
         params: &spec.key_input.params,
         inputs: &spec.key_input.inputs,
@@ -265,11 +324,11 @@ pub(crate) fn inputs_from_cache(
         Verification::Unreadable(e) => Err(UpstreamError::Unreadable(*key, e)),
     };
     let mut upstream = Vec::new();
-    for (kind, k, params) in &spec.upstream {
+    for u in &spec.upstream {
         upstream.push(Upstream {
-            kind: *kind,
-            manifest: verified(k)?,
-            params: params.clone(),
+            kind: u.kind,
+            manifest: verified(&u.key)?,
+            params: u.params.clone(),
         });
     }
     let mut transitive = Vec::new();
@@ -282,7 +341,7 @@ pub(crate) fn inputs_from_cache(
     Ok((upstream, transitive))
 }
 
-fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
+pub(crate) fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
     let mut seen = vec![false; plan.tasks.len()];
     let mut stack: Vec<usize> = plan.tasks[i].upstream.clone();
     let mut out = Vec::new();
@@ -297,23 +356,21 @@ fn transitive(plan: &Plan, i: usize) -> Vec<usize> {
     out
 }
 
-pub(crate) fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
+pub(crate) fn spec_of(origin: &Origin, plan: &Plan, i: usize) -> TaskSpec {
     let t = &plan.tasks[i];
     TaskSpec {
         key: t.key,
         id: t.id.clone(),
         key_input: t.key_input.clone(),
-        sequence: std::fs::canonicalize(&seq.path).unwrap_or_else(|_| seq.path.clone()),
-        quality: seq.quality.clone(),
+        sequence: origin.sequence.clone(),
+        quality: origin.quality.clone(),
         upstream: t
             .upstream
             .iter()
-            .map(|&u| {
-                (
-                    plan.tasks[u].key_input.kind,
-                    plan.tasks[u].key,
-                    plan.tasks[u].key_input.params.clone(),
-                )
+            .map(|&u| UpstreamSpec {
+                kind: plan.tasks[u].key_input.kind,
+                key: plan.tasks[u].key,
+                params: plan.tasks[u].key_input.params.clone(),
             })
             .collect(),
         transitive: transitive(plan, i)
@@ -321,414 +378,4 @@ pub(crate) fn spec_of(seq: &Sequence, plan: &Plan, i: usize) -> TaskSpec {
             .map(|j| plan.tasks[j].key)
             .collect(),
     }
-}
-
-enum State {
-    Waiting,
-    Queued,
-    Done(Box<EntryManifest>),
-    Failed,
-    Skipped,
-}
-
-/// What a worker needs of task `i`'s finished upstream: its direct upstream entries and
-/// every transitive one (for costs).
-fn job_inputs(plan: &Plan, state: &[State], i: usize) -> (Vec<Upstream>, Vec<EntryManifest>) {
-    let done = |j: usize| match &state[j] {
-        State::Done(m) => Some((**m).clone()),
-        _ => None,
-    };
-    let upstream = plan.tasks[i]
-        .upstream
-        .iter()
-        .map(|&u| Upstream {
-            kind: plan.tasks[u].key_input.kind,
-            manifest: done(u).expect("upstream is done"),
-            params: plan.tasks[u].key_input.params.clone(),
-        })
-        .collect();
-    (
-        upstream,
-        transitive(plan, i).into_iter().filter_map(done).collect(),
-    )
-}
-
-struct Job {
-    task: usize,
-    attempt: u32,
-    spec: TaskSpec,
-    upstream: Vec<Upstream>,
-    transitive: Vec<EntryManifest>,
-}
-
-struct JobResult {
-    task: usize,
-    worker: usize,
-    attempt: u32,
-    wall: f64,
-    /// None: the worker has just started the task.
-    result: Option<Result<EntryManifest, TaskError>>,
-}
-
-pub(crate) fn run_plan(
-    seq: &Sequence,
-    plan: &Plan,
-    cache: &Cache,
-    opts: &RunOptions,
-    reporter: &mut dyn Reporter,
-) -> RunSummary {
-    let start = Instant::now();
-    let n = plan.tasks.len();
-    let workers = opts.workers.max(1);
-    reporter.event(plan, &Event::RunStarted { tasks: n, workers });
-    let mut state: Vec<State> = (0..n).map(|_| State::Waiting).collect();
-    let mut records: Vec<Option<TaskRecord>> = vec![None; n];
-    // The ready queue: a task enters it when its last upstream task is settled (done,
-    // failed or skipped), so each settling costs its dependents, not a scan of the plan.
-    let mut downstream: Vec<Vec<usize>> = vec![Vec::new(); n];
-    let mut unsettled: Vec<usize> = vec![0; n];
-    for (i, t) in plan.tasks.iter().enumerate() {
-        let mut ups = t.upstream.clone();
-        ups.sort_unstable();
-        ups.dedup();
-        unsettled[i] = ups.len();
-        for u in ups {
-            downstream[u].push(i);
-        }
-    }
-    let mut ready: std::collections::VecDeque<usize> =
-        (0..n).filter(|&i| unsettled[i] == 0).collect();
-    let record = |i: usize,
-                  status: Status,
-                  early: bool,
-                  attempts: u32,
-                  m: Option<&EntryManifest>,
-                  error: Option<String>| TaskRecord {
-        key: plan.tasks[i].key,
-        id: plan.tasks[i].id.clone(),
-        kind: plan.tasks[i].key_input.kind,
-        status,
-        early_cutoff: early,
-        attempts,
-        wall_seconds: m.map_or(0.0, |m| m.wall_seconds),
-        cpu_seconds: m.map_or(0.0, |m| m.cpu_seconds),
-        error,
-        log: m.map(|m| cache.manifest_path(&m.key)),
-    };
-
-    let (job_tx, job_rx) = channel::unbounded::<Job>();
-    let (res_tx, res_rx) = channel::unbounded::<JobResult>();
-    std::thread::scope(|scope| {
-        for w in 0..workers {
-            let (job_rx, res_tx) = (job_rx.clone(), res_tx.clone());
-            let threads = opts.threads_per_task;
-            scope.spawn(move || {
-                for job in job_rx {
-                    if interrupted() {
-                        // Queued before Ctrl-C: give it back unstarted.
-                        let _ = res_tx.send(JobResult {
-                            task: job.task,
-                            worker: w,
-                            attempt: 0,
-                            wall: 0.0,
-                            result: Some(Err(TaskError::Interrupted)),
-                        });
-                        continue;
-                    }
-                    let _ = res_tx.send(JobResult {
-                        task: job.task,
-                        worker: w,
-                        attempt: job.attempt,
-                        wall: 0.0,
-                        result: None,
-                    });
-                    let wall = Instant::now();
-                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        run_one(
-                            seq,
-                            cache,
-                            &job.spec,
-                            job.upstream,
-                            job.transitive,
-                            threads,
-                            Commit::New,
-                        )
-                    }))
-                    .unwrap_or_else(|p| {
-                        Err(TaskError::Panicked(
-                            p.downcast_ref::<String>()
-                                .cloned()
-                                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                                .unwrap_or_default(),
-                        ))
-                    });
-                    if res_tx
-                        .send(JobResult {
-                            task: job.task,
-                            worker: w,
-                            attempt: job.attempt,
-                            wall: wall.elapsed().as_secs_f64(),
-                            result: Some(result),
-                        })
-                        .is_err()
-                    {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(job_rx);
-        drop(res_tx);
-
-        // Marks task $i skipped, records why and tells the reporter.
-        // Task $i has reached a final state: its dependents may now be ready.
-        macro_rules! settled {
-            ($i:expr) => {{
-                for &d in &downstream[$i] {
-                    unsettled[d] -= 1;
-                    if unsettled[d] == 0 {
-                        ready.push_back(d);
-                    }
-                }
-            }};
-        }
-        macro_rules! skip {
-            ($i:expr, $why:expr) => {{
-                let why: String = $why;
-                state[$i] = State::Skipped;
-                settled!($i);
-                records[$i] = Some(record(
-                    $i,
-                    Status::Skipped,
-                    false,
-                    0,
-                    None,
-                    Some(why.clone()),
-                ));
-                reporter.event(
-                    plan,
-                    &Event::Skipped {
-                        task: $i,
-                        because: why,
-                    },
-                );
-            }};
-        }
-        // Task $i fails before it reaches a worker (its cache entry can't be used).
-        macro_rules! fail_unrun {
-            ($i:expr, $why:expr) => {{
-                let r = record($i, Status::Failed, false, 0, None, Some($why));
-                reporter.event(
-                    plan,
-                    &Event::Failed {
-                        task: $i,
-                        worker: None,
-                        record: r.clone(),
-                    },
-                );
-                records[$i] = Some(r);
-                state[$i] = State::Failed;
-                settled!($i);
-            }};
-        }
-        let mut in_flight = 0usize;
-        loop {
-            // Settle everything that can be settled without running: cache hits, early
-            // cutoffs, skips; queue the rest. Only ready tasks are looked at.
-            while let Some(i) = ready.pop_front() {
-                if interrupted() {
-                    skip!(i, "interrupted (Ctrl-C)".to_string());
-                    continue;
-                }
-                let ups = &plan.tasks[i].upstream;
-                if let Some(&bad) = ups
-                    .iter()
-                    .find(|&&u| matches!(state[u], State::Failed | State::Skipped))
-                {
-                    skip!(
-                        i,
-                        format!("upstream {} did not complete", plan.tasks[bad].id)
-                    );
-                    continue;
-                }
-                let key = plan.tasks[i].key;
-                // Reused as is, or (early cutoff) from an entry whose inputs had the
-                // same content under another key. A corrupt entry is moved aside
-                // first: the task is rebuilt in its place.
-                let cached = match cache.verify(&key) {
-                    Verification::Verified(m) => Some((m, false)),
-                    Verification::Unreadable(e) => {
-                        // Neither usable nor known to be corrupt: leave it alone.
-                        fail_unrun!(i, format!("cannot read its cache entry: {e}"));
-                        continue;
-                    }
-                    found => {
-                        if let Verification::Corrupt(why) = found {
-                            reporter.event(
-                                plan,
-                                &Event::Corrupt {
-                                    task: i,
-                                    why: why.clone(),
-                                },
-                            );
-                            if let Err(e) = cache.quarantine(&key, &why) {
-                                fail_unrun!(i, format!("cannot move its corrupt entry aside: {e}"));
-                                continue;
-                            }
-                        }
-                        let up_manifests: Vec<&EntryManifest> = ups
-                            .iter()
-                            .map(|&u| match &state[u] {
-                                State::Done(m) => m.as_ref(),
-                                _ => unreachable!(),
-                            })
-                            .collect();
-                        let ck = content_key(&plan.tasks[i].key_input, &up_manifests);
-                        cache
-                            .by_content(&ck)
-                            .and_then(|prev| cache.alias(&prev, &key, &plan.tasks[i].id).ok())
-                            .map(|m| (m, true))
-                    }
-                };
-                if let Some((m, early_cutoff)) = cached {
-                    // A task run alone (`task run`, a farm node) needs its spec: one that is
-                    // missing or garbled is written again.
-                    if cache.read_spec::<TaskSpec>(&key).is_err() {
-                        let _ = cache.write_spec(&key, &spec_of(seq, plan, i));
-                    }
-                    let r = record(i, Status::Cached, early_cutoff, 0, Some(&m), None);
-                    reporter.event(
-                        plan,
-                        &Event::Cached {
-                            task: i,
-                            record: r.clone(),
-                        },
-                    );
-                    records[i] = Some(r);
-                    state[i] = State::Done(Box::new(m));
-                    settled!(i);
-                    continue;
-                }
-                let spec = spec_of(seq, plan, i);
-                let _ = cache.write_spec(&key, &spec);
-                let (upstream, trans) = job_inputs(plan, &state, i);
-                state[i] = State::Queued;
-                in_flight += 1;
-                let _ = job_tx.send(Job {
-                    task: i,
-                    attempt: 1,
-                    spec,
-                    upstream,
-                    transitive: trans,
-                });
-            }
-            if in_flight == 0 {
-                break;
-            }
-            let Ok(res) = res_rx.recv() else { break };
-            let i = res.task;
-            let Some(result) = res.result else {
-                reporter.event(
-                    plan,
-                    &Event::Started {
-                        task: i,
-                        worker: res.worker,
-                        attempt: res.attempt,
-                    },
-                );
-                continue;
-            };
-            in_flight -= 1;
-            if res.attempt == 0 {
-                skip!(i, "interrupted (Ctrl-C)".to_string());
-                continue;
-            }
-            match result {
-                Ok(m) => {
-                    let mut r = record(i, Status::Run, false, res.attempt, Some(&m), None);
-                    r.wall_seconds = res.wall;
-                    reporter.event(
-                        plan,
-                        &Event::Finished {
-                            task: i,
-                            worker: res.worker,
-                            record: r.clone(),
-                        },
-                    );
-                    records[i] = Some(r);
-                    state[i] = State::Done(Box::new(m));
-                    settled!(i);
-                }
-                Err(e) if res.attempt <= opts.retries => {
-                    reporter.event(
-                        plan,
-                        &Event::Retrying {
-                            task: i,
-                            worker: res.worker,
-                            error: e.to_string(),
-                        },
-                    );
-                    let (upstream, trans) = job_inputs(plan, &state, i);
-                    in_flight += 1;
-                    let _ = job_tx.send(Job {
-                        task: i,
-                        attempt: res.attempt + 1,
-                        spec: spec_of(seq, plan, i),
-                        upstream,
-                        transitive: trans,
-                    });
-                }
-                Err(e) => {
-                    let r = record(
-                        i,
-                        Status::Failed,
-                        false,
-                        res.attempt,
-                        None,
-                        Some(e.to_string()),
-                    );
-                    reporter.event(
-                        plan,
-                        &Event::Failed {
-                            task: i,
-                            worker: Some(res.worker),
-                            record: r.clone(),
-                        },
-                    );
-                    records[i] = Some(r);
-                    state[i] = State::Failed;
-                    settled!(i);
-                }
-            }
-        }
-        drop(job_tx);
-    });
-    let summary = RunSummary {
-        records: records
-            .into_iter()
-            .enumerate()
-            .map(|(i, r)| {
-                r.unwrap_or_else(|| {
-                    record(
-                        i,
-                        Status::Skipped,
-                        false,
-                        0,
-                        None,
-                        Some("not reached".into()),
-                    )
-                })
-            })
-            .collect(),
-        wall_seconds: start.elapsed().as_secs_f64(),
-        interrupted: interrupted(),
-    };
-    reporter.event(
-        plan,
-        &Event::RunFinished {
-            wall_seconds: summary.wall_seconds,
-            interrupted: summary.interrupted,
-        },
-    );
-    summary
 }

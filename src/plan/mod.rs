@@ -98,15 +98,128 @@ impl std::fmt::Display for InputRole {
     }
 }
 
-/// Everything that goes into a task's key, and nothing else.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+/// Everything that goes into a task's key, and nothing else: with its upstream entries
+/// and the scenes its `inputs` name (both in the cache), everything the task reads.
+#[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct KeyInput {
     pub kind: TaskKind,
     pub version: u32,
-    pub params: serde_json::Value,
-    /// Content hashes of what the task reads, by role.
+    pub(crate) params: TaskParams,
+    /// Content hashes of the scenes the task reads, by role (the cache stores them).
     pub inputs: BTreeMap<InputRole, ContentHash>,
     pub upstream: Vec<TaskKey>,
+}
+
+impl<'de> Deserialize<'de> for KeyInput {
+    /// The parameters are read as their kind's type, here, once.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        struct Raw {
+            kind: TaskKind,
+            version: u32,
+            params: serde_json::Value,
+            inputs: BTreeMap<InputRole, ContentHash>,
+            upstream: Vec<TaskKey>,
+        }
+        let r = Raw::deserialize(d)?;
+        let params = TaskParams::read(r.kind, r.params).map_err(|e| {
+            serde::de::Error::custom(format!("the parameters of a {} task: {e}", r.kind.name()))
+        })?;
+        Ok(KeyInput {
+            kind: r.kind,
+            version: r.version,
+            params,
+            inputs: r.inputs,
+            upstream: r.upstream,
+        })
+    }
+}
+
+/// A task's parameters, one type per kind: what the planner decided for it. Serialised
+/// as the inner type alone (the key is the hash of that), read back by the task's kind
+/// ([`TaskParams::read`]).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+#[serde(untagged)]
+pub(crate) enum TaskParams {
+    CaptureTile(CaptureTileParams),
+    AssembleFace(FaceParams),
+    MeshFace(MeshParams),
+    FacadeAsset(AssetParams),
+    FacadeSelect(SelectParams),
+    ValidationRender(RenderParams),
+    FrameChunk(FrameChunkParams),
+    ShotMetrics(MetricsParams),
+    Report(ReportParams),
+}
+
+impl TaskParams {
+    pub(crate) fn kind(&self) -> TaskKind {
+        match self {
+            TaskParams::CaptureTile(_) => TaskKind::CaptureTile,
+            TaskParams::AssembleFace(_) => TaskKind::AssembleFace,
+            TaskParams::MeshFace(_) => TaskKind::MeshFace,
+            TaskParams::FacadeAsset(_) => TaskKind::FacadeAsset,
+            TaskParams::FacadeSelect(_) => TaskKind::FacadeSelect,
+            TaskParams::ValidationRender(_) => TaskKind::ValidationRender,
+            TaskParams::FrameChunk(_) => TaskKind::FrameChunk,
+            TaskParams::ShotMetrics(_) => TaskKind::ShotMetrics,
+            TaskParams::Report(_) => TaskKind::Report,
+        }
+    }
+
+    /// Reads parameters written for a task of `kind`.
+    pub(crate) fn read(kind: TaskKind, v: serde_json::Value) -> serde_json::Result<TaskParams> {
+        use serde_json::from_value as of;
+        Ok(match kind {
+            TaskKind::CaptureTile => TaskParams::CaptureTile(of(v)?),
+            TaskKind::AssembleFace => TaskParams::AssembleFace(of(v)?),
+            TaskKind::MeshFace => TaskParams::MeshFace(of(v)?),
+            TaskKind::FacadeAsset => TaskParams::FacadeAsset(of(v)?),
+            TaskKind::FacadeSelect => TaskParams::FacadeSelect(of(v)?),
+            TaskKind::ValidationRender => TaskParams::ValidationRender(of(v)?),
+            TaskKind::FrameChunk => TaskParams::FrameChunk(of(v)?),
+            TaskKind::ShotMetrics => TaskParams::ShotMetrics(of(v)?),
+            TaskKind::Report => TaskParams::Report(of(v)?),
+        })
+    }
+
+    /// As JSON (what the key hashes), for showing what changed between two plans.
+    pub(crate) fn to_value(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("task parameters serialise")
+    }
+}
+
+/// A task's code was handed another kind's parameters (the plan and the code disagree).
+#[derive(Debug, thiserror::Error)]
+#[error("expected the parameters of a {} task, found a {} task's", expected.name(), found.name())]
+pub struct WrongParams {
+    pub expected: TaskKind,
+    pub found: TaskKind,
+}
+
+/// Accessors for the one kind a task's code expects.
+macro_rules! params_as {
+    ($($fn:ident: $variant:ident => $ty:ty),* $(,)?) => {
+        impl TaskParams {
+            $(pub(crate) fn $fn(&self) -> Result<&$ty, WrongParams> {
+                match self {
+                    TaskParams::$variant(p) => Ok(p),
+                    other => Err(WrongParams { expected: TaskKind::$variant, found: other.kind() }),
+                }
+            })*
+        }
+    };
+}
+params_as! {
+    capture_tile: CaptureTile => CaptureTileParams,
+    face: AssembleFace => FaceParams,
+    mesh: MeshFace => MeshParams,
+    asset: FacadeAsset => AssetParams,
+    select: FacadeSelect => SelectParams,
+    render: ValidationRender => RenderParams,
+    frame_chunk: FrameChunk => FrameChunkParams,
+    metrics: ShotMetrics => MetricsParams,
+    report: Report => ReportParams,
 }
 
 impl KeyInput {
@@ -367,20 +480,20 @@ struct Builder {
 }
 
 impl Builder {
-    fn add<P: Serialize>(
+    fn add(
         &mut self,
         id: String,
-        kind: TaskKind,
-        params: &P,
+        params: TaskParams,
         inputs: BTreeMap<InputRole, ContentHash>,
         upstream: Vec<usize>,
     ) -> usize {
         let mut keys: Vec<TaskKey> = upstream.iter().map(|&i| self.tasks[i].key).collect();
         keys.sort();
+        let kind = params.kind();
         let key_input = KeyInput {
             kind,
             version: kind.version(),
-            params: serde_json::to_value(params).expect("params serialise"),
+            params,
             inputs,
             upstream: keys,
         };
@@ -444,8 +557,7 @@ impl Builder {
             };
             let i = b.add(
                 format!("validation_render/{}/{frame}/full", shot.name),
-                TaskKind::ValidationRender,
-                &p,
+                TaskParams::ValidationRender(p),
                 BTreeMap::from([(InputRole::Set, seq.set_hash), fg]),
                 vec![],
             );
@@ -471,8 +583,7 @@ impl Builder {
                 };
                 let i = b.add(
                     format!("validation_render/{}/{frame}/facade{suffix}", shot.name),
-                    TaskKind::ValidationRender,
-                    &p,
+                    TaskParams::ValidationRender(p),
                     BTreeMap::from([fg]),
                     vec![asset],
                 );
@@ -538,8 +649,7 @@ impl Builder {
                     chunk[0],
                     chunk[chunk.len() - 1]
                 ),
-                TaskKind::FrameChunk,
-                &p,
+                TaskParams::FrameChunk(p),
                 inputs,
                 upstream,
             );
@@ -579,8 +689,7 @@ impl Builder {
         );
         let i = self.add(
             format!("shot_metrics/{}/{role}/{variant}", shot.name),
-            TaskKind::ShotMetrics,
-            &p,
+            TaskParams::ShotMetrics(p),
             BTreeMap::new(),
             up,
         );
@@ -623,8 +732,7 @@ impl Builder {
         };
         let i = self.add(
             format!("facade_select/{}", def.name),
-            TaskKind::FacadeSelect,
-            &p,
+            TaskParams::FacadeSelect(p),
             BTreeMap::new(),
             up,
         );
@@ -651,8 +759,7 @@ impl Builder {
                     };
                     let i = b.add(
                         format!("capture_tile/{}/{}/{tx},{ty}", name, face.name()),
-                        TaskKind::CaptureTile,
-                        &p,
+                        TaskParams::CaptureTile(p),
                         set_input(),
                         vec![],
                     );
@@ -667,8 +774,7 @@ impl Builder {
             };
             let i = b.add(
                 format!("assemble_face/{}/{}", name, face.name()),
-                TaskKind::AssembleFace,
-                &p,
+                TaskParams::AssembleFace(p),
                 BTreeMap::new(),
                 tiles,
             );
@@ -685,8 +791,7 @@ impl Builder {
             };
             let i = b.add(
                 format!("mesh_face/{}/{}", name, face.name()),
-                TaskKind::MeshFace,
-                &p,
+                TaskParams::MeshFace(p),
                 BTreeMap::new(),
                 assembled.clone(),
             );
@@ -700,8 +805,7 @@ impl Builder {
         up.extend(meshes);
         let i = b.add(
             format!("facade_asset/{}", name),
-            TaskKind::FacadeAsset,
-            &p,
+            TaskParams::FacadeAsset(p),
             BTreeMap::new(),
             up,
         );
@@ -756,8 +860,7 @@ pub fn plan(seq: &Sequence) -> Plan {
         let p = MetricsParams::of(shot, validated, facade.map_or(0, |f| shared_by[f]), None);
         let i = b.add(
             format!("shot_metrics/{}", shot.name),
-            TaskKind::ShotMetrics,
-            &p,
+            TaskParams::ShotMetrics(p),
             BTreeMap::new(),
             up,
         );
@@ -809,8 +912,7 @@ pub fn plan(seq: &Sequence) -> Plan {
     };
     b.add(
         format!("report/{}", seq.name),
-        TaskKind::Report,
-        &p,
+        TaskParams::Report(p),
         BTreeMap::new(),
         metrics,
     );

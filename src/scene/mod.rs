@@ -17,6 +17,7 @@ pub use load::{load_file, load_str};
 use crate::asset::AssetError;
 use crate::error::{Culprit, FileLoc, InputError, IoError};
 use glam::{DMat3, DVec3, Vec3};
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 pub(crate) use yaml::{FacadeMode, FovAxis};
 
@@ -80,7 +81,7 @@ impl std::fmt::Debug for FacadeInstance {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Scene {
     /// The scene file (for messages; relative paths in it were resolved against its folder).
     pub source: PathBuf,
@@ -89,6 +90,8 @@ pub struct Scene {
     pub cameras: Vec<Camera>,
     pub environment: Option<Environment>,
     pub sun: Option<Sun>,
+    /// Not stored with the scene (the cache stores sets and foregrounds, which have none).
+    #[serde(skip)]
     pub facade: Option<FacadeInstance>,
     /// Things worth telling the user that did not stop the load (skipped triangles, ...).
     pub warnings: Vec<String>,
@@ -189,7 +192,7 @@ impl Scene {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Material {
     pub name: String,
     pub albedo: Vec3,
@@ -198,7 +201,7 @@ pub struct Material {
 
 /// A world-space triangle mesh. The front side of a triangle is the one its vertices wind
 /// counter-clockwise around (normal = (b - a) x (c - a)).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Mesh {
     pub name: String,
     pub positions: Vec<DVec3>,
@@ -210,7 +213,7 @@ pub struct Mesh {
 }
 
 /// A pinhole camera in Mitsuba's convention.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Camera {
     pub name: String,
     pub position: DVec3,
@@ -227,7 +230,7 @@ pub struct Camera {
     pub far: f64,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub enum Environment {
     Constant(Vec3),
     Map(EnvironmentMap),
@@ -236,7 +239,7 @@ pub enum Environment {
 /// An equirectangular map in Mitsuba 3's convention: for a world direction d,
 /// v = inverse(to_world) d, u = atan2(v.x, -v.z) / 2pi wrapped to [0, 1), t = acos(v.y) / pi,
 /// and row 0 is t = 0 (straight up).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EnvironmentMap {
     pub path: PathBuf,
     pub width: usize,
@@ -248,7 +251,7 @@ pub struct EnvironmentMap {
 }
 
 /// A distant disk light.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Sun {
     /// Unit vector towards the sun.
     pub direction: DVec3,

@@ -265,7 +265,7 @@ impl<'de> Deserialize<'de> for RotateSpec {
 #[serde(transparent)]
 pub(crate) struct MatrixSpec(pub Vec<Vec<Num>>);
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FovAxis {
     /// The field of view spans the image width (Mitsuba's default).

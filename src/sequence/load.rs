@@ -28,6 +28,7 @@ pub struct Overrides {
     pub output: Option<PathBuf>,
     pub cache: Option<PathBuf>,
     pub workers: Option<usize>,
+    pub backend: Option<crate::settings::Backend>,
 }
 
 pub fn config() -> ConfigFile {
@@ -173,8 +174,53 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
             .map_or_else(|| dir.join(".facade-cache"), |c| dir.join(c))
     });
     let mut run = config.run.clone();
+    if let Some(r) = file.run.take() {
+        if let Some(b) = r.backend {
+            run.backend = b;
+        }
+        if let Some(w) = r.workers {
+            run.workers = w;
+        }
+        if let Some(n) = r.retries {
+            run.retries = n;
+        }
+        if let Some(t) = r.task_timeout_s {
+            if !(t.value.is_finite() && t.value > 0.0) {
+                return Err(input(
+                    cx.loc(&t.referenced),
+                    format!(
+                        "expected a time limit in seconds greater than 0, found {}",
+                        t.value
+                    ),
+                ));
+            }
+            run.task_timeout_s = Some(t.value);
+        }
+        if let Some(s) = r.slurm {
+            let c = &s.value;
+            if c.max_jobs == 0 || c.tasks_per_job == 0 || c.cpus_per_task == 0 {
+                return Err(input(
+                    cx.loc(&s.referenced),
+                    "expected max_jobs, tasks_per_job and cpus_per_task of at least 1",
+                ));
+            }
+            if !(c.poll_seconds.is_finite() && c.poll_seconds > 0.0) {
+                return Err(input(
+                    cx.loc(&s.referenced),
+                    format!(
+                        "expected poll_seconds greater than 0, found {}",
+                        c.poll_seconds
+                    ),
+                ));
+            }
+            run.slurm = s.value;
+        }
+    }
     if let Some(w) = overrides.workers {
         run.workers = w;
+    }
+    if let Some(b) = overrides.backend {
+        run.backend = b;
     }
     Ok(Sequence {
         path: path.to_path_buf(),

@@ -2,7 +2,7 @@
 
 use crate::scene::FacadeMode;
 use crate::scene::yaml::{MaterialSpec, Num, ObjectSpec, OrderedMap, Vec3Spec};
-use crate::settings::{Discontinuity, MeshMode, Spp};
+use crate::settings::{Backend, Discontinuity, MeshMode, SlurmConfig, Spp};
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize};
 use serde_saphyr::Spanned;
@@ -42,6 +42,25 @@ pub(crate) struct SequenceFile {
     /// Whether automatic Facades get selected settings (default: the preset's).
     #[serde(default)]
     pub select_facades: Option<bool>,
+    /// How this sequence runs (default: the config's `run`), key by key.
+    #[serde(default)]
+    pub run: Option<RunSpec>,
+}
+
+/// A sequence's `run:` block: each key given replaces the config's.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RunSpec {
+    #[serde(default)]
+    pub backend: Option<Backend>,
+    #[serde(default)]
+    pub workers: Option<usize>,
+    #[serde(default)]
+    pub retries: Option<u32>,
+    #[serde(default)]
+    pub task_timeout_s: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub slurm: Option<Spanned<SlurmConfig>>,
 }
 
 /// A sweep: every combination of the axes' values, for the Facades of `shots`.
@@ -241,8 +260,15 @@ pub struct ValidateDefaults {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
+    /// Where tasks run: local, process or slurm.
+    pub backend: Backend,
     pub workers: usize,
     pub retries: u32,
+    /// A running task attempt longer than this fails (none: no limit).
+    #[serde(default)]
+    pub task_timeout_s: Option<f64>,
+    #[serde(default)]
+    pub slurm: SlurmConfig,
     pub parallax_pixels: f64,
     #[serde(default)]
     pub price_per_core_hour: Option<f64>,

@@ -1,14 +1,13 @@
 //! assemble_face: a face's tiles put together (bit-exactly what capturing the face whole
 //! gives). Writes `face.exr` and `corners.exr`.
 
-use super::{Outcome, Result, TaskInput, params, read_corners, read_rgbaz, write_rgbaz, write_z};
+use super::{Outcome, Result, TaskInput, read_corners, read_rgbaz, write_rgbaz, write_z};
 use crate::exr_io::Window;
 use crate::facade::capture::{self, FaceTile};
-use crate::plan::FaceParams;
 use crate::render::Rect;
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: FaceParams = params(t, t.params)?;
+    let p = t.params.face()?;
     let face = p.face;
     let mut tiles = Vec::new();
     for u in &t.upstream {

@@ -1,15 +1,15 @@
 //! capture_tile: one tile of one face of a Facade's capture (radiance, alpha, axis depth,
 //! and the depth at its pixel corners). Reads the set; writes `tile.exr`, `corners.exr`.
 
-use super::{Outcome, Result, TaskInput, params, write_rgbaz, write_z};
+use super::{Outcome, Result, TaskInput, write_rgbaz, write_z};
 use crate::exr_io::Window;
 use crate::facade::capture::Rig;
-use crate::plan::CaptureTileParams;
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: CaptureTileParams = params(t, t.params)?;
+    let p = t.params.capture_tile()?;
     let res = p.capture.resolution;
-    let mut rig = Rig::new(&t.seq.set, p.capture)?;
+    let set = t.scene(crate::plan::InputRole::Set)?;
+    let mut rig = Rig::new(&set, p.capture)?;
     let (tile, stats) = rig.capture_tile(p.face, p.tx, p.ty, t.threads)?;
     let r = tile.rect;
     write_rgbaz(

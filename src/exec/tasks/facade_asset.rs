@@ -2,13 +2,13 @@
 //! six assembled faces and six meshes upstream. The manifest is built by the same
 //! `asset::Manifest::new` as `facade bake`'s, from the settings the tiles ran with.
 
-use super::{MeshSummary, Outcome, Result, TaskError, TaskInput, params, read_json, six_faces};
+use super::{MeshSummary, Outcome, Result, TaskError, TaskInput, read_json, six_faces};
 use crate::asset::{self, AssetContent, FaceMesh, Manifest};
 use crate::facade::bake::depth_range;
-use crate::plan::{AssetParams, TaskKind};
+use crate::plan::TaskKind;
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: AssetParams = params(t, t.params)?;
+    let p = t.params.asset()?;
     let faces = six_faces(t, p.settings.capture.resolution)?;
     let mut meshes: Vec<(FaceMesh, MeshSummary)> = Vec::new();
     for u in t.upstream.iter().filter(|u| u.kind == TaskKind::MeshFace) {

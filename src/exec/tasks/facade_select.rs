@@ -9,9 +9,9 @@
 //! of each other would be picked at random; the choice decides every render downstream,
 //! so it must depend only on deterministic figures: the verdicts.
 
-use super::{Outcome, Result, TaskError, TaskInput, params, read_json, write_file, write_json};
+use super::{Outcome, Result, TaskError, TaskInput, read_json, write_file, write_json};
 use crate::error::{IoContext, IoOp};
-use crate::plan::{MetricsParams, SelectParams, TaskKind};
+use crate::plan::TaskKind;
 use crate::report::metrics::{ShotMetrics, Verdict};
 use crate::settings::FacadeSettings;
 use serde::{Deserialize, Serialize};
@@ -42,7 +42,7 @@ pub(crate) struct Selection {
 }
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: SelectParams = params(t, t.params)?;
+    let p = t.params.select()?;
     let mut candidates: Vec<Candidate> = p
         .candidates
         .iter()
@@ -59,8 +59,8 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         .iter()
         .filter(|u| u.kind == TaskKind::ShotMetrics)
     {
-        let mp: MetricsParams = params(t, &u.params)?;
-        let Some(point) = mp.sweep else { continue };
+        let mp = u.params.metrics()?;
+        let Some(point) = &mp.sweep else { continue };
         let Some(c) = candidates.iter_mut().find(|c| c.settings == point.settings) else {
             continue;
         };
@@ -72,7 +72,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             (a, b) => a.or(b),
         };
         c.meets_budget &= m.verdict == Some(Verdict::Within);
-        c.verdicts.push((point.shot, m.verdict));
+        c.verdicts.push((point.shot.clone(), m.verdict));
     }
     let passing = candidates.iter().position(|c| c.meets_budget);
     let (chosen, why) = match passing {
@@ -121,7 +121,8 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         .iter()
         .filter(|u| u.kind == TaskKind::FacadeAsset)
         .find(|u| {
-            params::<crate::plan::AssetParams>(t, &u.params)
+            u.params
+                .asset()
                 .is_ok_and(|a| a.settings == chosen.settings)
         })
         .ok_or_else(|| TaskError::Plan("the chosen candidate's asset is not upstream".into()))?;

@@ -3,9 +3,8 @@
 //! `<shot>.####.exr` per frame; the run copies them to `OUTPUT/shots/<shot>/`. Its CPU
 //! time (in the manifest) is what the report sets beside the projected frame cost.
 
-use super::validation_render::{camera_of, render_scene, shot_of};
-use super::{Outcome, Result, TaskInput, params};
-use crate::plan::FrameChunkParams;
+use super::validation_render::{camera_of, foreground_of, render_scene};
+use super::{Outcome, Result, TaskInput};
 use crate::render::{self, Prepared, RenderCost, RenderSettings};
 
 /// The file a production frame is written to (inside the chunk's entry, and under
@@ -15,9 +14,9 @@ pub(crate) fn frame_file(slug: &str, frame: i64) -> String {
 }
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: FrameChunkParams = params(t, t.params)?;
-    let shot = shot_of(t)?;
-    let scene = render_scene(t, p.variant, p.mode, &shot.foreground)?;
+    let p = t.params.frame_chunk()?;
+    let foreground = foreground_of(t)?;
+    let scene = render_scene(t, p.variant, p.mode, &foreground)?;
     let (mut rays, mut memory_bytes, mut cost) = (0, 0, RenderCost::default());
     for (frame, camera) in &p.frames {
         let cpu = crate::cpu_time::thread_cpu_seconds();

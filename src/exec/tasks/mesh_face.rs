@@ -2,16 +2,15 @@
 //! comes from the farthest depth of the whole capture). Writes `mesh.bin` (the binary
 //! mesh format of `asset`) and `mesh.json` (its statistics and depth error).
 
-use super::{MeshSummary, Outcome, Result, TaskInput, params, six_faces, write_file, write_json};
+use super::{MeshSummary, Outcome, Result, TaskInput, six_faces, write_file, write_json};
 use crate::asset;
 use crate::facade::bake::{depth_range, sky_distance};
 use crate::facade::mesh;
-use crate::plan::{FaceParams, MeshParams};
 use glam::DVec3;
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: MeshParams = params(t, t.params)?;
-    let first: FaceParams = params(t, &t.upstream[0].params)?;
+    let p = t.params.mesh()?;
+    let first = t.upstream[0].params.face()?;
     let faces = six_faces(t, first.resolution)?;
     let sky = sky_distance(p.mesh.sky_distance, depth_range(&faces));
     let c = &faces[p.face.index()];

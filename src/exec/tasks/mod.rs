@@ -23,31 +23,71 @@ use crate::cubemap::Face;
 use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
 use crate::facade::FacadeError;
-use crate::plan::{FaceParams, TaskKind};
+use crate::hash::ContentHash;
+use crate::plan::{InputRole, TaskKind, TaskParams};
 use crate::render::RenderError;
-use crate::sequence::Sequence;
+use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// One upstream task as seen by a running task.
 pub(crate) struct Upstream {
     pub kind: TaskKind,
     pub manifest: EntryManifest,
-    pub params: serde_json::Value,
+    pub params: TaskParams,
+}
+
+/// The scenes tasks render, read from the cache once per process and shared by its
+/// tasks (a local run seeds it with the sequence's own, so reads nothing).
+#[derive(Default)]
+pub(crate) struct Scenes {
+    memo: std::sync::Mutex<std::collections::HashMap<ContentHash, Arc<Scene>>>,
+}
+
+impl Scenes {
+    /// Scenes already in memory, by their content hashes.
+    pub(crate) fn seeded(scenes: impl IntoIterator<Item = (ContentHash, Arc<Scene>)>) -> Scenes {
+        Scenes {
+            memo: std::sync::Mutex::new(scenes.into_iter().collect()),
+        }
+    }
+
+    fn get(&self, cache: &Cache, hash: &ContentHash) -> Result<Arc<Scene>, CacheError> {
+        // Held while loading: two tasks wanting the same scene load it once.
+        let mut memo = self.memo.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(s) = memo.get(hash) {
+            return Ok(s.clone());
+        }
+        let s = Arc::new(cache.scene(hash)?);
+        memo.insert(*hash, s.clone());
+        Ok(s)
+    }
 }
 
 pub(crate) struct TaskInput<'a> {
-    pub seq: &'a Sequence,
+    pub scenes: &'a Scenes,
     pub kind: TaskKind,
-    pub params: &'a serde_json::Value,
+    pub params: &'a TaskParams,
     /// Content hashes the task reads, by role (as in its key).
-    pub inputs: &'a std::collections::BTreeMap<crate::plan::InputRole, crate::hash::ContentHash>,
+    pub inputs: &'a std::collections::BTreeMap<InputRole, ContentHash>,
     pub upstream: Vec<Upstream>,
     /// Every task this one depends on, directly or not (for costs).
     pub transitive: Vec<EntryManifest>,
     pub cache: &'a Cache,
     pub out: &'a Path,
     pub threads: usize,
+}
+
+impl TaskInput<'_> {
+    /// The scene the task reads in `role` (its key holds the scene's content hash).
+    fn scene(&self, role: InputRole) -> Result<Arc<Scene>> {
+        let hash = self
+            .inputs
+            .get(&role)
+            .ok_or_else(|| TaskError::Plan(format!("the task reads no {role} scene")))?;
+        Ok(self.scenes.get(self.cache, hash)?)
+    }
 }
 
 #[derive(Debug, Default, Clone)]
@@ -64,12 +104,8 @@ pub(crate) struct Outcome {
 /// Why a task failed. Every variant keeps what caused it.
 #[derive(Debug, thiserror::Error)]
 pub enum TaskError {
-    #[error("the parameters of this {kind} task don't read: {source}")]
-    Params {
-        kind: &'static str,
-        #[source]
-        source: serde_json::Error,
-    },
+    #[error(transparent)]
+    Params(#[from] crate::plan::WrongParams),
     /// An upstream output is not what this task expects (the plan and the task disagree,
     /// or the entry was written by another version).
     #[error("{}: {what}", path.display())]
@@ -139,13 +175,6 @@ pub(crate) fn execute(t: &TaskInput) -> Result<Outcome> {
         TaskKind::ShotMetrics => shot_metrics::run(t),
         TaskKind::Report => report::run(t),
     }
-}
-
-fn params<T: for<'de> Deserialize<'de>>(t: &TaskInput, v: &serde_json::Value) -> Result<T> {
-    serde_json::from_value(v.clone()).map_err(|source| TaskError::Params {
-        kind: t.kind.name(),
-        source,
-    })
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -270,8 +299,7 @@ fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
         .iter()
         .filter(|u| u.kind == TaskKind::AssembleFace)
     {
-        let fp: FaceParams = params(t, &u.params)?;
-        faces.push(read_face(t.cache, u, fp.face, resolution)?);
+        faces.push(read_face(t.cache, u, u.params.face()?.face, resolution)?);
     }
     faces.sort_by_key(|f| f.face);
     if faces.len() != 6 {

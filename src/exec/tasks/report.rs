@@ -2,15 +2,15 @@
 //! and writes `report.json`, `report.md`, `report.csv`, `index.html` and `img/` (the
 //! pictures the shot_metrics tasks drew).
 
-use super::{Outcome, Result, TaskInput, params, read_json, write_file, write_json};
+use super::{Outcome, Result, TaskInput, read_json, write_file, write_json};
 use crate::error::{IoContext, IoOp};
-use crate::plan::{MetricsParams, ReportParams, TaskKind};
+use crate::plan::TaskKind;
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::ShotMetrics;
 use crate::report::{html, summary};
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: ReportParams = params(t, t.params)?;
+    let p = t.params.report()?;
     // The shots' own metrics, and a sweep's points (their parameters say which).
     let mut entries = Vec::new();
     let mut points = Vec::new();
@@ -19,11 +19,11 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         .iter()
         .filter(|u| u.kind == TaskKind::ShotMetrics)
     {
-        let mp: MetricsParams = params(t, &u.params)?;
-        match mp.sweep {
+        let mp = u.params.metrics()?;
+        match &mp.sweep {
             None => entries.push(u),
             Some(s) => points.push((
-                s,
+                s.clone(),
                 read_json::<ShotMetrics>(&t.cache.output(&u.manifest.key, "metrics.json"))?,
             )),
         }
@@ -32,7 +32,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         .iter()
         .map(|u| read_json(&t.cache.output(&u.manifest.key, "metrics.json")))
         .collect::<Result<_>>()?;
-    let sweep = summary::sweep_rows(&p, points);
+    let sweep = summary::sweep_rows(p, points);
     // Selected Facades: what their facade_select tasks chose, and why.
     let mut selections = std::collections::BTreeMap::new();
     for m in t
@@ -56,7 +56,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         };
         selections.insert(s.facade.clone(), (s.settings, shown));
     }
-    let report = summary::build(&p, metrics, sweep, &selections);
+    let report = summary::build(p, metrics, sweep, &selections);
     if !report.sweep.is_empty() {
         write_file(
             &t.out.join("sweep.csv"),

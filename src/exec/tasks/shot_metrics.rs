@@ -5,11 +5,11 @@
 
 use super::validation_render::ConvergenceRecord;
 use super::{
-    Outcome, Result, TaskError, TaskInput, Upstream, params, read_json, read_mask, read_rgba,
-    write_file, write_json,
+    Outcome, Result, TaskError, TaskInput, Upstream, read_json, read_mask, read_rgba, write_file,
+    write_json,
 };
 use crate::estimate::Halves;
-use crate::plan::{FrameChunkParams, MetricsParams, RenderParams, TaskKind, Variant};
+use crate::plan::{RenderParams, TaskKind, Variant};
 use crate::report::flip;
 use crate::report::images::{self, PICTURES};
 use crate::report::metrics::{self, HEAT_HI, HEAT_LO, RenderInput, ShotCosts};
@@ -74,12 +74,12 @@ impl Render {
 }
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: MetricsParams = params(t, t.params)?;
-    let renders: Vec<(&Upstream, RenderParams)> = t
+    let p = t.params.metrics()?;
+    let renders: Vec<(&Upstream, &RenderParams)> = t
         .upstream
         .iter()
         .filter(|u| u.kind == TaskKind::ValidationRender)
-        .map(|u| Ok((u, params::<RenderParams>(t, &u.params)?)))
+        .map(|u| Ok((u, u.params.render()?)))
         .collect::<Result<_>>()?;
     let fulls: Vec<_> = renders
         .iter()
@@ -156,7 +156,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
             .sum::<f64>()
     });
     let m = metrics::shot_metrics(
-        &p,
+        p,
         frames,
         ShotCosts {
             facade_build_core_s: build,
@@ -170,7 +170,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
                     .filter(|u| u.kind == TaskKind::FrameChunk)
                     .map(|u| {
                         Ok((
-                            params::<FrameChunkParams>(t, &u.params)?.frames.len() as u64,
+                            u.params.frame_chunk()?.frames.len() as u64,
                             u.manifest.cpu_seconds,
                         ))
                     })

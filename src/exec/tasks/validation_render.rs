@@ -7,11 +7,11 @@
 //! `convergence.json` (deterministic: rounds, samples, noise); its CPU time, split into a
 //! fixed and a per-sample part, goes into the cache manifest.
 
-use super::{Outcome, Result, TaskError, TaskInput, params, write_json, write_mask, write_rgbaz};
+use super::{Outcome, Result, TaskError, TaskInput, write_json, write_mask, write_rgbaz};
 use crate::asset;
 use crate::estimate::{self, Halves};
 use crate::exr_io::Window;
-use crate::plan::{CameraParams, InputRole, Measured, RenderParams, Variant};
+use crate::plan::{CameraParams, InputRole, Measured, Variant};
 use crate::render::{self, Prepared, Rect, RenderCost, RenderSettings};
 use crate::scene::{Camera, FacadeInstance, FovAxis, Scene};
 use crate::settings::{Convergence, MaxDepth, Spp};
@@ -51,7 +51,7 @@ pub(crate) fn render_scene(
     foreground: &Scene,
 ) -> Result<Scene> {
     Ok(match variant {
-        Variant::Full => t.seq.set.with_objects_of(foreground),
+        Variant::Full => t.scene(InputRole::Set)?.with_objects_of(foreground),
         Variant::Facade => {
             let u = t
                 .upstream
@@ -71,16 +71,9 @@ pub(crate) fn render_scene(
     })
 }
 
-/// The shot whose foreground the task renders (its key holds the foreground's hash).
-pub(super) fn shot_of<'t>(t: &TaskInput<'t>) -> Result<&'t crate::sequence::Shot> {
-    let want = t.inputs.get(&InputRole::Foreground);
-    t.seq
-        .shots
-        .iter()
-        .find(|s| Some(&s.foreground_hash) == want)
-        .ok_or_else(|| {
-            TaskError::Plan("no shot of the sequence has this foreground any more".into())
-        })
+/// The foreground the task renders.
+pub(super) fn foreground_of(t: &TaskInput) -> Result<Arc<Scene>> {
+    t.scene(InputRole::Foreground)
 }
 
 /// One round of a convergent render: samples per pixel reached (both halves) and the
@@ -194,16 +187,16 @@ fn measured_rect(mask: &[bool], width: u32, height: u32) -> Rect {
 }
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
-    let p: RenderParams = params(t, t.params)?;
-    let shot = shot_of(t)?;
+    let p = t.params.render()?;
+    let foreground = foreground_of(t)?;
     let camera = camera_of(&p.camera);
     let cpu = crate::cpu_time::thread_cpu_seconds();
-    let scene = render_scene(t, p.variant, p.mode, &shot.foreground)?;
+    let scene = render_scene(t, p.variant, p.mode, &foreground)?;
     let prepared = Prepared::at(&scene, camera.clone());
     let prepare_cpu_s = crate::cpu_time::thread_cpu_seconds() - cpu;
     let mask = match p.measured {
         Measured::Frame => vec![true; (camera.width * camera.height) as usize],
-        Measured::Foreground => foreground_pixels(&shot.foreground, &camera, t.threads)?,
+        Measured::Foreground => foreground_pixels(&foreground, &camera, t.threads)?,
     };
 
     let c = p.convergence;

@@ -1,0 +1,88 @@
+//! The scenes tasks render (a sequence's set, its shots' foregrounds), resolved and stored
+//! by content hash, so that a node holding only the cache can run any task: the set's
+//! YAML, OBJ and EXR files need not be there. Written by whoever plans a run into the
+//! cache (`facade run`, `facade export openjd`), read by the tasks; a stored scene is
+//! checked against its name (its content hash) on every read.
+//!
+//! `scenes/<content hash>.scene`: a format line, then the scene in postcard (compact
+//! serde binary; a 1.3M-triangle set is ~40 MB, against ~150 MB as JSON).
+
+use super::{Cache, CacheError, Result};
+use crate::error::{IoContext, IoOp};
+use crate::hash::ContentHash;
+use crate::scene::Scene;
+use std::fs;
+use std::path::PathBuf;
+
+const FORMAT: &[u8] = b"facade-scene-v1\n";
+
+impl Cache {
+    fn scene_path(&self, hash: &ContentHash) -> PathBuf {
+        self.root
+            .join("scenes")
+            .join(format!("{}.scene", hash.hex()))
+    }
+
+    /// Stores `scene` under its content hash, unless a whole copy is there already (a
+    /// copy that doesn't read back as this scene is replaced). Returns the hash.
+    ///
+    /// # Panics
+    /// If the scene places a Facade: sets and foregrounds don't (the sequence loader
+    /// refuses them), and a Facade is an asset in the cache, not part of a scene.
+    pub(crate) fn put_scene(&self, scene: &Scene) -> Result<ContentHash> {
+        assert!(scene.facade.is_none(), "stored scenes place no Facade");
+        let hash = scene.content_hash();
+        if self.scene(&hash).is_ok() {
+            return Ok(hash);
+        }
+        let path = self.scene_path(&hash);
+        let mut bytes = FORMAT.to_vec();
+        bytes.extend(postcard::to_stdvec(scene).expect("a scene serialises"));
+        if let Some(dir) = path.parent() {
+            fs::create_dir_all(dir).io(IoOp::Create, dir)?;
+        }
+        crate::atomic::write_bytes_atomically(&path, &bytes).io(IoOp::Write, &path)?;
+        Ok(hash)
+    }
+
+    /// The scene stored under `hash`, checked to be that scene.
+    pub(crate) fn scene(&self, hash: &ContentHash) -> Result<Scene> {
+        let path = self.scene_path(hash);
+        let bytes = fs::read(&path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => CacheError::NoScene {
+                hash: *hash,
+                root: self.root.clone(),
+            },
+            _ => crate::error::IoError::new(IoOp::Read, &path, e).into(),
+        })?;
+        let corrupt = |why: &str| CacheError::CorruptScene {
+            path: path.clone(),
+            reason: why.to_string(),
+        };
+        let body = bytes
+            .strip_prefix(FORMAT)
+            .ok_or_else(|| corrupt("not a stored scene of this version"))?;
+        let scene: Scene = postcard::from_bytes(body).map_err(|e| corrupt(&e.to_string()))?;
+        if scene.content_hash() != *hash {
+            return Err(corrupt("its content does not match its name"));
+        }
+        Ok(scene)
+    }
+
+    /// Every stored scene's hash.
+    pub(crate) fn scene_hashes(&self) -> Vec<ContentHash> {
+        fs::read_dir(self.root.join("scenes"))
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                ContentHash::parse(name.strip_suffix(".scene")?)
+            })
+            .collect()
+    }
+
+    pub(crate) fn remove_scene(&self, hash: &ContentHash) {
+        let _ = fs::remove_file(self.scene_path(hash));
+    }
+}
