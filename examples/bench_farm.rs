@@ -1,7 +1,9 @@
 //! What each executor costs: makespan of one sequence from an empty cache under `local`
 //! (2 workers), `process` (2 children), `slurm` (one task a job) and `slurm` with 8 tasks
-//! a job, in alternating rounds; per-task overhead (the dispatcher's wall time of a task
-//! minus the task's own, median); and the rate of `sbatch` submissions.
+//! a job, in alternating rounds; the overhead per task (slot-seconds: makespan x 2 slots
+//! / tasks, minus the mean of the tasks' own wall time); the latency of a task (from
+//! submission to the dispatcher seeing its end, minus its own time: queueing included);
+//! and the rate of `sbatch` submissions.
 //!
 //! ```sh
 //! cargo build --release && bash tests/slurm/cluster.sh start
@@ -54,8 +56,9 @@ struct Backend {
     run_block: &'static str,
 }
 
-/// One run from an empty cache: makespan and per-task overheads.
-fn run_once(dir: &Path, seq_text: &str, b: &Backend) -> (f64, Vec<f64>, usize) {
+/// One run from an empty cache: makespan, per-task latencies beyond the task's own time,
+/// the tasks' own mean wall time, and how many ran.
+fn run_once(dir: &Path, seq_text: &str, b: &Backend) -> (f64, Vec<f64>, f64, usize) {
     let cache = dir.join("cache");
     let _ = std::fs::remove_dir_all(&cache);
     let _ = std::fs::remove_dir_all(dir.join("out"));
@@ -77,6 +80,7 @@ fn run_once(dir: &Path, seq_text: &str, b: &Backend) -> (f64, Vec<f64>, usize) {
     let run: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("out/run.json")).unwrap()).unwrap();
     let mut overheads = Vec::new();
+    let mut own = 0.0;
     let mut ran = 0;
     for r in run["records"].as_array().unwrap() {
         if r["status"] != "run" {
@@ -88,9 +92,11 @@ fn run_once(dir: &Path, seq_text: &str, b: &Backend) -> (f64, Vec<f64>, usize) {
             &std::fs::read(cache.join("entries").join(key).join("manifest.json")).unwrap(),
         )
         .unwrap();
-        overheads.push(r["wall_seconds"].as_f64().unwrap() - m["wall_seconds"].as_f64().unwrap());
+        let task_wall = m["wall_seconds"].as_f64().unwrap();
+        own += task_wall;
+        overheads.push(r["wall_seconds"].as_f64().unwrap() - task_wall);
     }
-    (wall, overheads, ran)
+    (wall, overheads, own / ran.max(1) as f64, ran)
 }
 
 fn sbatch_rate(dir: &Path, n: usize) -> Option<f64> {
@@ -171,18 +177,20 @@ fn main() {
             run_block: "run:\n  slurm: { tasks_per_job: 8 }\n",
         });
     }
-    let mut results: Vec<(Vec<f64>, Vec<f64>, usize)> = backends
+    // Per backend: makespans, slot-seconds of overhead per task, latencies, tasks.
+    let mut results: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, usize)> = backends
         .iter()
-        .map(|_| (Vec::new(), Vec::new(), 0))
+        .map(|_| (Vec::new(), Vec::new(), Vec::new(), 0))
         .collect();
     for round in 0..rounds {
         // Alternating: every round runs each backend once, in turn.
         for (b, r) in backends.iter().zip(results.iter_mut()) {
-            let (wall, overheads, ran) = run_once(&dir, &seq_text, b);
+            let (wall, latencies, own, ran) = run_once(&dir, &seq_text, b);
             eprintln!("round {round} {}: {wall:.2} s, {ran} tasks", b.name);
             r.0.push(wall);
-            r.1.push(median(overheads));
-            r.2 = ran;
+            r.1.push(wall * 2.0 / ran as f64 - own);
+            r.2.push(median(latencies));
+            r.3 = ran;
         }
     }
     println!(
@@ -193,16 +201,18 @@ fn main() {
             "small (Cornell box)"
         }
     );
-    println!("backend           tasks  makespan_s(median)  overhead_per_task_s(median)");
+    println!("backend           tasks  makespan_s  overhead_slot_s_per_task  latency_s");
     for (b, r) in backends.iter().zip(&results) {
         println!(
-            "{:16} {:6}  {:18.2}  {:27.3}",
+            "{:16} {:6}  {:10.2}  {:24.3}  {:9.3}",
             b.name,
-            r.2,
+            r.3,
             median(r.0.clone()),
-            median(r.1.clone())
+            median(r.1.clone()),
+            median(r.2.clone())
         );
     }
+    println!("(medians over rounds; 2 slots: 2 workers, or the 2 one-CPU nodes)");
     if slurm && let Some(s) = sbatch_rate(&dir, 30) {
         println!(
             "sbatch: {:.1} ms per submission (median of 30), {:.0} jobs/s",

@@ -291,3 +291,40 @@ fn two_writers_of_one_key_leave_one_whole_entry() {
     assert!(!o.stderr.contains("corrupt"), "{}", o.stderr);
     assert_eq!(run_record(&dir.join("out"))["tasks"]["run"], 0);
 }
+
+#[test]
+fn a_set_that_places_a_facade_is_refused_where_the_sequence_names_it() {
+    let dir = sequence_dir("farm_set_facade", &sequence_text(""));
+    facade_ok(
+        &dir,
+        &[
+            "bake",
+            "set.yaml",
+            "--at",
+            "0,0,0",
+            "--res",
+            "8",
+            "--spp",
+            "1",
+            "--mesh",
+            "uniform:2",
+            "--out",
+            "asset",
+        ],
+    );
+    let set = std::fs::read_to_string(dir.join("set.yaml")).unwrap();
+    std::fs::write(
+        dir.join("set.yaml"),
+        format!("{set}\nfacade: {{ asset: asset, mode: lighting }}\n"),
+    )
+    .unwrap();
+    for cmd in ["plan", "run"] {
+        let o = facade_exits(&dir, &[cmd, "seq.yaml", "--output", "out"], 2);
+        assert!(
+            o.stderr.contains("seq.yaml:2:") && o.stderr.contains("places a Facade"),
+            "{cmd}: {}",
+            o.stderr
+        );
+    }
+    assert!(!dir.join(".facade-cache").exists(), "nothing written");
+}

@@ -113,7 +113,52 @@ fn a_sequence_runs_as_slurm_jobs_on_both_nodes_with_the_local_results() {
     for p in ["pwned", "pwned2"] {
         assert!(!dir.join(p).exists() && !dir.join("c-slurm/slurm").join(p).exists());
     }
-    // A run again is all cached: nothing submitted.
+    // Two nodes writing the same key at once leave one whole entry, the same bytes.
+    let plan = planned(&dir);
+    let t = plan
+        .tasks
+        .iter()
+        .find(|t| t.id == "validation_render/sh010/1/full")
+        .unwrap();
+    let entry = dir.join("c-slurm/entries").join(t.key.hex());
+    let before = std::fs::read(entry.join("out/image.exr")).unwrap();
+    std::fs::remove_dir_all(&entry).unwrap();
+    let cache = dir.join("c-slurm");
+    let ids: Vec<String> = ["node1", "node2"]
+        .iter()
+        .map(|node| {
+            let o = Command::new("sbatch")
+                .args([
+                    "--parsable",
+                    "-o",
+                    "/dev/null",
+                    &format!("--nodelist={node}"),
+                ])
+                .arg(format!(
+                    "--wrap={} task run {} --cache {}",
+                    facade_bin().display(),
+                    t.key.hex(),
+                    cache.display()
+                ))
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            String::from_utf8_lossy(&o.stdout).trim().to_string()
+        })
+        .collect();
+    for id in &ids {
+        let t0 = Instant::now();
+        while !jobs().iter().any(|j| &j[0] == id && j[1] == "COMPLETED") {
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "job {id}: {:?}",
+                jobs()
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+    assert_eq!(std::fs::read(entry.join("out/image.exr")).unwrap(), before);
+    // A run again is all cached (nothing corrupt): nothing submitted.
     let before = jobs().len();
     facade_ok(&dir, &args);
     assert_eq!(run_record(&dir.join("slurm"))["tasks"]["run"], 0);

@@ -630,8 +630,9 @@ impl Cache {
             .collect()
     }
 
-    /// Removes every entry (and spec) not in `keep`, every stored scene not in
-    /// `keep_scenes`, leftovers of interrupted runs, and the trash. Returns (entries
+    /// Removes every entry (and its spec and status) not in `keep`, every stored scene
+    /// not in `keep_scenes`, leftovers of interrupted runs, past runs' Slurm job files,
+    /// and the trash. Returns (entries
     /// removed, bytes freed).
     pub(crate) fn gc(
         &self,
@@ -649,7 +650,9 @@ impl Cache {
             if !keep.contains(&k) {
                 let dir = self.entry_dir(&k);
                 fs::remove_dir_all(&dir).io(IoOp::Remove, &dir)?;
-                let _ = fs::remove_file(self.root.join("specs").join(format!("{}.json", k.hex())));
+                for area in ["specs", "status"] {
+                    let _ = fs::remove_file(self.root.join(area).join(format!("{}.json", k.hex())));
+                }
                 removed += 1;
             }
         }
@@ -658,6 +661,8 @@ impl Cache {
             let _ = fs::remove_dir_all(&d);
             fs::create_dir_all(&d).io(IoOp::Create, &d)?;
         }
+        // Past runs' job scripts and logs (no run is using the cache: gc holds its lock).
+        let _ = fs::remove_dir_all(self.root.join("slurm"));
         for e in fs::read_dir(self.root.join("content"))
             .into_iter()
             .flatten()

@@ -78,6 +78,15 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequen
         ));
     }
     let set = crate::scene::load_file(&set_path)?;
+    if set.facade.is_some() {
+        return Err(input(
+            cx.loc(&file.set.referenced),
+            format!(
+                "the set {} places a Facade: a set is what Facades are baked from, so it can't use one (remove its `facade:`)",
+                set_path.display()
+            ),
+        ));
+    }
     let set_hash = set.content_hash();
 
     let mut facades = Vec::new();
