@@ -49,6 +49,17 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// One backend's figures over the rounds.
+#[derive(Default)]
+struct Figures {
+    makespans: Vec<f64>,
+    /// Slot-seconds of overhead per task.
+    overheads: Vec<f64>,
+    /// Median latency beyond the task's own time.
+    latencies: Vec<f64>,
+    tasks: usize,
+}
+
 struct Backend {
     name: &'static str,
     args: &'static [&'static str],
@@ -177,20 +188,16 @@ fn main() {
             run_block: "run:\n  slurm: { tasks_per_job: 8 }\n",
         });
     }
-    // Per backend: makespans, slot-seconds of overhead per task, latencies, tasks.
-    let mut results: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, usize)> = backends
-        .iter()
-        .map(|_| (Vec::new(), Vec::new(), Vec::new(), 0))
-        .collect();
+    let mut results: Vec<Figures> = backends.iter().map(|_| Figures::default()).collect();
     for round in 0..rounds {
         // Alternating: every round runs each backend once, in turn.
         for (b, r) in backends.iter().zip(results.iter_mut()) {
             let (wall, latencies, own, ran) = run_once(&dir, &seq_text, b);
             eprintln!("round {round} {}: {wall:.2} s, {ran} tasks", b.name);
-            r.0.push(wall);
-            r.1.push(wall * 2.0 / ran as f64 - own);
-            r.2.push(median(latencies));
-            r.3 = ran;
+            r.makespans.push(wall);
+            r.overheads.push(wall * 2.0 / ran as f64 - own);
+            r.latencies.push(median(latencies));
+            r.tasks = ran;
         }
     }
     println!(
@@ -206,10 +213,10 @@ fn main() {
         println!(
             "{:16} {:6}  {:10.2}  {:24.3}  {:9.3}",
             b.name,
-            r.3,
-            median(r.0.clone()),
-            median(r.1.clone()),
-            median(r.2.clone())
+            r.tasks,
+            median(r.makespans.clone()),
+            median(r.overheads.clone()),
+            median(r.latencies.clone())
         );
     }
     println!("(medians over rounds; 2 slots: 2 workers, or the 2 one-CPU nodes)");
