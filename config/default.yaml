@@ -81,3 +81,17 @@ run:
   parallax_pixels: 2.0
   # Optional price of one core-hour (any currency): the report then shows money too.
   price_per_core_hour: null
+
+# What input may ask for, checked where it is read, before anything is allocated or
+# written (docs/limits.md). Sized for 24 GiB machines. To raise one, put `limits:` with
+# the keys to change in a YAML file and name it in the FACADE_CONFIG environment variable.
+limits:
+  image_pixels: 268435456     # width x height of one image (16384 x 16384)
+  face_resolution: 8192       # pixels per side of a Facade face
+  spp: 1048576                # samples per pixel
+  triangles: 100000000        # triangles of one scene (a set, a foreground)
+  name_bytes: 200             # bytes of a sequence, shot or Facade name
+  yaml_bytes: 268435456       # bytes of a YAML file
+  yaml_nodes: 20000000        # values (scalars, lists, mappings) in one YAML file
+  yaml_depth: 64              # nesting of YAML lists and mappings
+  sweep_points: 256           # combinations of a sweep's axes

@@ -344,6 +344,15 @@ pub enum Outcome {
 }
 
 /// Runs a parsed command line.
+/// Installs the limits of the config (and of the file `FACADE_CONFIG` names): call it
+/// before the command line is parsed, whose checks (`--spp`) use them.
+pub fn install_limits() -> Result<()> {
+    crate::settings::limits::install(
+        crate::sequence::load::limits_from_config().map_err(sequence_error)?,
+    );
+    Ok(())
+}
+
 pub fn run(cli: Cli) -> Result<Outcome> {
     let done = |r: Result<()>| r.map(|()| Outcome::Done);
     match cli.command {

@@ -151,23 +151,76 @@ pub(crate) mod exit_code {
     pub(crate) const BAD_INPUT: i32 = 2;
 }
 
-/// Turns a serde-saphyr error into an [`InputError`] that names `file`.
-pub(crate) fn from_yaml_error(file: &Path, err: &serde_saphyr::Error) -> InputError {
-    let (line, column) = err
+/// Turns a serde-saphyr error in `text` (the file's contents) into an [`InputError`]
+/// that names `file`.
+pub(crate) fn from_yaml_error(file: &Path, text: &str, err: &serde_saphyr::Error) -> InputError {
+    let (mut line, mut column) = err
         .location()
         .map(|l| (l.line(), l.column()))
         .unwrap_or((0, 0));
+    // The scanner reports a tab where the scalar before it began (often the line above):
+    // the place to fix is the tab itself.
+    if err.to_string().contains("found a tab")
+        && let Some((l, c)) = first_tab_from(text, line)
+    {
+        (line, column) = (l, c);
+    }
     let plain = err.without_snippet().to_string();
-    let message = strip_saphyr_prefix(&plain).to_string();
+    // The error as raised, under the snippet and alias wrappers.
+    let mut inner = err;
+    while let serde_saphyr::Error::WithSnippet { error, .. }
+    | serde_saphyr::Error::AliasError { error, .. } = inner
+    {
+        inner = error;
+    }
+    let message = match inner {
+        serde_saphyr::Error::Budget { breach, .. } => describe_yaml_breach(breach),
+        _ => strip_saphyr_prefix(&plain).to_string(),
+    };
     let name = file.display().to_string();
     let rendered =
         err.render_with_options(serde_saphyr::render_options! { source_name: Some(&name) });
     // The first rendered line repeats the message; keep only the excerpt below it.
-    let snippet: String = rendered.lines().skip(1).collect::<Vec<_>>().join("\n");
+    let mut snippet: String = rendered.lines().skip(1).collect::<Vec<_>>().join("\n");
+    if let serde_saphyr::Error::Budget { breach, .. } = inner {
+        snippet = snippet.replace(&format!("budget breached: {breach:?}"), &message);
+    }
     InputError {
         loc: FileLoc::new(file, line, column),
         message,
         snippet: (!snippet.trim().is_empty()).then_some(snippet),
+    }
+}
+
+/// The first tab at or after 1-based `line`: its line and column (1-based).
+fn first_tab_from(text: &str, line: u64) -> Option<(u64, u64)> {
+    text.lines()
+        .enumerate()
+        .skip(line.saturating_sub(1) as usize)
+        .find_map(|(i, l)| {
+            l.find('\t')
+                .map(|c| (i as u64 + 1, l[..c].chars().count() as u64 + 1))
+        })
+}
+
+/// Why a YAML budget (`settings::limits::yaml_options`) stopped a parse, in the limits'
+/// own terms: which one to raise.
+fn describe_yaml_breach(breach: &serde_saphyr::budget::BudgetBreach) -> String {
+    use serde_saphyr::budget::BudgetBreach as B;
+    match breach {
+        B::Nodes { nodes } => {
+            format!("the file has more YAML values than limits.yaml_nodes allows ({nodes} reached)")
+        }
+        B::Events { events } => format!(
+            "the file has more YAML values than limits.yaml_nodes allows ({events} parser events reached)"
+        ),
+        B::Depth { depth } => {
+            format!("the YAML nests deeper than limits.yaml_depth allows ({depth} levels reached)")
+        }
+        B::ScalarBytes { .. } => {
+            "the file's values add up to more bytes than limits.yaml_bytes allows".to_string()
+        }
+        other => format!("the YAML exceeds a parser limit ({other:?})"),
     }
 }
 

@@ -160,13 +160,13 @@ pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
     for header in &meta.headers {
         let size = header.layer_size;
         let pixels = size.0 as u64 * size.1 as u64;
-        if pixels > crate::settings::limits::MAX_IMAGE_PIXELS {
+        if pixels > crate::settings::limits::get().image_pixels {
             return Err(exr::error::Error::Invalid(std::borrow::Cow::Owned(
                 format!(
                     "the image claims {}x{} pixels; the limit is {} pixels",
                     size.0,
                     size.1,
-                    crate::settings::limits::MAX_IMAGE_PIXELS
+                    crate::settings::limits::get().image_pixels
                 ),
             )));
         }

@@ -44,6 +44,20 @@ pub(crate) fn read_to_string(path: &Path) -> io::Result<String> {
     fs::read_to_string(path)
 }
 
+/// A YAML file (scene, sequence, config) of at most `max_bytes`, checked before it is
+/// read, so that a huge file is an error rather than an allocation.
+pub(crate) fn read_yaml(path: &Path, max_bytes: u64) -> io::Result<String> {
+    check_regular(path)?;
+    let len = fs::metadata(path)?.len();
+    if len > max_bytes {
+        return Err(io::Error::new(
+            io::ErrorKind::FileTooLarge,
+            format!("the file is {len} bytes; the limit is {max_bytes} (limits.yaml_bytes)"),
+        ));
+    }
+    fs::read_to_string(path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -13,8 +13,9 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = facade::cli::Cli::parse();
-    match facade::cli::run(cli) {
+    let run =
+        facade::cli::install_limits().and_then(|()| facade::cli::run(facade::cli::Cli::parse()));
+    match run {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::Interrupted) => ExitCode::from(INTERRUPTED),
         Err(e) => {

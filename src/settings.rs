@@ -12,25 +12,92 @@ use std::num::NonZeroU32;
 
 /// Limits checked where input is parsed, before anything is allocated or written: a size
 /// that can't be allocated is a clear error naming its place, never an abort halfway
-/// through a run. Sized for this project's machines (24 GiB); docs/scene.md and
-/// docs/orchestrator.md list them.
+/// through a run. The defaults are sized for this project's machines (24 GiB) and live in
+/// config/default.yaml (`limits:`); a studio that needs more raises them in the file that
+/// `FACADE_CONFIG` names (docs/limits.md). The command line installs them once at start
+/// ([`limits::install`]); code that runs without it (tests, examples) gets the defaults.
 pub mod limits {
-    /// Pixels of one image (width x height): 2^28, a 16384 x 16384 frame, whose RGBA and
-    /// Z buffers take 5 GiB.
-    pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
-    /// Pixels per side of a Facade face: six 8192^2 faces (RGBA + Z + corners) take 8 GiB.
-    pub const MAX_FACE_RESOLUTION: u32 = 8192;
-    /// Samples per pixel.
-    pub const MAX_SPP: u32 = 1 << 20;
-    /// Bytes of a name (sequence, shot, Facade): names become parts of file names.
-    pub const MAX_NAME_BYTES: usize = 200;
+    use serde::{Deserialize, Serialize};
 
-    /// Checks an image size against [`MAX_IMAGE_PIXELS`].
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct Limits {
+        /// Pixels of one image (width x height): 2^28, a 16384 x 16384 frame, whose RGBA
+        /// and Z buffers take 5 GiB. Renders, validation frames and environment maps.
+        pub image_pixels: u64,
+        /// Pixels per side of a Facade face: six 8192^2 faces (RGBA + Z + corners) take
+        /// 8 GiB.
+        pub face_resolution: u32,
+        /// Samples per pixel.
+        pub spp: u32,
+        /// Triangles of one scene (a set, a foreground): 10^8 take about 12 GiB with
+        /// their BVH.
+        pub triangles: u64,
+        /// Bytes of a name (sequence, shot, Facade): names become parts of file names.
+        pub name_bytes: usize,
+        /// Bytes of a YAML file (scene, sequence).
+        pub yaml_bytes: u64,
+        /// YAML nodes (scalars, sequences, mappings) in one file.
+        pub yaml_nodes: usize,
+        /// Nesting depth of YAML collections.
+        pub yaml_depth: usize,
+        /// Points of a sweep (combinations of its axes).
+        pub sweep_points: usize,
+    }
+
+    impl Default for Limits {
+        fn default() -> Self {
+            Limits {
+                image_pixels: 1 << 28,
+                face_resolution: 8192,
+                spp: 1 << 20,
+                triangles: 100_000_000,
+                name_bytes: 200,
+                yaml_bytes: 256 << 20,
+                yaml_nodes: 20_000_000,
+                yaml_depth: 64,
+                sweep_points: 256,
+            }
+        }
+    }
+
+    static INSTALLED: std::sync::OnceLock<Limits> = std::sync::OnceLock::new();
+
+    /// Sets the limits of this process (once; later calls change nothing and return
+    /// false).
+    pub fn install(limits: Limits) -> bool {
+        INSTALLED.set(limits).is_ok()
+    }
+
+    /// The limits in force.
+    pub fn get() -> &'static Limits {
+        INSTALLED.get_or_init(Limits::default)
+    }
+
+    /// How YAML files are parsed: serde-saphyr's budget set from these limits.
+    pub fn yaml_options() -> serde_saphyr::Options {
+        yaml_options_for(get())
+    }
+
+    /// As [`yaml_options`], for limits not (yet) installed.
+    pub fn yaml_options_for(l: &Limits) -> serde_saphyr::Options {
+        let mut budget = serde_saphyr::Budget::default();
+        budget.max_nodes = l.yaml_nodes;
+        budget.max_events = l.yaml_nodes.saturating_mul(4);
+        budget.max_depth = l.yaml_depth;
+        budget.max_total_scalar_bytes = usize::try_from(l.yaml_bytes).unwrap_or(usize::MAX);
+        let mut options = serde_saphyr::Options::default();
+        options.budget = Some(budget);
+        options
+    }
+
+    /// Checks an image size against `image_pixels`.
     pub fn check_image(width: u32, height: u32) -> Result<(), String> {
         let pixels = width as u64 * height as u64;
-        if pixels > MAX_IMAGE_PIXELS {
+        let max = get().image_pixels;
+        if pixels > max {
             Err(format!(
-                "{width}x{height} is {pixels} pixels; the limit is {MAX_IMAGE_PIXELS} (16384 x 16384)"
+                "{width}x{height} is {pixels} pixels; the limit is {max} (limits.image_pixels)"
             ))
         } else {
             Ok(())
@@ -254,22 +321,22 @@ impl CaptureSettings {
                 format!("expected a finite capture point, found {}", self.at),
             ));
         }
-        if self.resolution == 0 || self.resolution > limits::MAX_FACE_RESOLUTION {
+        if self.resolution == 0 || self.resolution > limits::get().face_resolution {
             return Err(SettingError::new(
                 Setting::Resolution,
                 format!(
                     "expected a face resolution of 1 to {} pixels, found {}",
-                    limits::MAX_FACE_RESOLUTION,
+                    limits::get().face_resolution,
                     self.resolution
                 ),
             ));
         }
-        if self.spp.get() > limits::MAX_SPP {
+        if self.spp.get() > limits::get().spp {
             return Err(SettingError::new(
                 Setting::Spp,
                 format!(
                     "expected at most {} samples per pixel, found {}",
-                    limits::MAX_SPP,
+                    limits::get().spp,
                     self.spp
                 ),
             ));
@@ -391,12 +458,12 @@ impl Production {
 /// Samples per pixel from a count that may be zero.
 pub(crate) fn check_spp(n: u32) -> Result<Spp, SettingError> {
     match Spp::new(n) {
-        Some(spp) if n <= limits::MAX_SPP => Ok(spp),
+        Some(spp) if n <= limits::get().spp => Ok(spp),
         _ => Err(SettingError::new(
             Setting::Spp,
             format!(
                 "expected 1 to {} samples per pixel, found {n}",
-                limits::MAX_SPP
+                limits::get().spp
             ),
         )),
     }

@@ -185,3 +185,148 @@ fn a_colour_beyond_single_precision_is_refused_at_its_place() {
         "within single precision",
     );
 }
+
+/// `facade ARGS` in `dir` with the limits of `config` (a FACADE_CONFIG file's text).
+fn with_config(dir: &Path, config: &str, args: &[&str]) -> Ran {
+    std::fs::write(dir.join("limits.yaml"), config).unwrap();
+    Ran::of(facade_command(dir, args).env("FACADE_CONFIG", dir.join("limits.yaml")))
+}
+
+#[test]
+fn a_valid_scene_with_a_hundred_thousand_materials_loads() {
+    let d = temp_dir("limits_materials");
+    let mut text = String::from("materials:\n");
+    for i in 0..100_000 {
+        text += &format!("  m{i}: {{ diffuse: [0.5, 0.5, 0.5] }}\n");
+    }
+    text += &camera("[8, 8]");
+    std::fs::write(d.join("many.yaml"), &text).unwrap();
+    facade_ok(
+        &d,
+        &["render", "many.yaml", "--spp", "1", "--out", "many.exr"],
+    );
+    // With a lower limit from FACADE_CONFIG, the same file is refused in the limit's terms.
+    let r = with_config(
+        &d,
+        "limits: { yaml_nodes: 1000 }\n",
+        &["render", "many.yaml", "--spp", "1", "--out", "few.exr"],
+    )
+    .exits(2);
+    assert!(
+        r.stderr.contains("many.yaml:") && r.stderr.contains("limits.yaml_nodes"),
+        "{}",
+        r.stderr
+    );
+    assert!(
+        !r.stderr.contains("Nodes {"),
+        "no debug formatting: {}",
+        r.stderr
+    );
+    assert!(!d.join("few.exr").exists());
+}
+
+#[test]
+fn limits_are_raised_or_lowered_from_the_file_facade_config_names() {
+    let d = temp_dir("limits_config");
+    let sphere = "objects: [{ shape: sphere, subdivisions: 4, material: m }]\n";
+    std::fs::write(
+        d.join("s.yaml"),
+        format!("{MATERIALS}{sphere}{}", camera("[16, 8]")),
+    )
+    .unwrap();
+    let render = ["render", "s.yaml", "--spp", "1", "--out", "s.exr"];
+    facade_ok(&d, &render);
+    // Lowered: each limit is checked at its place and named.
+    for (config, at, says) in [
+        (
+            "limits: { image_pixels: 100 }\n",
+            "s.yaml:5:",
+            "limits.image_pixels",
+        ),
+        (
+            "limits: { triangles: 1000 }\n",
+            "s.yaml:3:",
+            "limits.triangles",
+        ),
+        (
+            "limits: { yaml_depth: 2 }\n",
+            "s.yaml:",
+            "limits.yaml_depth",
+        ),
+        (
+            "limits: { yaml_bytes: 10 }\n",
+            "s.yaml",
+            "limits.yaml_bytes",
+        ),
+    ] {
+        let r = with_config(&d, config, &render).exits(2);
+        assert!(
+            r.stderr.contains(at) && r.stderr.contains(says),
+            "{config}: expected `{says}` at `{at}`: {}",
+            r.stderr
+        );
+    }
+    // Raised: a face resolution over the default is accepted with a config that allows it
+    // (checked by `plan`, which allocates nothing).
+    std::fs::copy(cornell_yaml(), d.join("set.yaml")).unwrap();
+    std::fs::write(
+        d.join("seq.yaml"),
+        "sequence: t\nset: set.yaml\nfacades:\n  - { name: box, at: [0, 0, 0], resolution: 16384, tiles: 64 }\nshots:\n  - { name: a, frames: [1, 1], camera: { position: [0, 0, 0.2], look_at: [0, 0, -1], fov: 50 }, facade: box }\n",
+    )
+    .unwrap();
+    let r = facade_exits(&d, &["plan", "seq.yaml"], 2);
+    assert!(r.stderr.contains("seq.yaml:4:"), "{}", r.stderr);
+    with_config(
+        &d,
+        "limits: { face_resolution: 16384 }\n",
+        &["plan", "seq.yaml"],
+    )
+    .succeeds();
+    // A config that is itself wrong is bad input, at its place.
+    let r = with_config(&d, "limits: { pixels: 1 }\n", &["plan", "seq.yaml"]).exits(2);
+    assert!(
+        r.stderr.contains("limits.yaml:1:") && r.stderr.contains("pixels"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn errors_point_at_the_value_at_fault() {
+    let d = temp_dir("limits_tab");
+    std::fs::copy(cornell_yaml(), d.join("set.yaml")).unwrap();
+    std::fs::write(
+        d.join("seq.yaml"),
+        "sequence: t\nset: set.yaml\nshots:\n  - name: a\n\tframes: [1, 2]\n",
+    )
+    .unwrap();
+    let r = facade_exits(&d, &["plan", "seq.yaml"], 2);
+    assert!(r.stderr.contains("seq.yaml:5:1:"), "a tab: {}", r.stderr);
+    // A `keys:` with no list under it: at `keys`, not at `camera`.
+    std::fs::write(
+        d.join("seq.yaml"),
+        "sequence: t\nset: set.yaml\nshots:\n  - name: a\n    frames: [1, 2]\n    camera:\n      keys:\n    foreground: {}\n",
+    )
+    .unwrap();
+    let r = facade_exits(&d, &["plan", "seq.yaml"], 2);
+    assert!(
+        r.stderr.contains("seq.yaml:7:") && r.stderr.contains("`keys`"),
+        "{}",
+        r.stderr
+    );
+    // A zero rotation axis, written as a block: at `axis`, not at `transform`.
+    std::fs::write(
+        d.join("rot.yaml"),
+        format!(
+            "{MATERIALS}objects:\n  - shape: cube\n    material: m\n    transform:\n      rotate:\n        axis: [0, 0, 0]\n        degrees: 30\n{}",
+            camera("[8, 8]")
+        ),
+    )
+    .unwrap();
+    let r = facade_exits(
+        &d,
+        &["render", "rot.yaml", "--spp", "1", "--out", "r.exr"],
+        2,
+    );
+    assert!(r.stderr.contains("rot.yaml:8:15:"), "{}", r.stderr);
+}

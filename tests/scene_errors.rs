@@ -218,7 +218,7 @@ fn inconsistent_objects() {
             "objects:\n  - {{ shape: cube, emission: [1, 1, 1], transform: {{ scale: 0 }} }}\n{CAMERA}"
         ),
         &d,
-        "{ scale: 0",
+        "0 } }",
         "must not be zero",
     );
     expect(

@@ -17,7 +17,7 @@ const MAX_SPHERE_SUBDIVISIONS: u32 = 10;
 type Result<T, E = LoadError> = std::result::Result<T, E>;
 
 pub fn load_file(path: &Path) -> Result<Scene> {
-    let text = crate::fsread::read_to_string(path)
+    let text = crate::fsread::read_yaml(path, crate::settings::limits::get().yaml_bytes)
         .io(IoOp::Read, path)
         .map_err(LoadError::Read)?;
     load_str(&text, path)
@@ -25,7 +25,9 @@ pub fn load_file(path: &Path) -> Result<Scene> {
 
 /// Loads a scene from its text; `path` names it in messages and anchors relative paths.
 pub fn load_str(text: &str, path: &Path) -> Result<Scene> {
-    let file: SceneFile = serde_saphyr::from_str(text).map_err(|e| from_yaml_error(path, &e))?;
+    let file: SceneFile =
+        serde_saphyr::from_str_with_options(text, crate::settings::limits::yaml_options())
+            .map_err(|e| from_yaml_error(path, text, &e))?;
     resolve_file(file, path)
 }
 
@@ -66,9 +68,19 @@ impl Resolver<'_> {
         let materials = self.materials(&file)?;
         let mut meshes = Vec::new();
         let mut skipped = 0usize;
+        let (mut triangles, max_triangles) = (0u64, crate::settings::limits::get().triangles);
         for (i, object) in file.objects.iter().enumerate() {
             let (mesh, dropped) = self.object(i, object, &file, &materials)?;
             skipped += dropped;
+            triangles += mesh.triangles.len() as u64;
+            if triangles > max_triangles {
+                return self.err(
+                    &object.shape.referenced,
+                    format!(
+                        "the scene has {triangles} triangles up to this object; the limit is {max_triangles} (limits.triangles)"
+                    ),
+                );
+            }
             meshes.push(mesh);
         }
         if skipped > 0 {
@@ -218,7 +230,8 @@ impl Resolver<'_> {
         };
 
         let matrix = match &spec.transform {
-            Some(t) => transform::to_matrix(&t.value).or_else(|m| self.err(&t.referenced, m))?,
+            Some(t) => transform::to_matrix(&t.value)
+                .or_else(|e| self.err(e.at.as_ref().unwrap_or(&t.referenced), e.message))?,
             None => DMat4::IDENTITY,
         };
         // A mirroring transform reverses the winding; undo that so the front side stays
@@ -401,8 +414,9 @@ impl Resolver<'_> {
                 }
                 let to_world = match &e.transform {
                     Some(t) => {
-                        let m = transform::to_matrix(&t.value)
-                            .or_else(|m| self.err(&t.referenced, m))?;
+                        let m = transform::to_matrix(&t.value).or_else(|e| {
+                            self.err(e.at.as_ref().unwrap_or(&t.referenced), e.message)
+                        })?;
                         let r = DMat3::from_mat4(m);
                         let err = (r.transpose() * r - DMat3::IDENTITY)
                             .to_cols_array()

@@ -3,14 +3,36 @@
 use super::yaml::{MatrixSpec, TransformSpec};
 use glam::{DMat3, DMat4, DVec3, DVec4};
 
-/// Builds the matrix of a transform spec. Errors are plain messages; the caller attaches
-/// the location of the `transform:` key.
-pub(crate) fn to_matrix(spec: &TransformSpec) -> Result<DMat4, String> {
+/// Why a transform can't be built: a message, and the place of the value at fault where
+/// it has one (else the caller points at the `transform:` key).
+#[derive(Debug)]
+pub(crate) struct TransformError {
+    pub message: String,
+    pub at: Option<serde_saphyr::Location>,
+}
+
+impl From<String> for TransformError {
+    fn from(message: String) -> Self {
+        TransformError { message, at: None }
+    }
+}
+
+impl From<&str> for TransformError {
+    fn from(message: &str) -> Self {
+        message.to_string().into()
+    }
+}
+
+/// Builds the matrix of a transform spec.
+pub(crate) fn to_matrix(spec: &TransformSpec) -> Result<DMat4, TransformError> {
     if let Some(m) = &spec.matrix {
         if spec.scale.is_some() || spec.rotate.is_some() || spec.translate.is_some() {
             return Err("`matrix` cannot be combined with `scale`, `rotate` or `translate`".into());
         }
-        return affine_matrix(&m.value);
+        return affine_matrix(&m.value).map_err(|message| TransformError {
+            message,
+            at: Some(m.referenced),
+        });
     }
     let scale = spec
         .scale
@@ -18,15 +40,20 @@ pub(crate) fn to_matrix(spec: &TransformSpec) -> Result<DMat4, String> {
         .map(|s| DVec3::from_array(s.value.0))
         .unwrap_or(DVec3::ONE);
     if scale.cmpeq(DVec3::ZERO).any() {
-        return Err(format!(
-            "`scale` must not be zero on any axis, found {scale}"
-        ));
+        return Err(TransformError {
+            message: format!("`scale` must not be zero on any axis, found {scale}"),
+            at: spec.scale.as_ref().map(|s| s.referenced),
+        });
     }
     let mut rotation = DMat3::IDENTITY;
     for r in spec.rotate.iter().flat_map(|r| r.0.iter()) {
-        let axis = DVec3::new(r.axis[0].0, r.axis[1].0, r.axis[2].0);
+        let a = &r.axis.value;
+        let axis = DVec3::new(a[0].0, a[1].0, a[2].0);
         if axis.length_squared() == 0.0 {
-            return Err("a rotation `axis` must not be the zero vector".into());
+            return Err(TransformError {
+                message: "a rotation `axis` must not be the zero vector".into(),
+                at: Some(r.axis.referenced),
+            });
         }
         // Later rotations apply after earlier ones.
         rotation = DMat3::from_axis_angle(axis.normalize(), r.degrees.0.to_radians()) * rotation;
@@ -79,7 +106,7 @@ mod tests {
         let spec = TransformSpec {
             scale: Some(spanned(ScaleSpec([0.3, 0.61, 0.3]))),
             rotate: Some(RotateSpec(vec![RotationSpec {
-                axis: [Num(0.0), Num(1.0), Num(0.0)],
+                axis: spanned([Num(0.0), Num(1.0), Num(0.0)]),
                 degrees: Num(18.25),
             }])),
             translate: Some([Num(-0.33), Num(-0.4), Num(-0.28)]),

@@ -232,7 +232,7 @@ pub(crate) struct RotateSpec(pub Vec<RotationSpec>);
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RotationSpec {
-    pub axis: Vec3Spec,
+    pub axis: Spanned<Vec3Spec>,
     pub degrees: Num,
 }
 

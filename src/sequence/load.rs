@@ -19,7 +19,6 @@ use std::sync::Arc;
 type Result<T, E = LoadError> = std::result::Result<T, E>;
 
 /// Combinations a sweep may have: each is a Facade to build and validate.
-const MAX_SWEEP_POINTS: usize = 256;
 
 /// Command-line settings that win over the sequence's and the config's.
 #[derive(Debug, Clone, Default)]
@@ -35,8 +34,25 @@ pub fn config() -> ConfigFile {
     serde_saphyr::from_str(DEFAULT_CONFIG).expect("config/default.yaml is checked by a test")
 }
 
+/// The limits in force: config/default.yaml's, under the `limits:` of the file that the
+/// `FACADE_CONFIG` environment variable names, if it names one (docs/limits.md).
+pub fn limits_from_config() -> Result<settings::limits::Limits> {
+    let defaults = config().limits;
+    let Some(path) = std::env::var_os("FACADE_CONFIG").filter(|p| !p.is_empty()) else {
+        return Ok(defaults);
+    };
+    let path = PathBuf::from(path);
+    let text = crate::fsread::read_yaml(&path, defaults.yaml_bytes)
+        .io(IoOp::Read, &path)
+        .map_err(LoadError::Read)?;
+    let user: yaml::UserConfig =
+        serde_saphyr::from_str_with_options(&text, settings::limits::yaml_options_for(&defaults))
+            .map_err(|e| from_yaml_error(&path, &text, &e))?;
+    Ok(user.limits.unwrap_or(defaults))
+}
+
 pub fn load_file(path: &Path, overrides: &Overrides) -> Result<Sequence> {
-    let text = crate::fsread::read_to_string(path)
+    let text = crate::fsread::read_yaml(path, settings::limits::get().yaml_bytes)
         .io(IoOp::Read, path)
         .map_err(LoadError::Read)?;
     load_str(&text, path, overrides)
@@ -44,7 +60,8 @@ pub fn load_file(path: &Path, overrides: &Overrides) -> Result<Sequence> {
 
 pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Sequence> {
     let mut file: SequenceFile =
-        serde_saphyr::from_str(text).map_err(|e| from_yaml_error(path, &e))?;
+        serde_saphyr::from_str_with_options(text, settings::limits::yaml_options())
+            .map_err(|e| from_yaml_error(path, text, &e))?;
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -266,12 +283,12 @@ impl Cx<'_> {
     /// A name that becomes part of file names and task ids: not empty, not too long.
     fn name(&self, name: &Spanned<String>, what: &str) -> Result<()> {
         let n = name.value.len();
-        if n == 0 || n > settings::limits::MAX_NAME_BYTES {
+        if n == 0 || n > settings::limits::get().name_bytes {
             return self.err(
                 &name.referenced,
                 format!(
                     "expected a {what} name of 1 to {} bytes, found {n}",
-                    settings::limits::MAX_NAME_BYTES
+                    settings::limits::get().name_bytes
                 ),
             );
         }
@@ -400,11 +417,12 @@ impl Cx<'_> {
                     .collect::<Result<_>>()?
             }
         };
-        if points.len() > MAX_SWEEP_POINTS {
+        let max_points = settings::limits::get().sweep_points;
+        if points.len() > max_points {
             return self.err(
                 &s.value.axes.referenced,
                 format!(
-                    "the sweep has {} combinations; at most {MAX_SWEEP_POINTS} are allowed",
+                    "the sweep has {} combinations; at most {max_points} are allowed (limits.sweep_points)",
                     points.len()
                 ),
             );
@@ -585,10 +603,16 @@ impl Cx<'_> {
         let v = &c.value;
         let up = v.up.as_ref().map_or(DVec3::Y, v3);
         let keys: Vec<CameraKey> = match (&v.keys, &v.position, &v.look_at, &v.fov) {
-            (Some(keys), None, None, None) => {
-                if keys.is_empty() {
-                    return self.err(&c.referenced, "`keys` needs at least one keyframe");
-                }
+            (Some(spanned), None, None, None) => {
+                let keys = match &spanned.value {
+                    Some(keys) if !keys.is_empty() => keys,
+                    _ => {
+                        return self.err(
+                            &spanned.referenced,
+                            "`keys` needs a list of at least one keyframe (each with frame, position, look_at, fov)",
+                        );
+                    }
+                };
                 let mut out: Vec<CameraKey> = Vec::new();
                 for k in keys {
                     if let Some(prev) = out.last()

@@ -272,6 +272,16 @@ pub(crate) fn slug(name: &str) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_configs_limits_are_the_built_in_defaults() {
+        // Limits::default() is what code that runs without the CLI gets; the config
+        // documents the same numbers.
+        assert_eq!(
+            super::load::config().limits,
+            crate::settings::limits::Limits::default()
+        );
+    }
+
     use super::*;
 
     #[test]

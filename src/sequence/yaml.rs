@@ -142,8 +142,15 @@ pub(crate) struct ShotCamera {
     /// Default +Y.
     #[serde(default)]
     pub up: Option<Vec3Spec>,
-    #[serde(default)]
-    pub keys: Option<Vec<Spanned<CameraKey>>>,
+    /// Present (even empty, `keys:` with nothing after it) or not: an empty one is an
+    /// error at its own place.
+    #[serde(default, deserialize_with = "present")]
+    pub keys: Option<Spanned<Option<Vec<Spanned<CameraKey>>>>>,
+}
+
+/// A key that is there, whatever its value (serde calls this only for keys present).
+fn present<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T>, D::Error> {
+    T::deserialize(d).map(Some)
 }
 
 #[derive(Debug, Deserialize)]
@@ -224,6 +231,16 @@ pub struct ConfigFile {
     pub quality: String,
     pub presets: std::collections::BTreeMap<String, Preset>,
     pub run: RunConfig,
+    pub limits: crate::settings::limits::Limits,
+}
+
+/// The file `FACADE_CONFIG` names: what a studio sets over config/default.yaml.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct UserConfig {
+    /// Replaces config/default.yaml's `limits:` key by key.
+    #[serde(default)]
+    pub limits: Option<crate::settings::limits::Limits>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
