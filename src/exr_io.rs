@@ -151,6 +151,25 @@ impl ExrImage {
     }
 }
 
+/// The most a compression method can expand bytes of a file into bytes of samples (the
+/// theoretical bounds, with room to spare): no real file comes near them.
+fn max_expansion(c: Compression) -> u64 {
+    match c {
+        Compression::Uncompressed => 1,
+        // A 4x4 block of halves (32 bytes) from 3 bytes at least; floats are stored raw.
+        Compression::B44 | Compression::B44A => 11,
+        // A repeat run: 2 bytes for 128.
+        Compression::RLE => 64,
+        // Deflate's limit, then 3 bytes per float for PXR24.
+        Compression::ZIP1 | Compression::ZIP16 => 1032,
+        Compression::PXR24 => 1376,
+        // Huffman run codes: 255 repeats of a 16-bit value in 10 bits or more.
+        Compression::PIZ => 4096,
+        // Run lengths then deflate (DWA), wavelets (HTJ2K): bounded far below this.
+        _ => 1 << 17,
+    }
+}
+
 /// Reads the first layer of an EXR file, all channels converted to f32.
 pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
     crate::fsread::check_regular(path)?;
@@ -159,7 +178,7 @@ pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
     let meta = exr::meta::MetaData::read_from_file(path, false)?;
     for header in &meta.headers {
         let size = header.layer_size;
-        let pixels = size.0 as u64 * size.1 as u64;
+        let pixels = (size.0 as u64).saturating_mul(size.1 as u64);
         if pixels > crate::settings::limits::get().image_pixels {
             return Err(exr::error::Error::Invalid(std::borrow::Cow::Owned(
                 format!(
@@ -167,6 +186,36 @@ pub fn read(path: &Path) -> std::result::Result<ExrImage, exr::error::Error> {
                     size.0,
                     size.1,
                     crate::settings::limits::get().image_pixels
+                ),
+            )));
+        }
+        // Nor can the file hold more samples than its compression expands its bytes to:
+        // a few hundred bytes claiming a 14M-pixel line made the reader touch 1.7 GB
+        // before it found the data missing (tests/data/fuzz/exr/).
+        let bytes: u64 = header
+            .channels
+            .list
+            .iter()
+            .map(|c| {
+                let (w, h) = (size.0 / c.sampling.0.max(1), size.1 / c.sampling.1.max(1));
+                (w as u64).saturating_mul(h as u64).saturating_mul(
+                    if c.sample_type == SampleType::F16 {
+                        2
+                    } else {
+                        4
+                    },
+                )
+            })
+            .fold(0, u64::saturating_add);
+        let file = std::fs::metadata(path)?.len();
+        if bytes > file.saturating_mul(max_expansion(header.compression)) {
+            return Err(exr::error::Error::Invalid(std::borrow::Cow::Owned(
+                format!(
+                    "the image claims {}x{} pixels of {} channels, {bytes} bytes of samples; a {file}-byte file can't hold them ({} compression)",
+                    size.0,
+                    size.1,
+                    header.channels.list.len(),
+                    header.compression
                 ),
             )));
         }

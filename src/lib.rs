@@ -36,6 +36,8 @@ pub mod exec;
 pub mod exr_io;
 pub mod facade;
 pub(crate) mod fsread;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod hash;
 pub mod plan;
 pub mod progress;

@@ -9,7 +9,7 @@ use std::path::Path;
 const LAYERS: &[&str] = &[
     "error", "settings", "hash", "estimate", "atomic", "fsread", "cpu_time", "exr_io", "cubemap",
     "asset", "scene", "render", "facade", "sequence", "plan", "cache", "report", "exec",
-    "progress", "commands", "cli",
+    "progress", "commands", "cli", "fuzzing",
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {

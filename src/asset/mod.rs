@@ -57,6 +57,9 @@ pub enum AssetError {
     },
     #[error("{}: does not match the SHA-256 in manifest.json: the asset is corrupt or was edited; bake it again", path.display())]
     Corrupt { path: PathBuf },
+    /// The manifest lists a file that is not a plain name in the asset's own folder.
+    #[error("{}: lists the file `{name}`, which is not a file of the asset's folder", path.display())]
+    OutsideFile { path: PathBuf, name: String },
     #[error("{}: {problem} at byte {offset}", path.display())]
     Mesh {
         path: PathBuf,
@@ -327,6 +330,17 @@ pub fn read_asset(dir: &Path) -> Result<FacadeAsset, AssetError> {
     }
     let manifest: Manifest = serde_json::from_str(&text).map_err(malformed)?;
     for (name, hash) in &manifest.files {
+        // One plain name: `../x` or `/x` would have the check read outside the asset.
+        let mut parts = Path::new(name).components();
+        if !matches!(
+            (parts.next(), parts.next()),
+            (Some(std::path::Component::Normal(n)), None) if n == name.as_str()
+        ) {
+            return Err(AssetError::OutsideFile {
+                path: mpath,
+                name: name.clone(),
+            });
+        }
         let p = dir.join(name);
         let bytes = crate::fsread::read(&p).io(IoOp::Read, &p)?;
         if &sha256_hex(&bytes) != hash {
@@ -412,6 +426,44 @@ mod tests {
         assert_eq!(e.culprit(), Culprit::Input);
         for d in [old, other] {
             let _ = std::fs::remove_dir_all(d);
+        }
+    }
+
+    #[test]
+    fn a_manifest_may_list_only_files_of_the_asset_folder() {
+        use crate::settings::{CaptureSettings, Discontinuity, MaxDepth, MeshMode, MeshSettings};
+        let settings = FacadeSettings {
+            capture: CaptureSettings {
+                at: DVec3::ZERO,
+                resolution: 2,
+                tiles: 1,
+                spp: crate::settings::Spp::MIN,
+                seed: 0,
+                max_depth: MaxDepth::Unbounded,
+            },
+            mesh: MeshSettings {
+                mode: MeshMode::Uniform { grid: 1 },
+                discontinuity: Discontinuity::Keep,
+                sky_distance: None,
+            },
+        };
+        // Otherwise checking the hashes reads wherever a name points (a device, /proc).
+        for name in [
+            "../manifest.json",
+            "/etc/hostname",
+            "a/b",
+            "./a",
+            "..",
+            "a/",
+        ] {
+            let mut m = Manifest::new(&settings, 10.0, None, Vec::new(), 0);
+            m.files.insert(name.to_string(), "00".into());
+            let dir = manifest_dir("outside", &serde_json::to_string(&m).unwrap());
+            match read_asset(&dir) {
+                Err(AssetError::OutsideFile { name: n, .. }) => assert_eq!(n, name),
+                other => panic!("{name}: expected OutsideFile, got {:?}", other.err()),
+            }
+            let _ = std::fs::remove_dir_all(dir);
         }
     }
 }

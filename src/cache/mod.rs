@@ -24,6 +24,8 @@
 
 mod scenes;
 
+pub(crate) use crate::atomic::host_name;
+use crate::atomic::process_alive;
 use crate::error::{Culprit, IoContext, IoError, IoOp};
 use crate::hash::{ContentHash, FileHash, TaskKey, file_hash};
 use crate::plan::TaskKind;
@@ -53,13 +55,10 @@ pub enum CacheError {
     /// No task with this key was planned into the cache.
     #[error("the cache {} has no task {key}; plan or run its sequence first", root.display())]
     NoSpec { key: TaskKey, root: PathBuf },
-    /// A task's spec is in the cache but does not read as one.
-    #[error("the task spec {} does not read: {source}", path.display())]
-    BadSpec {
-        path: PathBuf,
-        #[source]
-        source: serde_json::Error,
-    },
+    /// A task's spec is in the cache but is not whole (the run of its sequence writes it
+    /// again).
+    #[error("the task spec {} is damaged: {reason}", path.display())]
+    BadSpec { path: PathBuf, reason: String },
     /// A task renders a scene the cache does not hold.
     #[error(
         "the cache {} has no scene {}: run the sequence (or export it) from a machine that has its files first",
@@ -190,9 +189,14 @@ impl Cache {
             fs::create_dir_all(root.join(sub)).map_err(unusable)?;
         }
         // Writable? (A read-only cache is a bad input, not a crash halfway through a run.)
-        let probe = root
-            .join("tmp")
-            .join(format!(".probe-{}", std::process::id()));
+        // Named as an entry in the making is, so that a sweep removes it if a kill
+        // leaves it.
+        let probe = root.join("tmp").join(format!(
+            "probe.{}.{}.{}",
+            host_name(),
+            std::process::id(),
+            TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
         fs::write(&probe, b"").map_err(unusable)?;
         let _ = fs::remove_file(&probe);
         Ok(Cache {
@@ -201,27 +205,14 @@ impl Cache {
     }
 
     pub fn lock(&self) -> Result<CacheLock> {
-        use std::os::unix::io::AsRawFd;
         let path = self.root.join("lock");
-        let file = fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .io(IoOp::Lock, &path)?;
-        // SAFETY: flock on a file descriptor we own.
-        let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-        if rc != 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() == std::io::ErrorKind::WouldBlock {
-                return Err(CacheError::Busy {
-                    root: self.root.clone(),
-                    lock: path,
-                });
-            }
-            return Err(IoError::new(IoOp::Lock, &path, e).into());
+        match try_lock(&path).io(IoOp::Lock, &path)? {
+            Some(file) => Ok(CacheLock { _file: file }),
+            None => Err(CacheError::Busy {
+                root: self.root.clone(),
+                lock: path,
+            }),
         }
-        Ok(CacheLock { _file: file })
     }
 
     /// The cache's folder.
@@ -297,11 +288,9 @@ impl Cache {
         let m = match read(&mpath) {
             Err(e) => return Verification::Unreadable(e),
             Ok(None) => return Verification::Corrupt("its manifest is missing".into()),
-            Ok(Some(b)) => match serde_json::from_slice::<EntryManifest>(&b) {
+            Ok(Some(b)) => match unsealed_json::<EntryManifest>(&b) {
                 Ok(m) => m,
-                Err(e) => {
-                    return Verification::Corrupt(format!("its manifest does not parse: {e}"));
-                }
+                Err(why) => return Verification::Corrupt(format!("its manifest {why}")),
             },
         };
         if m.key != *key {
@@ -407,9 +396,10 @@ impl Cache {
         Ok(dir)
     }
 
-    /// Removes what processes of this host that are no longer alive left in `tmp/` (a
-    /// killed run's entries in the making); returns how many. Work of live processes, and
-    /// of other hosts sharing the cache, is left alone.
+    /// Removes what processes of this host that are no longer alive left behind: their
+    /// entries in the making (and write probes) in `tmp/`, and the temporaries of their
+    /// interrupted writes in `specs/`, `status/`, `content/` and `scenes/`; returns how
+    /// many. Work of live processes, and of other hosts sharing the cache, is left alone.
     pub(crate) fn sweep_stale_tmp(&self) -> usize {
         let host = host_name();
         let mut removed = 0;
@@ -427,9 +417,17 @@ impl Cache {
             if h != Some(host.as_str()) || process_alive(pid) {
                 continue;
             }
-            if fs::remove_dir_all(e.path()).is_ok() {
+            let p = e.path();
+            let gone = match e.file_type() {
+                Ok(t) if t.is_dir() => fs::remove_dir_all(&p),
+                _ => fs::remove_file(&p),
+            };
+            if gone.is_ok() {
                 removed += 1;
             }
+        }
+        for area in ["specs", "status", "content", "scenes"] {
+            removed += crate::atomic::sweep_stale_temporaries(&self.root.join(area));
         }
         removed
     }
@@ -441,17 +439,32 @@ impl Cache {
             let bytes = fs::read(&p).io(IoOp::Read, &p)?;
             manifest.outputs.insert(rel, file_hash(&bytes));
         }
-        let json = serde_json::to_vec_pretty(&manifest)
-            .expect("a manifest serialises: its maps have string keys");
+        let json = sealed_json(&manifest);
         let mpath = tmp.join("manifest.json");
         crate::atomic::write_bytes_atomically(&mpath, &json).io(IoOp::Write, &mpath)?;
         Ok(())
     }
 
-    fn point_content_key(&self, manifest: &EntryManifest) -> Result<()> {
+    /// Points early cutoff's index (`content/<content key>`) at the entry `manifest`
+    /// describes. Called twice around the rename that puts the entry in place: `before`,
+    /// it only fills a pointer that is missing or names no entry (so that no kill between
+    /// the rename and the pointer leaves an entry the index can't find; a pointer to an
+    /// entry that never came is harmless, lookups verify what they find); after, it moves
+    /// a pointer that names another entry to this one.
+    fn point_content_key(&self, manifest: &EntryManifest, before: bool) -> Result<()> {
         let p = self.root.join("content").join(manifest.content_key.hex());
-        crate::atomic::write_bytes_atomically(&p, manifest.key.hex().as_bytes())
-            .io(IoOp::Write, &p)?;
+        let named = fs::read_to_string(&p)
+            .ok()
+            .and_then(|s| TaskKey::parse(s.trim()));
+        let keep = match named {
+            Some(k) if k == manifest.key => true,
+            Some(k) => before && self.contains(&k),
+            None => false,
+        };
+        if !keep {
+            crate::atomic::write_bytes_atomically(&p, manifest.key.hex().as_bytes())
+                .io(IoOp::Write, &p)?;
+        }
         Ok(())
     }
 
@@ -475,6 +488,7 @@ impl Cache {
             }
         }
         self.seal(tmp, &mut manifest)?;
+        self.point_content_key(&manifest, true)?;
         if let Err(e) = fs::rename(tmp, &dir) {
             // Another writer may have renamed its entry in between (the same key, so the
             // same bytes): keep it if it is whole.
@@ -484,7 +498,7 @@ impl Cache {
             }
             return Err(IoError::new(IoOp::Rename, tmp, e).into());
         }
-        self.point_content_key(&manifest)?;
+        self.point_content_key(&manifest, false)?;
         Ok(manifest)
     }
 
@@ -497,6 +511,7 @@ impl Cache {
         mut manifest: EntryManifest,
     ) -> Result<EntryManifest> {
         self.seal(tmp, &mut manifest)?;
+        self.point_content_key(&manifest, true)?;
         let dir = self.entry_dir(&manifest.key);
         if !dir.exists() {
             fs::rename(tmp, &dir).io(IoOp::Rename, tmp)?;
@@ -516,7 +531,7 @@ impl Cache {
                 return Err(IoError::new(IoOp::Rename, tmp, e).into());
             }
         }
-        self.point_content_key(&manifest)?;
+        self.point_content_key(&manifest, false)?;
         Ok(manifest)
     }
 
@@ -524,7 +539,8 @@ impl Cache {
     pub(crate) fn by_content(&self, content: &ContentHash) -> Option<EntryManifest> {
         let s = fs::read_to_string(self.root.join("content").join(content.hex())).ok()?;
         match self.verify(&TaskKey::parse(s.trim())?) {
-            Verification::Verified(m) => Some(m),
+            // A damaged pointer that names another whole entry must not lend its outputs.
+            Verification::Verified(m) if m.content_key == *content => Some(m),
             _ => None,
         }
     }
@@ -582,12 +598,12 @@ impl Cache {
     /// spec types are the program's, so that is a bug, not something to report.
     pub(crate) fn write_spec<T: Serialize>(&self, key: &TaskKey, spec: &T) -> Result<()> {
         let p = self.root.join("specs").join(format!("{}.json", key.hex()));
-        let json = serde_json::to_vec_pretty(spec)
-            .expect("a task spec serialises: its maps have string keys");
-        crate::atomic::write_bytes_atomically(&p, &json).io(IoOp::Write, &p)?;
+        crate::atomic::write_bytes_atomically(&p, &sealed_json(spec)).io(IoOp::Write, &p)?;
         Ok(())
     }
 
+    /// The spec of the task `key`, checked to be whole (its checksum) and to be that
+    /// task's: a damaged spec is an error, never a task that runs with other parameters.
     pub(crate) fn read_spec<T: for<'de> Deserialize<'de>>(&self, key: &TaskKey) -> Result<T> {
         let p = self.root.join("specs").join(format!("{}.json", key.hex()));
         let b = fs::read(&p).map_err(|e| match e.kind() {
@@ -597,7 +613,18 @@ impl Cache {
             },
             _ => IoError::new(IoOp::Read, &p, e).into(),
         })?;
-        serde_json::from_slice(&b).map_err(|source| CacheError::BadSpec { path: p, source })
+        let bad = |reason: String| CacheError::BadSpec {
+            path: p.clone(),
+            reason,
+        };
+        let named: Named = unsealed_json(&b).map_err(|why| bad(format!("it {why}")))?;
+        if named.key != *key {
+            return Err(bad(format!(
+                "it is the spec of another task ({})",
+                named.key.short()
+            )));
+        }
+        unsealed_json(&b).map_err(|why| bad(format!("it {why}")))
     }
 
     /// Every spec in the cache that reads as a `T` (what ran before, to explain rebuilds).
@@ -606,7 +633,7 @@ impl Cache {
             .into_iter()
             .flatten()
             .filter_map(|e| e.ok())
-            .filter_map(|e| serde_json::from_slice(&fs::read(e.path()).ok()?).ok())
+            .filter_map(|e| unsealed_json(&fs::read(e.path()).ok()?).ok())
             .collect()
     }
 
@@ -749,25 +776,80 @@ fn output_files(out: &Path) -> std::result::Result<Vec<(String, PathBuf)>, IoErr
     Ok(files)
 }
 
-/// This machine's host name, as file names may hold it (`.` and `/` replaced).
-pub(crate) fn host_name() -> String {
-    let mut buf = [0u8; 256];
-    // SAFETY: gethostname writes at most buf.len() bytes into a buffer we own.
-    let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
-    let end = buf.iter().position(|b| *b == 0).unwrap_or(buf.len());
-    let name = if rc == 0 {
-        String::from_utf8_lossy(&buf[..end]).into_owned()
+/// An exclusive, non-blocking flock on `path` (created if need be): the open file holds
+/// it, or `None` if another process does. The kernel releases it when the file is closed
+/// or its process dies, however it dies.
+pub(crate) fn try_lock(path: &Path) -> std::io::Result<Option<fs::File>> {
+    use std::os::unix::io::AsRawFd;
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)?;
+    // SAFETY: flock on a file descriptor we own.
+    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if rc == 0 {
+        return Ok(Some(file));
+    }
+    let e = std::io::Error::last_os_error();
+    if e.kind() == std::io::ErrorKind::WouldBlock {
+        Ok(None)
     } else {
-        "host".into()
-    };
-    name.replace(['.', '/'], "_")
+        Err(e)
+    }
 }
 
-/// Whether a process with this id is alive on this host.
-fn process_alive(pid: i32) -> bool {
-    // SAFETY: signal 0 sends nothing; it only asks whether the process exists.
-    let rc = unsafe { libc::kill(pid, 0) };
-    rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+/// How a JSON file of the cache (a manifest, a spec) ends: its last field is the SHA-256
+/// of the rest, so that any change to its bytes is seen, even one that leaves valid JSON
+/// with another figure in it.
+const SEAL: &[u8] = b",\n  \"sha256\": \"";
+const SEAL_END: &[u8] = b"\"\n}";
+
+/// `value` as pretty JSON sealed with its checksum (see [`unsealed_json`]).
+///
+/// # Panics
+/// If `value` does not serialise to a JSON object with at least one field (the cache's
+/// types are the program's, so that is a bug).
+fn sealed_json<T: Serialize>(value: &T) -> Vec<u8> {
+    let body = serde_json::to_vec_pretty(value)
+        .expect("cache files serialise: their maps have string keys");
+    let open = body
+        .strip_suffix(b"\n}")
+        .expect("cache files are JSON objects with fields");
+    let digest = ContentHash(crate::hash::sha256(&body)).hex();
+    let mut out = Vec::with_capacity(body.len() + SEAL.len() + 64 + SEAL_END.len());
+    out.extend_from_slice(open);
+    out.extend_from_slice(SEAL);
+    out.extend_from_slice(digest.as_bytes());
+    out.extend_from_slice(SEAL_END);
+    out
+}
+
+/// Reads what [`sealed_json`] wrote, refusing it (and saying why, as "it ...") unless its
+/// bytes are exactly those sealed.
+fn unsealed_json<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> std::result::Result<T, String> {
+    let tail = SEAL.len() + 64 + SEAL_END.len();
+    let sealed = bytes.len() >= tail
+        && bytes.ends_with(SEAL_END)
+        && bytes[bytes.len() - tail..].starts_with(SEAL);
+    if !sealed {
+        return Err("has no checksum at its end (it was cut short, or altered)".into());
+    }
+    let open = &bytes[..bytes.len() - tail];
+    let digest = &bytes[bytes.len() - 64 - SEAL_END.len()..bytes.len() - SEAL_END.len()];
+    let mut body = Vec::with_capacity(open.len() + 2);
+    body.extend_from_slice(open);
+    body.extend_from_slice(b"\n}");
+    if ContentHash(crate::hash::sha256(&body)).hex().as_bytes() != digest {
+        return Err("does not match its checksum".into());
+    }
+    serde_json::from_slice(&body).map_err(|e| format!("does not read: {e}"))
+}
+
+/// The key a spec names, whatever else it holds.
+#[derive(Deserialize)]
+struct Named {
+    key: TaskKey,
 }
 
 #[cfg(test)]
@@ -939,6 +1021,111 @@ mod tests {
         assert_eq!(c.sweep_stale_tmp(), 1);
         assert!(!dead.exists() && elsewhere.exists() && live.exists());
         let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn a_manifest_that_still_reads_but_changed_is_corrupt() {
+        let c = temp_cache("sealed");
+        let key = TaskKey([9; 32]);
+        entry(&c, key, "x", false);
+        let path = c.manifest_path(&key);
+        let good = fs::read(&path).unwrap();
+        let text = String::from_utf8(good.clone()).unwrap();
+        for (what, changed) in [
+            ("a figure", text.replacen("\"rays\": 0", "\"rays\": 7", 1)),
+            ("whitespace", text.replacen("  ", " \t", 1)),
+            (
+                "its checksum",
+                text.replacen("\"sha256\": \"", "\"sha256\": \"0", 1),
+            ),
+            ("cut short", text[..text.len() - 3].to_string()),
+        ] {
+            assert_ne!(changed, text, "{what}");
+            fs::write(&path, &changed).unwrap();
+            assert!(
+                matches!(c.verify(&key), Verification::Corrupt(why) if why.contains("manifest")),
+                "{what}"
+            );
+        }
+        fs::write(&path, &good).unwrap();
+        assert!(matches!(c.verify(&key), Verification::Verified(_)));
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn a_spec_is_read_only_whole_and_under_its_own_key() {
+        let c = temp_cache("spec");
+        let (a, b) = (TaskKey([10; 32]), TaskKey([11; 32]));
+        let spec = |k: TaskKey| serde_json::json!({ "key": k, "n": 1.5 });
+        c.write_spec(&a, &spec(a)).unwrap();
+        c.write_spec(&b, &spec(b)).unwrap();
+        let read = |k: &TaskKey| c.read_spec::<serde_json::Value>(k);
+        assert_eq!(read(&a).unwrap(), spec(a));
+        let pa = c
+            .root
+            .as_path()
+            .join("specs")
+            .join(format!("{}.json", a.hex()));
+        let good = fs::read_to_string(&pa).unwrap();
+        fs::write(&pa, good.replace("1.5", "2.5")).unwrap();
+        assert!(
+            matches!(read(&a), Err(CacheError::BadSpec { reason, .. }) if reason.contains("checksum"))
+        );
+        // Another task's spec under this key's name.
+        let pb = c
+            .root
+            .as_path()
+            .join("specs")
+            .join(format!("{}.json", b.hex()));
+        fs::copy(&pb, &pa).unwrap();
+        assert!(
+            matches!(read(&a), Err(CacheError::BadSpec { reason, .. }) if reason.contains("another"))
+        );
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn early_cutoff_lends_only_an_entry_with_the_asked_content() {
+        let c = temp_cache("content");
+        let (a, b) = (TaskKey([12; 32]), TaskKey([13; 32]));
+        let m = entry(&c, a, "a", false);
+        assert_eq!(c.by_content(&m.content_key).map(|m| m.key), Some(a));
+        // b's entry has another content key; a pointer damaged to name it lends nothing.
+        let tmp = c.begin(&b).unwrap();
+        fs::write(tmp.join("out/a.txt"), "b").unwrap();
+        let other = ContentHash([8; 32]);
+        c.commit(
+            &tmp,
+            EntryManifest {
+                content_key: other,
+                ..manifest(b)
+            },
+        )
+        .unwrap();
+        let pointer = c.root.as_path().join("content").join(m.content_key.hex());
+        fs::write(&pointer, b.hex()).unwrap();
+        assert!(c.by_content(&m.content_key).is_none());
+        assert_eq!(c.by_content(&other).map(|m| m.key), Some(b));
+        let _ = fs::remove_dir_all(c.root.as_path());
+    }
+
+    #[test]
+    fn a_sweep_removes_dead_writers_probes_and_temporaries_too() {
+        let c = temp_cache("sweep-files");
+        let root = c.root.as_path().to_path_buf();
+        let probe = root.join(format!("tmp/probe.{}.4194999.3", host_name()));
+        let spec = root.join(format!(
+            "specs/.{}.json.tmp-{}.4194999.0",
+            TaskKey([14; 32]).hex(),
+            host_name()
+        ));
+        let live = crate::atomic::temporary_path(&root.join("content/x"));
+        for f in [&probe, &spec, &live] {
+            fs::write(f, b"").unwrap();
+        }
+        assert_eq!(c.sweep_stale_tmp(), 2);
+        assert!(!probe.exists() && !spec.exists() && live.exists());
+        let _ = fs::remove_dir_all(&root);
     }
 
     #[test]

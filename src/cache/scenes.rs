@@ -66,6 +66,7 @@ impl Cache {
         if scene.content_hash() != *hash {
             return Err(corrupt("its content does not match its name"));
         }
+        well_formed(&scene).map_err(|why| corrupt(&why))?;
         Ok(scene)
     }
 
@@ -85,4 +86,41 @@ impl Cache {
     pub(crate) fn remove_scene(&self, hash: &ContentHash) {
         let _ = fs::remove_file(self.scene_path(hash));
     }
+}
+
+/// What the renderer indexes with, unchecked, in range: every triangle's vertices, every
+/// mesh's material and an environment map's texels. A scene the loader made always is;
+/// a stored one is checked, since its name (a hash of the same data) can't vouch for it.
+fn well_formed(scene: &Scene) -> std::result::Result<(), String> {
+    for m in &scene.meshes {
+        if let Some(t) = m
+            .triangles
+            .iter()
+            .find(|t| t.iter().any(|&i| i as usize >= m.positions.len()))
+        {
+            return Err(format!(
+                "mesh `{}` has a triangle {t:?} past its {} vertices",
+                m.name,
+                m.positions.len()
+            ));
+        }
+        if let Some(i) = m.material.filter(|&i| i as usize >= scene.materials.len()) {
+            return Err(format!(
+                "mesh `{}` has material {i} of {}",
+                m.name,
+                scene.materials.len()
+            ));
+        }
+    }
+    if let Some(crate::scene::Environment::Map(e)) = &scene.environment
+        && (e.width == 0 || e.height == 0 || e.width.checked_mul(e.height) != Some(e.texels.len()))
+    {
+        return Err(format!(
+            "its environment map is {}x{} with {} texels",
+            e.width,
+            e.height,
+            e.texels.len()
+        ));
+    }
+    Ok(())
 }

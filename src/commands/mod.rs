@@ -44,6 +44,14 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// Another run holds the output folder's lock: two runs writing one folder would
+    /// mix their files.
+    #[error(
+        "another facade run is writing to the output folder {} (it holds {}); wait for it or use another output folder",
+        path.display(),
+        lock.display()
+    )]
+    OutputBusy { path: PathBuf, lock: PathBuf },
     /// A task run alone finds an upstream entry missing or corrupt.
     #[error("task {}: {source}", key.short())]
     Upstream {
@@ -63,7 +71,8 @@ impl Error {
             Error::Cache(e) => e.culprit(),
             Error::Task(e) => e.culprit(),
             Error::Io(_) => Culprit::Machine,
-            Error::Input(_) | Error::Output { .. } => Culprit::Input,
+            // As for a busy cache: the user started the other run.
+            Error::Input(_) | Error::Output { .. } | Error::OutputBusy { .. } => Culprit::Input,
             Error::Slurm(_) => Culprit::Machine,
             // Run it first: the user's to do. A corrupt or unreadable entry is not.
             Error::Upstream {

@@ -235,21 +235,55 @@ pub struct RunResult {
     pub failed: Vec<(String, String, Option<PathBuf>)>,
 }
 
+/// An exclusive hold on an output folder (flock on `OUTPUT/.lock`), released when
+/// dropped or when the process dies.
+pub(crate) struct OutputLock {
+    _file: std::fs::File,
+}
+
+/// Creates the output folder `dir` if need be and takes its lock, so that two runs (on
+/// two caches) can't write into one folder at once: the second is refused.
+pub(crate) fn lock_output(dir: &Path) -> Result<OutputLock> {
+    let unusable = |source| Error::Output {
+        path: dir.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(unusable)?;
+    let lock = dir.join(".lock");
+    let Some(file) = crate::cache::try_lock(&lock).map_err(unusable)? else {
+        return Err(Error::OutputBusy {
+            path: dir.to_path_buf(),
+            lock,
+        });
+    };
+    // Writable? (Named as a temporary, so that a sweep removes it if a kill leaves it.)
+    let probe = crate::atomic::temporary_path(&dir.join("probe"));
+    std::fs::write(&probe, b"").map_err(unusable)?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(OutputLock { _file: file })
+}
+
+/// Removes what killed runs on this host left half-written in the folders a run writes
+/// (temporaries of `run.json`, the report's files, the shots' frames).
+fn sweep_output(seq: &Sequence) {
+    let out = &seq.output;
+    let mut dirs = vec![out.clone(), out.join("report"), out.join("report/img")];
+    dirs.extend(seq.shots.iter().map(|s| out.join("shots").join(&s.slug)));
+    for d in dirs {
+        crate::atomic::sweep_stale_temporaries(&d);
+    }
+}
+
 /// Runs `plan` (the plan of `seq`) into the sequence's cache, telling `reporter` what
 /// happens; writes OUTPUT/run.json and, if the report task completed, OUTPUT/report/.
 pub fn run_sequence(seq: &Sequence, plan: &Plan, reporter: &mut dyn Reporter) -> Result<RunResult> {
-    let unusable = |source| Error::Output {
-        path: seq.output.clone(),
-        source,
-    };
-    std::fs::create_dir_all(&seq.output).map_err(unusable)?;
-    let probe = seq.output.join(format!(".probe-{}", std::process::id()));
-    std::fs::write(&probe, b"").map_err(unusable)?;
-    let _ = std::fs::remove_file(&probe);
+    // The output folder first: a run refused there touches no cache.
+    let _output = lock_output(&seq.output)?;
     let cache = Cache::open(&seq.cache)?;
     let _lock = cache.lock()?;
     // What a killed run on this host left half-built is of no use to anyone.
     cache.sweep_stale_tmp();
+    sweep_output(seq);
     let summary = dispatch(seq, plan, &cache, reporter)?;
     RunRecord::new(seq, plan, &summary).write(&seq.output)?;
 

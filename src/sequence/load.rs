@@ -18,8 +18,6 @@ use std::sync::Arc;
 
 type Result<T, E = LoadError> = std::result::Result<T, E>;
 
-/// Combinations a sweep may have: each is a Facade to build and validate.
-
 /// Command-line settings that win over the sequence's and the config's.
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {

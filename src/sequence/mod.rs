@@ -250,24 +250,31 @@ impl CameraPath {
     }
 }
 
-/// A name made safe as a file name: letters, digits, `-`, `_` and `.` kept, anything else
-/// (path separators included) replaced by `_`; never `.` or `..`.
+/// A name made safe, short and unique as a file name: a name of letters, digits, `-`,
+/// `_` and `.` of at most 48 bytes that starts with neither `-` nor `.` is kept as it is;
+/// any other has its unsafe characters replaced by `_`, is cut to 48 bytes and gets 8 hex
+/// digits of its SHA-256, so two names never share a slug and none escapes a folder.
 pub(crate) fn slug(name: &str) -> String {
-    let s: String = name
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    if s.is_empty() || s.chars().all(|c| c == '.') {
-        format!("_{}", s.len())
-    } else {
-        s
+    const KEEP: usize = 48;
+    let safe = |c: char| c.is_ascii_alphanumeric() || "-_.".contains(c);
+    if !name.is_empty()
+        && name.len() <= KEEP
+        && name.chars().all(safe)
+        && !name.starts_with(['-', '.'])
+    {
+        return name.to_string();
     }
+    let mut s: String = name
+        .chars()
+        .map(|c| if safe(c) { c } else { '_' })
+        .take(KEEP)
+        .collect();
+    if s.is_empty() || s.starts_with(['-', '.']) {
+        s.insert(0, '_');
+        s.truncate(KEEP);
+    }
+    let hash = crate::hash::file_hash(name.as_bytes()).hex();
+    format!("{s}-{}", &hash[..8])
 }
 
 #[cfg(test)]
@@ -277,7 +284,7 @@ mod tests {
         // Limits::default() is what code that runs without the CLI gets; the config
         // documents the same numbers.
         assert_eq!(
-            super::load::config().limits,
+            crate::sequence::load::config().limits,
             crate::settings::limits::Limits::default()
         );
     }
@@ -285,11 +292,38 @@ mod tests {
     use super::*;
 
     #[test]
-    fn slugs_never_escape_a_folder() {
+    fn slugs_never_escape_a_folder_and_stay_short_and_unique() {
         assert_eq!(slug("sh010"), "sh010");
-        assert_eq!(slug("../../etc/passwd"), ".._.._etc_passwd");
-        assert_eq!(slug(".."), "_2");
-        assert_eq!(slug("a b/c"), "a_b_c");
+        assert_eq!(slug("SQ010_SH020.v2"), "SQ010_SH020.v2");
+        for name in [
+            "../../etc/passwd",
+            "..",
+            ".",
+            "",
+            "a b/c",
+            "-rf",
+            "ショ",
+            "カッ",
+            "$(id)",
+        ] {
+            let s = slug(name);
+            assert!(
+                s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+                    && !s.starts_with(['-', '.'])
+                    && s.len() <= 57,
+                "{name:?} -> {s:?}"
+            );
+        }
+        assert_ne!(
+            slug("ショ"),
+            slug("カッ"),
+            "names that read alike stay apart"
+        );
+        assert_ne!(slug("a b"), slug("a_b"));
+        let long = "x".repeat(200);
+        assert_eq!(slug(&long).len(), 57);
+        assert_ne!(slug(&long), slug(&"x".repeat(199)));
     }
 
     #[test]

@@ -1,0 +1,211 @@
+# A night street: two rows of buildings with lit windows and street lamps, the kind of
+# set whose many small lights make every frame expensive. Generated once (by hand-run
+# script, see docs/orchestrator.md); edit freely.
+materials:
+  asphalt: { diffuse: [0.12, 0.12, 0.13] }
+  pavement: { diffuse: [0.45, 0.43, 0.40] }
+  brick: { diffuse: [0.55, 0.30, 0.22] }
+  plaster: { diffuse: [0.70, 0.68, 0.62] }
+  metal: { diffuse: [0.30, 0.30, 0.32] }
+objects:
+  - { name: road, shape: rectangle, material: asphalt, transform: { scale: [3, 40, 1], rotate: { axis: [1, 0, 0], degrees: -90 } } }
+  - { name: pavement-1, shape: cube, material: pavement, transform: { scale: [1, 0.08, 40], translate: [-4, 0.08, 0] } }
+  - { name: pavement1, shape: cube, material: pavement, transform: { scale: [1, 0.08, 40], translate: [4, 0.08, 0] } }
+  - { name: building0, shape: cube, material: brick, transform: { scale: [4.302, 3.603, 1.824], translate: [-9.302, 3.603, -36.176] } }
+  - { shape: rectangle, emission: [6.999, 4.812, 2.187], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -35.900] } }
+  - { shape: rectangle, emission: [5.806, 3.992, 1.814], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -35.900] } }
+  - { name: building1, shape: cube, material: brick, transform: { scale: [3.118, 5.204, 1.741], translate: [-8.118, 5.204, -32.077] } }
+  - { shape: rectangle, emission: [7.005, 4.816, 2.189], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -31.718] } }
+  - { shape: rectangle, emission: [6.131, 4.215, 1.916], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -33.118] } }
+  - { shape: rectangle, emission: [6.606, 4.542, 2.064], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, -33.118] } }
+  - { name: building2, shape: cube, material: brick, transform: { scale: [3.206, 5.728, 2.060], translate: [-8.206, 5.728, -27.619] } }
+  - { shape: rectangle, emission: [6.915, 4.754, 2.161], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -28.980] } }
+  - { shape: rectangle, emission: [5.743, 3.948, 1.795], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -27.580] } }
+  - { shape: rectangle, emission: [7.233, 4.973, 2.26], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -28.980] } }
+  - { shape: rectangle, emission: [6.354, 4.368, 1.986], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -27.580] } }
+  - { shape: rectangle, emission: [7.507, 5.161, 2.346], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, -28.980] } }
+  - { name: building3, shape: cube, material: plaster, transform: { scale: [4.750, 5.101, 2.074], translate: [-9.750, 5.101, -23.090] } }
+  - { shape: rectangle, emission: [7.952, 5.467, 2.485], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -24.464] } }
+  - { shape: rectangle, emission: [6.603, 4.54, 2.064], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -23.064] } }
+  - { shape: rectangle, emission: [6.774, 4.657, 2.117], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -23.064] } }
+  - { shape: rectangle, emission: [7.204, 4.953, 2.251], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -24.464] } }
+  - { name: building4, shape: cube, material: plaster, transform: { scale: [4.160, 5.377, 2.195], translate: [-9.160, 5.377, -18.369] } }
+  - { shape: rectangle, emission: [5.825, 4.004, 1.82], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -19.864] } }
+  - { shape: rectangle, emission: [7.273, 5.0, 2.273], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -18.464] } }
+  - { shape: rectangle, emission: [7.355, 5.056, 2.298], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -17.064] } }
+  - { shape: rectangle, emission: [6.987, 4.804, 2.183], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -19.864] } }
+  - { shape: rectangle, emission: [7.32, 5.032, 2.287], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -17.064] } }
+  - { shape: rectangle, emission: [7.858, 5.402, 2.455], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -18.464] } }
+  - { shape: rectangle, emission: [7.066, 4.858, 2.208], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -17.064] } }
+  - { shape: rectangle, emission: [6.29, 4.324, 1.966], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, -18.464] } }
+  - { name: building5, shape: cube, material: plaster, transform: { scale: [3.333, 4.986, 2.417], translate: [-8.333, 4.986, -13.238] } }
+  - { shape: rectangle, emission: [6.597, 4.535, 2.061], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -13.555] } }
+  - { shape: rectangle, emission: [7.722, 5.309, 2.413], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -12.155] } }
+  - { shape: rectangle, emission: [6.023, 4.141, 1.882], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -13.555] } }
+  - { shape: rectangle, emission: [6.16, 4.235, 1.925], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -12.155] } }
+  - { name: building6, shape: cube, material: plaster, transform: { scale: [3.008, 4.051, 2.089], translate: [-8.008, 4.051, -8.144] } }
+  - { shape: rectangle, emission: [5.901, 4.057, 1.844], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -9.534] } }
+  - { name: building7, shape: cube, material: plaster, transform: { scale: [4.904, 6.484, 1.957], translate: [-9.904, 6.484, -3.307] } }
+  - { shape: rectangle, emission: [6.546, 4.5, 2.046], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, -4.564] } }
+  - { shape: rectangle, emission: [6.057, 4.165, 1.893], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -4.564] } }
+  - { shape: rectangle, emission: [5.864, 4.031, 1.832], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, -4.564] } }
+  - { shape: rectangle, emission: [6.96, 4.785, 2.175], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, -4.564] } }
+  - { name: building8, shape: cube, material: plaster, transform: { scale: [4.269, 4.505, 1.708], translate: [-9.269, 4.505, 0.614] } }
+  - { shape: rectangle, emission: [6.771, 4.655, 2.116], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, -0.394] } }
+  - { shape: rectangle, emission: [5.946, 4.088, 1.858], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 1.006] } }
+  - { name: building9, shape: cube, material: brick, transform: { scale: [4.384, 4.914, 2.240], translate: [-9.384, 4.914, 5.362] } }
+  - { shape: rectangle, emission: [7.885, 5.421, 2.464], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 3.822] } }
+  - { shape: rectangle, emission: [7.256, 4.989, 2.268], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 5.222] } }
+  - { shape: rectangle, emission: [7.143, 4.911, 2.232], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 5.222] } }
+  - { shape: rectangle, emission: [7.629, 5.245, 2.384], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 6.622] } }
+  - { shape: rectangle, emission: [6.135, 4.218, 1.917], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 6.622] } }
+  - { name: building10, shape: cube, material: brick, transform: { scale: [4.226, 5.546, 2.003], translate: [-9.226, 5.546, 10.238] } }
+  - { shape: rectangle, emission: [6.842, 4.704, 2.138], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 10.336] } }
+  - { shape: rectangle, emission: [5.67, 3.898, 1.772], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 8.936] } }
+  - { shape: rectangle, emission: [6.271, 4.311, 1.96], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 10.336] } }
+  - { shape: rectangle, emission: [7.262, 4.993, 2.269], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, 8.936] } }
+  - { name: building11, shape: cube, material: plaster, transform: { scale: [4.910, 6.952, 2.437], translate: [-9.910, 6.952, 15.236] } }
+  - { shape: rectangle, emission: [5.845, 4.019, 1.827], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 13.499] } }
+  - { shape: rectangle, emission: [6.758, 4.646, 2.112], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 16.299] } }
+  - { shape: rectangle, emission: [7.782, 5.35, 2.432], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 16.299] } }
+  - { shape: rectangle, emission: [7.144, 4.911, 2.232], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 13.499] } }
+  - { shape: rectangle, emission: [6.532, 4.491, 2.041], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 16.299] } }
+  - { shape: rectangle, emission: [7.734, 5.317, 2.417], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, 14.899] } }
+  - { shape: rectangle, emission: [7.126, 4.899, 2.227], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, 16.299] } }
+  - { shape: rectangle, emission: [7.871, 5.411, 2.46], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 11.400, 13.499] } }
+  - { name: building12, shape: cube, material: brick, transform: { scale: [4.986, 3.635, 1.585], translate: [-9.986, 3.635, 20.052] } }
+  - { shape: rectangle, emission: [7.772, 5.343, 2.429], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 19.168] } }
+  - { shape: rectangle, emission: [7.584, 5.214, 2.37], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 19.168] } }
+  - { name: building13, shape: cube, material: brick, transform: { scale: [3.262, 5.195, 1.850], translate: [-8.262, 5.195, 24.214] } }
+  - { shape: rectangle, emission: [7.399, 5.087, 2.312], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 23.063] } }
+  - { shape: rectangle, emission: [7.968, 5.478, 2.49], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 24.463] } }
+  - { shape: rectangle, emission: [7.697, 5.292, 2.405], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 23.063] } }
+  - { shape: rectangle, emission: [6.111, 4.201, 1.91], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 6.400, 24.463] } }
+  - { name: building14, shape: cube, material: plaster, transform: { scale: [3.122, 6.337, 2.044], translate: [-8.122, 6.337, 28.569] } }
+  - { shape: rectangle, emission: [5.964, 4.101, 1.864], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 8.900, 27.225] } }
+  - { name: building15, shape: cube, material: brick, transform: { scale: [3.283, 3.599, 2.276], translate: [-8.283, 3.599, 33.576] } }
+  - { shape: rectangle, emission: [6.844, 4.705, 2.139], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 33.400] } }
+  - { shape: rectangle, emission: [6.945, 4.774, 2.17], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 33.400] } }
+  - { shape: rectangle, emission: [6.265, 4.307, 1.958], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 3.900, 34.800] } }
+  - { name: building16, shape: cube, material: brick, transform: { scale: [4.520, 5.247, 2.008], translate: [-9.520, 5.247, 38.678] } }
+  - { shape: rectangle, emission: [7.07, 4.861, 2.209], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: 90 }, translate: [-4.990, 1.400, 37.370] } }
+  - { name: building17, shape: cube, material: brick, transform: { scale: [3.519, 6.769, 2.377], translate: [8.519, 6.769, -35.623] } }
+  - { shape: rectangle, emission: [5.892, 4.051, 1.841], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -35.900] } }
+  - { shape: rectangle, emission: [5.774, 3.97, 1.804], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -34.500] } }
+  - { shape: rectangle, emission: [5.775, 3.971, 1.805], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, -37.300] } }
+  - { shape: rectangle, emission: [7.319, 5.032, 2.287], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -35.900] } }
+  - { shape: rectangle, emission: [7.719, 5.307, 2.412], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -37.300] } }
+  - { shape: rectangle, emission: [7.886, 5.422, 2.464], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -34.500] } }
+  - { shape: rectangle, emission: [6.769, 4.654, 2.115], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 11.400, -37.300] } }
+  - { name: building18, shape: cube, material: brick, transform: { scale: [3.678, 5.062, 1.932], translate: [8.678, 5.062, -30.986] } }
+  - { shape: rectangle, emission: [5.821, 4.002, 1.819], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -32.218] } }
+  - { shape: rectangle, emission: [6.411, 4.408, 2.003], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -30.818] } }
+  - { shape: rectangle, emission: [6.842, 4.704, 2.138], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -32.218] } }
+  - { shape: rectangle, emission: [7.906, 5.435, 2.471], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -30.818] } }
+  - { shape: rectangle, emission: [7.805, 5.366, 2.439], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -32.218] } }
+  - { shape: rectangle, emission: [7.703, 5.296, 2.407], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -30.818] } }
+  - { name: building19, shape: cube, material: brick, transform: { scale: [3.363, 6.624, 1.772], translate: [8.363, 6.624, -27.016] } }
+  - { shape: rectangle, emission: [6.888, 4.735, 2.152], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -28.087] } }
+  - { shape: rectangle, emission: [6.27, 4.31, 1.959], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -26.687] } }
+  - { shape: rectangle, emission: [7.749, 5.327, 2.421], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 11.400, -26.687] } }
+  - { name: building20, shape: cube, material: brick, transform: { scale: [3.521, 3.354, 1.517], translate: [8.521, 3.354, -23.312] } }
+  - { shape: rectangle, emission: [7.671, 5.274, 2.397], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -24.128] } }
+  - { shape: rectangle, emission: [6.927, 4.763, 2.165], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, -24.128] } }
+  - { name: building21, shape: cube, material: brick, transform: { scale: [3.477, 5.108, 1.629], translate: [8.477, 5.108, -19.751] } }
+  - { shape: rectangle, emission: [6.035, 4.149, 1.886], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -19.281] } }
+  - { shape: rectangle, emission: [6.67, 4.585, 2.084], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -19.281] } }
+  - { shape: rectangle, emission: [7.529, 5.176, 2.353], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -19.281] } }
+  - { name: building22, shape: cube, material: brick, transform: { scale: [4.011, 3.074, 1.537], translate: [9.011, 3.074, -15.590] } }
+  - { shape: rectangle, emission: [6.673, 4.588, 2.085], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -15.026] } }
+  - { name: building23, shape: cube, material: plaster, transform: { scale: [4.941, 6.555, 2.046], translate: [9.941, 6.555, -11.281] } }
+  - { shape: rectangle, emission: [7.597, 5.223, 2.374], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, -12.627] } }
+  - { shape: rectangle, emission: [6.434, 4.423, 2.011], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -11.227] } }
+  - { shape: rectangle, emission: [5.912, 4.064, 1.847], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -12.627] } }
+  - { shape: rectangle, emission: [7.378, 5.072, 2.306], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, -11.227] } }
+  - { shape: rectangle, emission: [5.992, 4.119, 1.872], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 11.400, -12.627] } }
+  - { shape: rectangle, emission: [7.619, 5.238, 2.381], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 11.400, -11.227] } }
+  - { name: building24, shape: cube, material: plaster, transform: { scale: [3.484, 4.128, 2.171], translate: [8.484, 4.128, -6.169] } }
+  - { shape: rectangle, emission: [6.045, 4.156, 1.889], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -7.639] } }
+  - { shape: rectangle, emission: [5.609, 3.856, 1.753], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -6.239] } }
+  - { shape: rectangle, emission: [6.389, 4.393, 1.997], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -4.839] } }
+  - { shape: rectangle, emission: [5.683, 3.907, 1.776], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, -6.239] } }
+  - { shape: rectangle, emission: [6.039, 4.152, 1.887], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -7.639] } }
+  - { shape: rectangle, emission: [5.801, 3.988, 1.813], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -6.239] } }
+  - { shape: rectangle, emission: [7.174, 4.932, 2.242], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, -4.839] } }
+  - { name: building25, shape: cube, material: brick, transform: { scale: [4.634, 3.363, 2.276], translate: [9.634, 3.363, -1.323] } }
+  - { shape: rectangle, emission: [5.7, 3.919, 1.781], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -2.900] } }
+  - { shape: rectangle, emission: [6.33, 4.352, 1.978], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -1.500] } }
+  - { shape: rectangle, emission: [7.005, 4.816, 2.189], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, -0.100] } }
+  - { name: building26, shape: cube, material: plaster, transform: { scale: [3.652, 4.558, 2.379], translate: [8.652, 4.558, 4.105] } }
+  - { shape: rectangle, emission: [7.338, 5.045, 2.293], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 2.426] } }
+  - { shape: rectangle, emission: [7.605, 5.228, 2.376], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 5.226] } }
+  - { shape: rectangle, emission: [6.857, 4.714, 2.143], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 3.826] } }
+  - { name: building27, shape: cube, material: brick, transform: { scale: [4.168, 6.306, 2.305], translate: [9.168, 6.306, 9.657] } }
+  - { shape: rectangle, emission: [5.7, 3.919, 1.781], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 8.052] } }
+  - { shape: rectangle, emission: [6.683, 4.595, 2.089], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, 8.052] } }
+  - { shape: rectangle, emission: [5.645, 3.881, 1.764], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, 9.452] } }
+  - { shape: rectangle, emission: [6.233, 4.285, 1.948], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 8.052] } }
+  - { shape: rectangle, emission: [7.838, 5.389, 2.449], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 10.852] } }
+  - { shape: rectangle, emission: [6.862, 4.718, 2.144], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 8.900, 9.452] } }
+  - { name: building28, shape: cube, material: plaster, transform: { scale: [4.300, 3.923, 2.256], translate: [9.300, 3.923, 14.606] } }
+  - { shape: rectangle, emission: [6.75, 4.64, 2.109], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 14.449] } }
+  - { shape: rectangle, emission: [5.954, 4.093, 1.861], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 13.049] } }
+  - { shape: rectangle, emission: [7.384, 5.076, 2.307], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 14.449] } }
+  - { shape: rectangle, emission: [6.963, 4.787, 2.176], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 15.849] } }
+  - { name: building29, shape: cube, material: brick, transform: { scale: [4.344, 4.075, 1.561], translate: [9.344, 4.075, 18.633] } }
+  - { shape: rectangle, emission: [6.84, 4.702, 2.137], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 19.172] } }
+  - { shape: rectangle, emission: [7.745, 5.325, 2.42], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 17.772] } }
+  - { shape: rectangle, emission: [7.948, 5.464, 2.484], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 19.172] } }
+  - { name: building30, shape: cube, material: plaster, transform: { scale: [4.640, 4.836, 1.518], translate: [9.640, 4.836, 22.660] } }
+  - { shape: rectangle, emission: [7.8, 5.362, 2.437], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 23.242] } }
+  - { shape: rectangle, emission: [5.817, 3.999, 1.818], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, 23.242] } }
+  - { shape: rectangle, emission: [6.463, 4.443, 2.02], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 23.242] } }
+  - { name: building31, shape: cube, material: plaster, transform: { scale: [3.225, 4.118, 2.132], translate: [8.225, 4.118, 26.992] } }
+  - { shape: rectangle, emission: [7.754, 5.331, 2.423], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 25.560] } }
+  - { shape: rectangle, emission: [5.609, 3.856, 1.753], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 28.360] } }
+  - { shape: rectangle, emission: [5.938, 4.082, 1.856], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, 28.360] } }
+  - { shape: rectangle, emission: [6.359, 4.372, 1.987], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 25.560] } }
+  - { shape: rectangle, emission: [7.402, 5.089, 2.313], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 28.360] } }
+  - { name: building32, shape: cube, material: plaster, transform: { scale: [4.426, 6.706, 1.620], translate: [9.426, 6.706, 31.615] } }
+  - { shape: rectangle, emission: [5.756, 3.957, 1.799], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 30.695] } }
+  - { shape: rectangle, emission: [7.688, 5.285, 2.402], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 1.400, 32.095] } }
+  - { shape: rectangle, emission: [7.821, 5.377, 2.444], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, 30.695] } }
+  - { shape: rectangle, emission: [5.724, 3.935, 1.789], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 32.095] } }
+  - { shape: rectangle, emission: [7.93, 5.452, 2.478], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 11.400, 30.695] } }
+  - { shape: rectangle, emission: [6.357, 4.371, 1.987], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 11.400, 32.095] } }
+  - { name: building33, shape: cube, material: plaster, transform: { scale: [3.058, 4.711, 2.285], translate: [8.058, 4.711, 36.338] } }
+  - { shape: rectangle, emission: [7.358, 5.058, 2.299], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 3.900, 36.153] } }
+  - { shape: rectangle, emission: [5.718, 3.931, 1.787], transform: { scale: [0.35, 0.55, 1], rotate: { axis: [0, 1, 0], degrees: -90 }, translate: [4.990, 6.400, 37.553] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, -35] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, -35] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, -35] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, -35] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, -25] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, -25] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, -25] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, -25] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, -15] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, -15] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, -15] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, -15] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, -5] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, -5] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, -5] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, -5] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, 5] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, 5] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, 5] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, 5] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, 15] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, 15] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, 15] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, 15] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, 25] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, 25] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, 25] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, 25] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [-3.6, 2.5, 35] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [-3.6, 5.1, 35] } }
+  - { shape: cube, material: metal, transform: { scale: [0.05, 2.5, 0.05], translate: [3.6, 2.5, 35] } }
+  - { shape: sphere, subdivisions: 6, material: metal, emission: [40, 32, 20], transform: { scale: 0.18, translate: [3.6, 5.1, 35] } }
+environment: { constant: [0.02, 0.025, 0.05] }
