@@ -195,12 +195,23 @@ pack "$work/uniform" "$corpus/asset/uniform.asset"
 pack "$work/adaptive" "$corpus/asset/adaptive.asset"
 
 # --- entry_manifest and task_spec: one of each task kind (the smallest) -----------------
+# Without the cache's seal (its last field, the SHA-256 of the rest): the targets seal
+# what they are given, so that mutations reach the parser (src/fuzzing.rs).
+unseal() {
+    python3 - "$1" "$2" <<'EOF'
+import re, sys
+text = open(sys.argv[1], "rb").read()
+body, n = re.subn(rb',\n  "sha256": "[0-9a-f]{64}"\n}$', b"\n}", text)
+assert n == 1, sys.argv[1] + ": not sealed as expected"
+open(sys.argv[2], "wb").write(body)
+EOF
+}
 for kind in capture_tile assemble_face mesh_face facade_asset facade_select \
     validation_render frame_chunk shot_metrics report; do
     m=$(grep -l "\"kind\": \"$kind\"" "$cache"/entries/*/manifest.json | xargs ls -S | tail -1)
-    cp "$m" "$corpus/entry_manifest/$kind.json"
+    unseal "$m" "$corpus/entry_manifest/$kind.json"
     s=$(grep -l "^    \"kind\": \"$kind\"" "$cache"/specs/*.json | xargs ls -S | tail -1)
-    cp "$s" "$corpus/task_spec/$kind.json"
+    unseal "$s" "$corpus/task_spec/$kind.json"
 done
 
 # --- stored_scene ---------------------------------------------------------------------

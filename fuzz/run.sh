@@ -18,7 +18,9 @@ cd "$(dirname "$0")"
 seconds=${1:-20}
 shift || true
 export RUSTC_BOOTSTRAP=1
-build=(-O -a -s none)
+# Optimised, with overflow checks and debug assertions; 16 codegen units build in half
+# the time of cargo-fuzz's default of 1 (what a short run spends most on).
+build=(-O -a -s none --codegen-units 16)
 if [ $# -gt 0 ]; then
     targets=("$@")
 else
@@ -26,7 +28,10 @@ else
 fi
 cargo fuzz build "${build[@]}"
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+# The targets write each input to a scratch file ($TMPDIR/facade-fuzz-<pid>/): in
+# memory where /dev/shm is there, so that the disk is not what bounds their rate.
+scratch=$(mktemp -d -p "$([ -w /dev/shm ] && echo /dev/shm || echo "${TMPDIR:-/tmp}")")
+trap 'rm -rf "$work" "$scratch"' EXIT
 failed=()
 for t in "${targets[@]}"; do
     mkdir -p "$work/$t"
@@ -35,7 +40,7 @@ for t in "${targets[@]}"; do
     dict=()
     [ -f "dicts/$t.dict" ] && dict=(-dict="$PWD/dicts/$t.dict")
     start=$(date +%s)
-    if cargo fuzz run "${build[@]}" "$t" "$work/$t" "$PWD/corpus/$t" -- \
+    if TMPDIR="$scratch" cargo fuzz run "${build[@]}" "$t" "$work/$t" "$PWD/corpus/$t" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
         "${dict[@]}" >"$log" 2>&1; then
         runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log")

@@ -17,11 +17,11 @@
 //! scratch files, so that tests calling these functions in parallel don't collide.
 
 use crate::asset::{self, AssetContent, FaceCapture, FaceMesh, FaceSummary, Manifest};
-use crate::cache::{Cache, EntryManifest};
+use crate::cache::{Cache, EntryManifest, Verification};
 use crate::cubemap::Face;
 use crate::exec::runner::{self, TaskSpec};
 use crate::exr_io::{self, ChannelSamples, OutChannel, Window};
-use crate::hash::ContentHash;
+use crate::hash::{ContentHash, TaskKey};
 use crate::scene::Scene;
 use crate::settings::{
     CaptureSettings, Discontinuity, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Spp,
@@ -135,61 +135,118 @@ pub fn asset(data: &[u8]) -> bool {
     asset::read_asset(&dir).is_ok()
 }
 
-/// A cache entry's `manifest.json`: parsed, its digest and its JSON round trip, then
-/// verified as an entry of a cache (whose outputs it names are missing). Accepted: it
-/// parses.
+/// A cache entry's `manifest.json`, given as the JSON the cache seals ([`seal`]):
+/// parsed, its digest and its JSON round trip checked, then sealed into an entry of a
+/// cache and verified (`Cache::verify`; the outputs it names are missing). Accepted: the
+/// cache read it (and found only its outputs wanting).
 pub fn entry_manifest(data: &[u8]) -> bool {
-    let Ok(m) = serde_json::from_slice::<EntryManifest>(data) else {
+    let parsed = serde_json::from_slice::<EntryManifest>(data);
+    if let Ok(m) = &parsed {
+        let _ = m.outputs_digest();
+        let json = serde_json::to_vec(m).expect("a parsed entry manifest serialises");
+        let again: EntryManifest =
+            serde_json::from_slice(&json).expect("a written entry manifest reads back");
+        assert_eq!(
+            serde_json::to_value(&again).unwrap(),
+            serde_json::to_value(m).unwrap(),
+            "an entry manifest changed in a write and read"
+        );
+    }
+    // `Cache::verify` reads `out/<name>` for each output a manifest names without
+    // checking that the name stays inside the entry: only manifests whose names do are
+    // verified here, so that the fuzzer never reads files elsewhere on the machine.
+    let key = parsed.as_ref().map_or(TaskKey([0; 32]), |m| m.key);
+    if parsed
+        .as_ref()
+        .is_ok_and(|m| !m.outputs.keys().all(|n| is_relative_inside(n)))
+    {
+        return true;
+    }
+    let Some(sealed) = seal(data) else {
         return false;
     };
-    let _ = m.outputs_digest();
-    let json = serde_json::to_vec(&m).expect("a parsed entry manifest serialises");
-    let again: EntryManifest =
-        serde_json::from_slice(&json).expect("a written entry manifest reads back");
-    assert_eq!(
-        serde_json::to_value(&again).unwrap(),
-        serde_json::to_value(&m).unwrap(),
-        "an entry manifest changed in a write and read"
-    );
-    // `Cache::verify` reads `out/<name>` for each output a manifest names, without
-    // checking that the name stays inside the entry: only names that do are verified
-    // here, so that the fuzzer never reads files elsewhere on the machine.
-    if m.outputs.keys().all(|n| is_relative_inside(n)) {
-        let cache = scratch_cache();
-        let dir = cache.entry_dir(&m.key);
-        let _ = std::fs::remove_dir_all(&dir);
-        if std::fs::create_dir_all(dir.join("out")).is_ok()
-            && std::fs::write(dir.join("manifest.json"), data).is_ok()
-        {
-            let _ = cache.verify(&m.key);
-        }
-        let _ = std::fs::remove_dir_all(&dir);
+    let cache = scratch_cache();
+    let dir = cache.entry_dir(&key);
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut read = false;
+    if std::fs::create_dir_all(dir.join("out")).is_ok()
+        && std::fs::write(dir.join("manifest.json"), sealed).is_ok()
+    {
+        read = match cache.verify(&key) {
+            Verification::Verified(_) => true,
+            Verification::Corrupt(why) => !why.starts_with("its manifest"),
+            _ => false,
+        };
     }
-    true
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        read || parsed.is_err(),
+        "the cache refused a manifest that parses"
+    );
+    read
 }
 
-/// A task spec (`specs/<key>.json`, `exec::runner::TaskSpec`, with its parameters read
-/// by kind): parsed, its keys computed, and its JSON round trip exact.
+/// A task spec (`specs/<key>.json`: `exec::runner::TaskSpec`, with its parameters read
+/// by kind), given as the JSON the cache seals ([`seal`]): parsed, its keys computed and
+/// its JSON round trip checked, then sealed into a cache under the key it names and read
+/// (`Cache::read_spec`), which must take what parses. Accepted: the cache read it.
 pub fn task_spec(data: &[u8]) -> bool {
-    let Ok(spec) = serde_json::from_slice::<TaskSpec>(data) else {
+    let parsed = serde_json::from_slice::<TaskSpec>(data);
+    if let Ok(spec) = &parsed {
+        let _ = spec.key_input.key();
+        let _ = runner::content_key(&spec.key_input, &[]);
+        let json = serde_json::to_vec(spec).expect("a parsed task spec serialises");
+        let again: TaskSpec =
+            serde_json::from_slice(&json).expect("a written task spec reads back");
+        assert_eq!(again.key_input, spec.key_input, "a key input changed");
+        assert_eq!(
+            again.key_input.key(),
+            spec.key_input.key(),
+            "a key changed in a write and read"
+        );
+        assert_eq!(
+            serde_json::to_value(&again).unwrap(),
+            serde_json::to_value(spec).unwrap(),
+            "a task spec changed in a write and read"
+        );
+    }
+    let key = serde_json::from_slice::<serde_json::Value>(data)
+        .ok()
+        .and_then(|v| serde_json::from_value::<TaskKey>(v.get("key")?.clone()).ok())
+        .unwrap_or(TaskKey([0; 32]));
+    let Some(sealed) = seal(data) else {
         return false;
     };
-    let _ = spec.key_input.key();
-    let _ = runner::content_key(&spec.key_input, &[]);
-    let json = serde_json::to_vec(&spec).expect("a parsed task spec serialises");
-    let again: TaskSpec = serde_json::from_slice(&json).expect("a written task spec reads back");
-    assert_eq!(again.key_input, spec.key_input, "a key input changed");
-    assert_eq!(
-        again.key_input.key(),
-        spec.key_input.key(),
-        "a key changed in a write and read"
+    let cache = scratch_cache();
+    let path = cache
+        .root()
+        .join("specs")
+        .join(format!("{}.json", key.hex()));
+    if std::fs::write(&path, sealed).is_err() {
+        return false;
+    }
+    let read = cache.read_spec::<TaskSpec>(&key);
+    let _ = std::fs::remove_file(&path);
+    assert!(
+        read.is_ok() || parsed.is_err(),
+        "the cache refused a spec that parses: {}",
+        read.err().map(|e| e.to_string()).unwrap_or_default()
     );
-    assert_eq!(
-        serde_json::to_value(&again).unwrap(),
-        serde_json::to_value(&spec).unwrap(),
-        "a task spec changed in a write and read"
-    );
-    true
+    read.is_ok()
+}
+
+/// How the cache writes its JSON files (`cache::sealed_json`): the body, pretty JSON
+/// ending in `\n}`, with a last field holding the SHA-256 of the body. The targets seal
+/// their input as the cache would, so that a mutated manifest or spec reaches the parser
+/// behind the checksum; should the cache seal otherwise, its reads of the seed corpus
+/// fail (tests/fuzz_regressions.rs), which says to change this too.
+fn seal(body: &[u8]) -> Option<Vec<u8>> {
+    let open = body.strip_suffix(b"\n}")?;
+    let mut out = open.to_vec();
+    out.extend_from_slice(b",\n  \"sha256\": \"");
+    out.extend_from_slice(ContentHash(crate::hash::sha256(body)).hex().as_bytes());
+    out.extend_from_slice(b"\"\n}");
+    Some(out)
 }
 
 /// A stored scene (`scenes/<hash>.scene`, read by `Cache::scene`): first under a name it
@@ -367,11 +424,24 @@ fn is_relative_inside(name: &str) -> bool {
             .all(|c| matches!(c, std::path::Component::Normal(_)))
 }
 
-/// `$TMPDIR/facade-fuzz-<pid>/`: made (empty) once per process.
+/// `$TMPDIR/facade-fuzz-<pid>/`: made (empty) once per process. Those of processes that
+/// are gone are removed first (nothing else does: libFuzzer exits without unwinding, and
+/// the tests share theirs until the process ends).
 fn root() -> &'static Path {
     static ROOT: OnceLock<PathBuf> = OnceLock::new();
     ROOT.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("facade-fuzz-{}", std::process::id()));
+        let tmp = std::env::temp_dir();
+        for e in std::fs::read_dir(&tmp).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(pid) = name
+                .strip_prefix("facade-fuzz-")
+                .and_then(|p| p.parse::<u32>().ok())
+                && !Path::new(&format!("/proc/{pid}")).exists()
+            {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+        let dir = tmp.join(format!("facade-fuzz-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("the fuzz scratch folder can be made");
         dir
