@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs the fuzz targets one after another, each for SECONDS (default 20) from its seed
 # corpus: `fuzz/run.sh [SECONDS] [TARGET...]` (every target by default). What CI runs.
+# FUZZ_SEED=N fixes libFuzzer's seed (CI uses 1, so that a run explores what the last
+# one did and a failure is one a rerun shows); unset or 0, each run draws its own.
 #
 # New inputs go to a scratch corpus, so fuzz/corpus/ stays the seeds. A panic or abort,
 # a hang (an input taking over 10 s) or running out of memory (over 2 GiB) makes
@@ -42,6 +44,7 @@ for t in "${targets[@]}"; do
     start=$(date +%s)
     if TMPDIR="$scratch" cargo fuzz run "${build[@]}" "$t" "$work/$t" "$PWD/corpus/$t" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+        -seed="${FUZZ_SEED:-0}" \
         "${dict[@]}" >"$log" 2>&1; then
         runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log")
         echo "fuzz $t: no crash in ${runs:-?} runs ($(($(date +%s) - start)) s)"

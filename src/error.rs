@@ -132,6 +132,8 @@ pub(crate) enum Culprit {
     Input,
     /// The machine or the program: I/O on outputs, a crashed task, a bug (exit 1).
     Machine,
+    /// Another process holds the cache or the output folder: try again later (exit 75).
+    Busy,
 }
 
 impl Culprit {
@@ -139,6 +141,7 @@ impl Culprit {
         match self {
             Culprit::Input => exit_code::BAD_INPUT,
             Culprit::Machine => exit_code::FAILURE,
+            Culprit::Busy => exit_code::BUSY,
         }
     }
 }
@@ -149,6 +152,9 @@ pub(crate) mod exit_code {
     pub(crate) const FAILURE: i32 = 1;
     /// Bad input: a malformed or inconsistent scene file, a missing input file, a bad flag.
     pub(crate) const BAD_INPUT: i32 = 2;
+    /// The cache or the output folder is locked by another run: a script may retry
+    /// (sysexits' EX_TEMPFAIL).
+    pub(crate) const BUSY: i32 = 75;
 }
 
 /// Turns a serde-saphyr error in `text` (the file's contents) into an [`InputError`]

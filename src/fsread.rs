@@ -4,6 +4,7 @@
 //! `fs::metadata` does not open the file (and follows symlinks), so the check itself can't
 //! block.
 
+use crate::error::{FileLoc, InputError};
 use std::fs;
 use std::io;
 use std::path::Path;
@@ -44,18 +45,43 @@ pub(crate) fn read_to_string(path: &Path) -> io::Result<String> {
     fs::read_to_string(path)
 }
 
+/// Why a YAML file could not be read as text.
+#[derive(Debug)]
+pub(crate) enum YamlReadError {
+    /// The system refused, or the file is not a regular one or is over the size limit.
+    Io(io::Error),
+    /// Bytes that are not UTF-8, at a place in the file.
+    NotUtf8(InputError),
+}
+
 /// A YAML file (scene, sequence, config) of at most `max_bytes`, checked before it is
-/// read, so that a huge file is an error rather than an allocation.
-pub(crate) fn read_yaml(path: &Path, max_bytes: u64) -> io::Result<String> {
-    check_regular(path)?;
-    let len = fs::metadata(path)?.len();
+/// read, so that a huge file is an error rather than an allocation. Bytes that are not
+/// UTF-8 are an error at the line and column of the first of them.
+pub(crate) fn read_yaml(path: &Path, max_bytes: u64) -> Result<String, YamlReadError> {
+    check_regular(path).map_err(YamlReadError::Io)?;
+    let len = fs::metadata(path).map_err(YamlReadError::Io)?.len();
     if len > max_bytes {
-        return Err(io::Error::new(
+        return Err(YamlReadError::Io(io::Error::new(
             io::ErrorKind::FileTooLarge,
             format!("the file is {len} bytes; the limit is {max_bytes} (limits.yaml_bytes)"),
-        ));
+        )));
     }
-    fs::read_to_string(path)
+    let bytes = fs::read(path).map_err(YamlReadError::Io)?;
+    String::from_utf8(bytes).map_err(|e| {
+        let good = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = good.iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+        let line_start = good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        // Columns count characters, as the YAML parser's do.
+        let column = String::from_utf8_lossy(&good[line_start..]).chars().count() as u64 + 1;
+        YamlReadError::NotUtf8(InputError::new(
+            FileLoc::new(path, line, column),
+            format!(
+                "byte {:#04x} (at offset {}) is not UTF-8: YAML files must be UTF-8 text",
+                e.as_bytes()[good.len()],
+                good.len()
+            ),
+        ))
+    })
 }
 
 #[cfg(test)]
@@ -82,6 +108,23 @@ mod tests {
             read(&dir.join("missing")).unwrap_err().kind(),
             io::ErrorKind::NotFound
         );
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn bytes_that_are_not_utf8_are_an_error_at_their_place() {
+        let dir = std::env::temp_dir().join(format!("facade-fsread-utf8-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("a.yaml");
+        fs::write(&file, b"a: 1\nb: \xc3\xa9\xff\n").unwrap();
+        let Err(YamlReadError::NotUtf8(e)) = read_yaml(&file, 1 << 20) else {
+            panic!("expected an error")
+        };
+        assert_eq!((e.loc.line, e.loc.column), (2, 5), "{e}");
+        assert!(e.message.contains("0xff"), "{e}");
+        fs::write(&file, "a: \u{e9}\n").unwrap();
+        assert_eq!(read_yaml(&file, 1 << 20).unwrap(), "a: \u{e9}\n");
         let _ = fs::remove_dir_all(&dir);
     }
 }

@@ -278,7 +278,7 @@ fn runs_killed_at_random_points_resume_to_an_uninterrupted_runs_cache() {
         );
         killed += usize::from(was_killed);
         if process {
-            // Its children finish their task (and commit it whole) on their own.
+            // Its children die with it (the kernel kills them: PR_SET_PDEATHSIG).
             wait_for_task_processes(&std::path::absolute(&cache).unwrap());
         }
         let tmp = tmp_names(&cache);
@@ -316,11 +316,13 @@ fn runs_killed_at_random_points_resume_to_an_uninterrupted_runs_cache() {
     // The kills landed all along the run, not all in its first moments. (That a kill
     // inside a task leaves nothing behind is also held exactly, by
     // `what_a_killed_run_left_in_tmp_is_removed_by_the_next_run`.)
+    // (How far the rounds get depends on the machine's load: at least half the run.)
     points.sort_unstable();
     points.dedup();
+    let total = cache_entries(&dir.join("ref-cache"));
     assert!(
-        points.len() >= 8 && points.last() >= Some(&40),
-        "the kills landed at only {} points of the run: {points:?}",
+        points.len() >= 8 && points.last() >= Some(&(total / 2)),
+        "the kills landed at only {} points of the run's {total} entries: {points:?}",
         points.len()
     );
     // The resume completes, removes what the killed runs left in tmp/, and the cache is
@@ -753,7 +755,7 @@ fn a_second_run_on_a_busy_cache_or_output_folder_is_refused_at_once() {
     let (mut first, first_err) = start_slow_run(&dir, &run_args("out-a", "cache"));
     // The same cache, another output folder.
     let t = Instant::now();
-    let o = facade_exits(&dir, &run_args("out-b", "cache"), 2);
+    let o = facade_exits(&dir, &run_args("out-b", "cache"), 75);
     let refused_in = t.elapsed();
     let message = o.stderr.trim();
     assert!(
@@ -768,7 +770,7 @@ fn a_second_run_on_a_busy_cache_or_output_folder_is_refused_at_once() {
     );
     assert!(!dir.join("out-b/run.json").exists());
     // Another cache, the same output folder: refused before it touches its cache.
-    let o = facade_exits(&dir, &run_args("out-a", "cache-c"), 2);
+    let o = facade_exits(&dir, &run_args("out-a", "cache-c"), 75);
     let message2 = o.stderr.trim().to_string();
     assert!(
         message2.contains("another facade run is writing to the output folder out-a")

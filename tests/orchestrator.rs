@@ -670,7 +670,7 @@ fn sequences_share_a_cache_and_a_run_holds_its_lock() {
 
     let cache = facade::cache::Cache::open(&dir.join(".facade-cache")).unwrap();
     let _held = cache.lock().unwrap();
-    let o = facade_exits(&dir, &["run", "seq.yaml", "--output", "out"], 2);
+    let o = facade_exits(&dir, &["run", "seq.yaml", "--output", "out"], 75);
     assert!(
         o.stderr.contains("another facade run is using the cache")
             && !o.stderr.contains("invalid argument"),

@@ -83,10 +83,9 @@ pub enum CacheError {
 impl CacheError {
     pub(crate) fn culprit(&self) -> Culprit {
         match self {
-            // The user named the folder, started the other run, or named the key.
-            CacheError::Unusable { .. } | CacheError::Busy { .. } | CacheError::NoSpec { .. } => {
-                Culprit::Input
-            }
+            // The user named the folder or the key.
+            CacheError::Unusable { .. } | CacheError::NoSpec { .. } => Culprit::Input,
+            CacheError::Busy { .. } => Culprit::Busy,
             CacheError::BadSpec { .. }
             | CacheError::NoScene { .. }
             | CacheError::CorruptScene { .. }
@@ -919,7 +918,7 @@ mod tests {
             !message.contains("--"),
             "library messages name no flag: {message}"
         );
-        assert_eq!(e.culprit(), Culprit::Input);
+        assert_eq!(e.culprit(), Culprit::Busy);
         drop(held);
         c.lock().expect("the lock is free once dropped");
         let _ = fs::remove_dir_all(c.root.as_path());

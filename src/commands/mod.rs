@@ -71,8 +71,8 @@ impl Error {
             Error::Cache(e) => e.culprit(),
             Error::Task(e) => e.culprit(),
             Error::Io(_) => Culprit::Machine,
-            // As for a busy cache: the user started the other run.
-            Error::Input(_) | Error::Output { .. } | Error::OutputBusy { .. } => Culprit::Input,
+            Error::Input(_) | Error::Output { .. } => Culprit::Input,
+            Error::OutputBusy { .. } => Culprit::Busy,
             Error::Slurm(_) => Culprit::Machine,
             // Run it first: the user's to do. A corrupt or unreadable entry is not.
             Error::Upstream {

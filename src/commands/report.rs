@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 /// whole: if the rebuild fails, the cache keeps the old report.
 pub(crate) fn rebuild_report(output: &Path) -> Result<PathBuf> {
     let run = RunRecord::read(output)?;
+    // A run writing into the folder would race this copy (and the reverse).
+    let _output_lock = super::run::lock_output(output)?;
     let key = run.report_key().ok_or_else(|| {
         InputError::new(
             FileLoc::file_only(&output.join("run.json")),

@@ -99,6 +99,24 @@ impl Executor for Process {
             // Its own process group: the terminal's Ctrl-C reaches the dispatcher only,
             // which decides; a kill reaches the child's threads and children too.
             .process_group(0);
+        let parent = std::process::id() as libc::pid_t;
+        // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid).
+        // A driver killed with -9 can't stop its children; the kernel does, when the
+        // thread that spawned them (the dispatcher's, which lives for the run) dies: a
+        // task left running would hold a worker's share of the machine for nothing (its
+        // entry would be written whole, or not at all).
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The driver died before the prctl: no signal will come.
+                if libc::getppid() != parent {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
         let started = Instant::now();
         let mut child = match cmd.spawn() {
             Ok(c) => c,

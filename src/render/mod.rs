@@ -34,7 +34,8 @@ use std::time::Instant;
 pub enum RenderError {
     #[error("the scene has no camera `{name}`; it has: {}", known.join(", "))]
     NoSuchCamera { name: String, known: Vec<String> },
-    #[error("{}: the scene defines no camera (add one under `cameras:`)", scene.display())]
+    /// Located at the top of the file: the mapping that lacks `cameras:`.
+    #[error("{}:1:1: the scene defines no camera (add one under `cameras:`)", scene.display())]
     NoCamera { scene: PathBuf },
     #[error("{},{},{},{} is not a non-empty rectangle inside the {width}x{height} image", tile.x, tile.y, tile.width, tile.height)]
     TileOutside { tile: Rect, width: u32, height: u32 },

@@ -6,7 +6,7 @@ use super::yaml::{self, CameraSpec, EnvironmentSpec, ObjectSpec, SceneFile, Shap
 use super::{
     Camera, Environment, EnvironmentMap, Material, Mesh, Scene, Sun, primitives, transform,
 };
-use crate::error::{FileLoc, InputError, IoContext, IoOp, from_yaml_error};
+use crate::error::{FileLoc, InputError, from_yaml_error};
 use glam::{DMat3, DMat4, DVec3, Vec3};
 use serde_saphyr::{Location, Spanned};
 use std::path::{Path, PathBuf};
@@ -18,8 +18,7 @@ type Result<T, E = LoadError> = std::result::Result<T, E>;
 
 pub fn load_file(path: &Path) -> Result<Scene> {
     let text = crate::fsread::read_yaml(path, crate::settings::limits::get().yaml_bytes)
-        .io(IoOp::Read, path)
-        .map_err(LoadError::Read)?;
+        .map_err(|e| LoadError::from_yaml_read(e, path))?;
     load_str(&text, path)
 }
 

@@ -5,7 +5,7 @@ use super::{
     CAPTURE_SEED, CameraKey, CameraPath, DEFAULT_CONFIG, FacadeChoice, FacadeDef, LoadError,
     Sequence, Shot, Validate,
 };
-use crate::error::{FileLoc, InputError, IoContext, IoOp, from_yaml_error};
+use crate::error::{FileLoc, InputError, from_yaml_error};
 use crate::scene::yaml::SceneFile;
 use crate::settings::{
     self, CaptureSettings, FacadeSettings, MaxDepth, MeshMode, MeshSettings, Setting, SettingError,
@@ -41,8 +41,7 @@ pub fn limits_from_config() -> Result<settings::limits::Limits> {
     };
     let path = PathBuf::from(path);
     let text = crate::fsread::read_yaml(&path, defaults.yaml_bytes)
-        .io(IoOp::Read, &path)
-        .map_err(LoadError::Read)?;
+        .map_err(|e| LoadError::from_yaml_read(e, &path))?;
     let user: yaml::UserConfig =
         serde_saphyr::from_str_with_options(&text, settings::limits::yaml_options_for(&defaults))
             .map_err(|e| from_yaml_error(&path, &text, &e))?;
@@ -51,8 +50,7 @@ pub fn limits_from_config() -> Result<settings::limits::Limits> {
 
 pub fn load_file(path: &Path, overrides: &Overrides) -> Result<Sequence> {
     let text = crate::fsread::read_yaml(path, settings::limits::get().yaml_bytes)
-        .io(IoOp::Read, path)
-        .map_err(LoadError::Read)?;
+        .map_err(|e| LoadError::from_yaml_read(e, path))?;
     load_str(&text, path, overrides)
 }
 

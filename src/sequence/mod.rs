@@ -53,6 +53,16 @@ pub enum LoadError {
 }
 
 impl LoadError {
+    /// A YAML file that could not be read, or read as text.
+    pub(crate) fn from_yaml_read(e: crate::fsread::YamlReadError, path: &std::path::Path) -> Self {
+        match e {
+            crate::fsread::YamlReadError::Io(e) => {
+                LoadError::Read(IoError::new(crate::error::IoOp::Read, path, e))
+            }
+            crate::fsread::YamlReadError::NotUtf8(e) => LoadError::Input(e),
+        }
+    }
+
     /// The input error inside, if any (its excerpt is printed under the message).
     pub(crate) fn input_error(&self) -> Option<&InputError> {
         match self {
