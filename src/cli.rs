@@ -612,6 +612,12 @@ fn render_command(args: RenderArgs) -> Result<()> {
             r.degenerate_triangles, r.camera
         );
     }
+    if r.duplicate_triangles > 0 {
+        eprintln!(
+            "warning: skipped {} triangle(s) that exactly duplicate another (same vertices, material and emission)",
+            r.duplicate_triangles
+        );
+    }
     if r.half_overflow > 0 {
         eprintln!(
             "warning: {} value(s) exceed the half-float range (65504) and were stored as infinity; drop --half to keep them",

@@ -11,6 +11,7 @@ mod farm;
 mod faults;
 mod fuzz_regressions;
 mod limits;
+mod malformed;
 mod measurement;
 mod mitsuba_reference;
 mod openjd;

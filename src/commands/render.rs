@@ -15,6 +15,7 @@ pub(crate) struct Rendered {
     pub half_overflow: u64,
     /// Triangles skipped because they are degenerate in f32 relative to the camera.
     pub degenerate_triangles: usize,
+    pub duplicate_triangles: usize,
     pub camera: String,
 }
 
@@ -51,6 +52,7 @@ pub(crate) fn render_to_file(
         height: image.window.height,
         half_overflow,
         degenerate_triangles: prepared.geometry.degenerate_in_f32,
+        duplicate_triangles: prepared.geometry.duplicates,
         camera: prepared.camera.name.clone(),
     })
 }

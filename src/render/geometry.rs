@@ -48,6 +48,8 @@ pub struct Geometry {
     pub build_seconds: f64,
     /// Triangles dropped because they became degenerate in f32 after re-centring.
     pub degenerate_in_f32: usize,
+    /// Triangles dropped as exact duplicates of others (`render::duplicates`).
+    pub duplicates: usize,
 }
 
 /// A closest hit, with what shading and spawning need.
@@ -159,6 +161,34 @@ fn round_away(mut po: Vec3A, offset: Vec3A) -> Vec3A {
     po
 }
 
+/// Drops exact duplicates (`render::duplicates`) from `tris` and `info` (kept in step);
+/// returns how many. Material and emission (the mesh's) are part of what is compared.
+fn drop_duplicates(
+    meshes: &[crate::scene::Mesh],
+    tris: &mut Vec<Triangle>,
+    info: &mut Vec<PrimInfo>,
+) -> usize {
+    let verts: Vec<[Vec3A; 3]> = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
+    let looks: Vec<u64> = info
+        .iter()
+        .map(|p| {
+            let e = meshes[p.mesh as usize].emission.map_or(0, |e| {
+                e.to_array()
+                    .iter()
+                    .fold(0u64, |h, c| h.rotate_left(21) ^ c.to_bits() as u64)
+            });
+            ((p.material as u64) << 32) ^ e
+        })
+        .collect();
+    let keep = super::duplicates::first_of_each(&verts, &looks);
+    let before = tris.len();
+    let mut k = keep.iter();
+    tris.retain(|_| *k.next().unwrap());
+    let mut k = keep.iter();
+    info.retain(|_| *k.next().unwrap());
+    before - tris.len()
+}
+
 /// BVH build quality by size: below 100k triangles the slowest preset costs milliseconds
 /// and traces faster; above, its build time grows faster than it repays.
 fn build_params(triangles: usize) -> BvhBuildParams {
@@ -266,6 +296,7 @@ impl Geometry {
                 });
             }
         }
+        let duplicates = drop_duplicates(meshes, &mut tris, &mut info);
         let mut core = Duration::default();
         let bvh = if tris.is_empty() {
             CwBvh::default()
@@ -295,6 +326,7 @@ impl Geometry {
             info,
             build_seconds: start.elapsed().as_secs_f64(),
             degenerate_in_f32: degenerate,
+            duplicates,
         }
     }
 

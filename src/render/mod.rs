@@ -6,6 +6,7 @@
 
 pub(crate) mod camera;
 pub(crate) mod distribution;
+mod duplicates;
 pub(crate) mod facade_light;
 pub mod geometry;
 pub(crate) mod integrator;
