@@ -26,6 +26,7 @@
 pub mod asset;
 pub mod atomic;
 pub mod cache;
+pub mod city;
 pub mod cli;
 pub mod commands;
 pub mod cpu_time;
