@@ -87,6 +87,7 @@ run:
 # the keys to change in a YAML file and name it in the FACADE_CONFIG environment variable.
 limits:
   image_pixels: 268435456     # width x height of one image (16384 x 16384)
+  texture_pixels: 67108864    # width x height of one texture (8192 x 8192)
   face_resolution: 8192       # pixels per side of a Facade face
   spp: 1048576                # samples per pixel
   triangles: 100000000        # triangles of one scene (a set, a foreground)

@@ -265,7 +265,7 @@ pub fn stored_scene(data: &[u8]) -> bool {
     }
     let _ = cache.scene(&any);
     let _ = std::fs::remove_file(path(&any));
-    let Some(body) = data.strip_prefix(b"facade-scene-v1\n".as_slice()) else {
+    let Some(body) = data.strip_prefix(b"facade-scene-v2\n".as_slice()) else {
         return false;
     };
     let Ok(decoded) = postcard::from_bytes::<Scene>(body) else {
@@ -292,6 +292,31 @@ pub fn stored_scene(data: &[u8]) -> bool {
             m.material
                 .is_none_or(|i| (i as usize) < scene.materials.len()),
             "a stored scene was read with a material index out of range"
+        );
+        assert!(
+            [m.normals.len(), m.uvs.len()]
+                .iter()
+                .all(|&n| n == 0 || n == m.positions.len()),
+            "a stored scene was read with per-vertex data of the wrong length"
+        );
+    }
+    for mat in &scene.materials {
+        assert!(
+            [mat.albedo_texture, mat.opacity]
+                .iter()
+                .flatten()
+                .all(|&i| (i as usize) < scene.textures.len()),
+            "a stored scene was read with a texture index out of range"
+        );
+    }
+    for t in &scene.textures {
+        let texels = match &t.texels {
+            crate::scene::Texels::Rgb(v) => v.len(),
+            crate::scene::Texels::Scalar(v) => v.len(),
+        };
+        assert!(
+            t.width as usize * t.height as usize == texels,
+            "a stored scene was read with a texture of the wrong size"
         );
     }
     if let Some(crate::scene::Environment::Map(e)) = &scene.environment {

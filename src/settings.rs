@@ -25,6 +25,9 @@ pub mod limits {
         /// Pixels of one image (width x height): 2^28, a 16384 x 16384 frame, whose RGBA
         /// and Z buffers take 5 GiB. Renders, validation frames and environment maps.
         pub image_pixels: u64,
+        /// Pixels of one texture (width x height), checked from the image's header before
+        /// it is decoded: 2^26, an 8192 x 8192 map, takes 768 MiB as linear RGB f32.
+        pub texture_pixels: u64,
         /// Pixels per side of a Facade face: six 8192^2 faces (RGBA + Z + corners) take
         /// 8 GiB.
         pub face_resolution: u32,
@@ -49,6 +52,7 @@ pub mod limits {
         fn default() -> Self {
             Limits {
                 image_pixels: 1 << 28,
+                texture_pixels: 1 << 26,
                 face_resolution: 8192,
                 spp: 1 << 20,
                 triangles: 100_000_000,
@@ -93,11 +97,19 @@ pub mod limits {
 
     /// Checks an image size against `image_pixels`.
     pub fn check_image(width: u32, height: u32) -> Result<(), String> {
+        check_pixels(width, height, get().image_pixels, "image_pixels")
+    }
+
+    /// Checks a texture's size against `texture_pixels`.
+    pub fn check_texture(width: u32, height: u32) -> Result<(), String> {
+        check_pixels(width, height, get().texture_pixels, "texture_pixels")
+    }
+
+    fn check_pixels(width: u32, height: u32, max: u64, limit: &str) -> Result<(), String> {
         let pixels = width as u64 * height as u64;
-        let max = get().image_pixels;
         if pixels > max {
             Err(format!(
-                "{width}x{height} is {pixels} pixels; the limit is {max} (limits.image_pixels)"
+                "{width}x{height} is {pixels} pixels; the limit is {max} (limits.{limit})"
             ))
         } else {
             Ok(())

@@ -19,3 +19,4 @@ mod properties;
 mod robustness;
 mod scene_errors;
 mod slurm;
+mod surfaces;

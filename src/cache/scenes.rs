@@ -14,7 +14,7 @@ use crate::scene::Scene;
 use std::fs;
 use std::path::PathBuf;
 
-const FORMAT: &[u8] = b"facade-scene-v1\n";
+const FORMAT: &[u8] = b"facade-scene-v2\n";
 
 impl Cache {
     fn scene_path(&self, hash: &ContentHash) -> PathBuf {
@@ -89,7 +89,9 @@ impl Cache {
 }
 
 /// What the renderer indexes with, unchecked, in range: every triangle's vertices, every
-/// mesh's material and an environment map's texels. A scene the loader made always is;
+/// mesh's material, per-vertex normals and texture coordinates (one per vertex, or none),
+/// every material's textures (of the kind it reads them as), texels of textures and of
+/// an environment map. A scene the loader made always is;
 /// a stored one is checked, since its name (a hash of the same data) can't vouch for it.
 fn well_formed(scene: &Scene) -> std::result::Result<(), String> {
     for m in &scene.meshes {
@@ -109,6 +111,59 @@ fn well_formed(scene: &Scene) -> std::result::Result<(), String> {
                 "mesh `{}` has material {i} of {}",
                 m.name,
                 scene.materials.len()
+            ));
+        }
+        for (what, len) in [("normals", m.normals.len()), ("uvs", m.uvs.len())] {
+            if len != 0 && len != m.positions.len() {
+                return Err(format!(
+                    "mesh `{}` has {len} {what} for {} vertices",
+                    m.name,
+                    m.positions.len()
+                ));
+            }
+        }
+        let textured = m.material.is_some_and(|i| {
+            let mat = &scene.materials[i as usize];
+            mat.albedo_texture.is_some() || mat.opacity.is_some()
+        });
+        if textured && m.uvs.is_empty() {
+            return Err(format!(
+                "mesh `{}` has a textured material and no texture coordinates",
+                m.name
+            ));
+        }
+    }
+    for mat in &scene.materials {
+        for (i, rgb) in [(mat.albedo_texture, true), (mat.opacity, false)] {
+            let Some(i) = i else { continue };
+            match scene.textures.get(i as usize).map(|t| &t.texels) {
+                Some(crate::scene::Texels::Rgb(_)) if rgb => {}
+                Some(crate::scene::Texels::Scalar(_)) if !rgb => {}
+                _ => {
+                    return Err(format!(
+                        "material `{}` reads texture {i} of {} as {}",
+                        mat.name,
+                        scene.textures.len(),
+                        if rgb { "an albedo" } else { "a mask" }
+                    ));
+                }
+            }
+        }
+    }
+    for t in &scene.textures {
+        let texels = match &t.texels {
+            crate::scene::Texels::Rgb(v) => v.len(),
+            crate::scene::Texels::Scalar(v) => v.len(),
+        };
+        if t.width == 0
+            || t.height == 0
+            || (t.width as usize).checked_mul(t.height as usize) != Some(texels)
+        {
+            return Err(format!(
+                "texture {} is {}x{} with {texels} texels",
+                t.path.display(),
+                t.width,
+                t.height
             ));
         }
     }

@@ -222,6 +222,8 @@ impl Geometry {
                     .map(|p| asset.at + p.as_dvec3())
                     .collect(),
                 triangles: m.triangles.clone(),
+                normals: Vec::new(),
+                uvs: Vec::new(),
                 material: None,
                 emission: None,
             })
@@ -337,8 +339,25 @@ impl Geometry {
         tmax: f32,
         from: u32,
     ) -> Option<Hit> {
+        self.intersect_where(origin, dir, tmin, tmax, from, |_, _, _| true)
+    }
+
+    /// As [`Geometry::intersect_from`], among the hits `keep(prim, b1, b2)` accepts: the
+    /// others are passed through (masked surfaces).
+    #[inline]
+    pub(crate) fn intersect_where(
+        &self,
+        origin: Vec3A,
+        dir: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        from: u32,
+        keep: impl Fn(u32, f32, f32) -> bool,
+    ) -> Option<Hit> {
         let ray = super::traversal::ray(origin, dir, tmin, tmax);
-        let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from)?;
+        let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from, |h| {
+            keep(self.bvh.primitive_indices[h.slot as usize], h.b1, h.b2)
+        })?;
         let (t, slot, b1, b2) = (h.t, h.slot as usize, h.b1, h.b2);
         let prim = self.bvh.primitive_indices[slot];
         let b0 = 1.0 - b1 - b2;
@@ -361,8 +380,24 @@ impl Geometry {
     /// not a closest-hit search.
     #[inline]
     pub fn occluded_from(&self, origin: Vec3A, dir: Vec3A, tmax: f32, from: u32) -> bool {
+        self.occluded_where(origin, dir, tmax, from, |_, _, _| true)
+    }
+
+    /// As [`Geometry::occluded_from`], with only the hits `keep(prim, b1, b2)` accepts
+    /// blocking.
+    #[inline]
+    pub(crate) fn occluded_where(
+        &self,
+        origin: Vec3A,
+        dir: Vec3A,
+        tmax: f32,
+        from: u32,
+        keep: impl Fn(u32, f32, f32) -> bool,
+    ) -> bool {
         let ray = super::traversal::ray(origin, dir, 0.0, tmax);
-        super::traversal::occluded(&self.bvh, &self.tris, &ray, from)
+        super::traversal::occluded(&self.bvh, &self.tris, &ray, from, |h| {
+            keep(self.bvh.primitive_indices[h.slot as usize], h.b1, h.b2)
+        })
     }
 }
 
@@ -386,9 +421,12 @@ mod tests {
                 name: "m".into(),
                 positions,
                 triangles,
+                normals: vec![],
+                uvs: vec![],
                 material: None,
                 emission: None,
             }],
+            textures: vec![],
             cameras: vec![],
             environment: None,
             sun: None,

@@ -1,6 +1,7 @@
 //! Unidirectional path tracing with next-event estimation and multiple importance sampling
 //! (power heuristic) over area lights, the environment, the sun and a Facade; Lambertian
-//! surfaces only; Russian roulette from depth 5 as Mitsuba 3's `path` integrator.
+//! surfaces only (textured, smooth-shaded, masked: [`super::surface`]); Russian roulette
+//! from depth 5 as Mitsuba 3's `path` integrator.
 //!
 //! A Facade is a light, not a surface: a ray that reaches it takes its radiance and stops.
 //! It never occludes (shadow rays test the foreground only): it stands for a set that has
@@ -18,7 +19,7 @@
 use super::geometry::{Geometry, NO_INDEX, offset_ray_origin};
 use super::lights::{Light, LightContext, LightPoint, Lights, basis};
 use super::sampler::{Rng, sin_cos_turns};
-use crate::scene::Material;
+use super::surface::{MaskDraw, Surfaces};
 use crate::settings::MaxDepth;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
@@ -39,13 +40,11 @@ pub(crate) struct SceneView<'a> {
     /// every bounce (+7 instructions a bounce on the Cornell box).
     pub facade_light: Option<&'a Light>,
     pub lights: &'a Lights,
-    pub albedo: Vec<Vec3A>,
-    pub two_sided: Vec<bool>,
+    pub surfaces: Surfaces<'a>,
 }
 
 impl<'a> SceneView<'a> {
     pub(crate) fn new(p: &'a super::Prepared) -> Self {
-        let materials: &[Material] = &p.scene.materials;
         SceneView {
             geometry: &p.geometry,
             facade: p.facade.as_ref(),
@@ -56,9 +55,56 @@ impl<'a> SceneView<'a> {
                 .is_some_and(|f| f.mode == crate::scene::FacadeMode::Visible),
             facade_light: p.lights.facade(),
             lights: &p.lights,
-            albedo: materials.iter().map(|m| Vec3A::from(m.albedo)).collect(),
-            two_sided: materials.iter().map(|m| m.two_sided).collect(),
+            surfaces: Surfaces::new(p.scene),
         }
+    }
+
+    /// Whether a ray drawn as `draw` meets triangle `prim` at (b1, b2).
+    #[inline(always)]
+    fn meets(&self, draw: MaskDraw) -> impl Fn(u32, f32, f32) -> bool + '_ {
+        move |prim, b1, b2| {
+            let info = &self.geometry.info[prim as usize];
+            self.surfaces.meets(prim, info, b1, b2, draw)
+        }
+    }
+
+    /// The closest surface along the ray that it meets (masks decided by `draw`).
+    #[inline(always)]
+    pub(crate) fn intersect(
+        &self,
+        origin: Vec3A,
+        dir: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        from: u32,
+        draw: MaskDraw,
+    ) -> Option<super::geometry::Hit> {
+        let g = self.geometry;
+        match self.surfaces.has_masks {
+            false => g.intersect_from(origin, dir, tmin, tmax, from),
+            true => g.intersect_where(origin, dir, tmin, tmax, from, self.meets(draw)),
+        }
+    }
+
+    /// Whether a surface the ray meets blocks it before `tmax`.
+    #[inline(always)]
+    fn occluded(&self, origin: Vec3A, dir: Vec3A, tmax: f32, from: u32, draw: MaskDraw) -> bool {
+        let g = self.geometry;
+        match self.surfaces.has_masks {
+            false => g.occluded_from(origin, dir, tmax, from),
+            true => g.occluded_where(origin, dir, tmax, from, self.meets(draw)),
+        }
+    }
+
+    /// A new ray's mask seed: drawn only where masks exist, so the streams of other
+    /// scenes stay as they were.
+    #[inline(always)]
+    fn mask_draw(&self, rng: &mut Rng) -> MaskDraw {
+        MaskDraw::Random(if self.surfaces.has_masks {
+            rng.next_u32()
+        } else {
+            0
+        })
     }
 }
 
@@ -179,7 +225,8 @@ pub(crate) fn trace(
     rays.camera += 1;
 
     loop {
-        let found = g.intersect_from(origin, dir, tmin, tmax, leaving);
+        let draw = view.mask_draw(rng);
+        let found = view.intersect(origin, dir, tmin, tmax, leaving, draw);
         if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
             let limit = found.map_or(tmax, |h| h.t);
             if let Some(fh) = fg.intersect(origin, dir, tmin, limit) {
@@ -226,26 +273,37 @@ pub(crate) fn trace(
             let (le, w) = surface_emission(light, &at, view.facade, prev_p, bsdf_pdf);
             radiance += beta * le * w;
         }
+        let surfaces = &view.surfaces;
         let reflects =
-            info.material != NO_INDEX && (front || view.two_sided[info.material as usize]);
+            info.material != NO_INDEX && (front || surfaces.two_sided[info.material as usize]);
+        // The geometric normal on the side the ray came from decides sidedness and
+        // offsets; the shading normal (turned to that side) decides the cosines.
+        let ng = if front { n } else { -n };
         if depth == 0 {
             first.hit = true;
             if info.material != NO_INDEX {
-                first.albedo = view.albedo[info.material as usize];
+                first.albedo = surfaces.albedo(&info, hit.b1, hit.b2);
             }
-            first.normal = if front { n } else { -n };
+            first.normal = surfaces.shading_normal(&info, hit.b1, hit.b2, ng);
         }
         depth += 1;
         if depth >= max_segments || !reflects {
             break;
         }
-        let albedo = view.albedo[info.material as usize];
-        let ns = if front { n } else { -n };
+        let albedo = surfaces.albedo(&info, hit.b1, hit.b2);
+        let ns = surfaces.shading_normal(&info, hit.b1, hit.b2, ng);
 
-        // Both rays leaving here go to the side of `ns` (the light sample is used only
-        // above the surface, the hemisphere sample is about `ns`), so one offset origin
-        // serves both.
-        let leave = offset_ray_origin(hit.p, hit.p_error, ns, ns);
+        // A ray leaving here starts off the surface on the side it goes to. Flat-shaded,
+        // both rays go to the side of `ng`, and one offset origin serves both; a shading
+        // normal may send one through the surface.
+        let leave = offset_ray_origin(hit.p, hit.p_error, ng, ng);
+        let leave_to = |w: Vec3A| {
+            if w.dot(ng) >= 0.0 {
+                leave
+            } else {
+                offset_ray_origin(hit.p, hit.p_error, ng, w)
+            }
+        };
 
         // Next-event estimation.
         let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
@@ -262,7 +320,8 @@ pub(crate) fn trace(
                     f32::INFINITY
                 };
                 rays.shadow += 1;
-                if !g.occluded_from(leave, ls.wi, t_max, hit.slot) {
+                let draw = view.mask_draw(rng);
+                if !view.occluded(leave_to(ls.wi), ls.wi, t_max, hit.slot, draw) {
                     let f_cos = albedo * (cos * FRAC_1_PI);
                     radiance += beta * f_cos * ls.li * weight_over_pdf(ls.pdf, cos * FRAC_1_PI);
                 }
@@ -289,7 +348,7 @@ pub(crate) fn trace(
         }
         prev_p = hit.p;
         leaving = hit.slot;
-        origin = leave;
+        origin = leave_to(wi);
         dir = wi;
         tmin = 0.0;
         tmax = f32::INFINITY;

@@ -12,6 +12,7 @@ pub(crate) mod integrator;
 pub(crate) mod lights;
 pub mod sampler;
 pub(crate) mod stats;
+pub(crate) mod surface;
 mod traversal;
 
 use crate::error::{Culprit, IoContext, IoError, IoOp};
@@ -161,7 +162,8 @@ impl<'s> Prepared<'s> {
     }
 }
 
-/// Texture memory of a scene: RGB f32 texels of its environment map and Facade faces.
+/// Texture memory of a scene: RGB f32 texels of its environment map and Facade faces,
+/// and its materials' textures.
 fn texture_bytes(scene: &Scene) -> u64 {
     let env = match &scene.environment {
         Some(crate::scene::Environment::Map(m)) => m.texels.len(),
@@ -171,7 +173,8 @@ fn texture_bytes(scene: &Scene) -> u64 {
         .facade
         .as_ref()
         .map_or(0, |f| f.asset.radiance.iter().map(|r| r.len()).sum());
-    ((env + facade) * 12) as u64
+    let materials: usize = scene.textures.iter().map(|t| t.memory_bytes()).sum();
+    ((env + facade) * 12 + materials) as u64
 }
 
 pub(crate) fn check_tile(tile: Rect, width: u32, height: u32) -> Result<(), RenderError> {
@@ -358,8 +361,14 @@ fn render_row(
         // same for any spp (what a Facade bake re-projects).
         let (d, tmin, tmax) = cam.ray(x as f32 + 0.5, y as f32 + 0.5);
         let z = view
-            .geometry
-            .intersect(Vec3A::ZERO, d, tmin, tmax)
+            .intersect(
+                Vec3A::ZERO,
+                d,
+                tmin,
+                tmax,
+                geometry::NO_INDEX,
+                surface::MaskDraw::Threshold,
+            )
             .map_or(f32::INFINITY, |h| cam.depth(d, h.t));
         out.z.push(z);
     }

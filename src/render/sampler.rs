@@ -17,6 +17,14 @@ fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// A uniform number in [0, 1) that is a fixed function of (`a`, `b`): a random decision
+/// that needs no state, so it is the same whichever order it is asked in (a masked
+/// triangle met by one ray, decided inside the BVH traversal).
+#[inline]
+pub(crate) fn unit_hash(a: u64, b: u64) -> f32 {
+    (mix64(mix64(a) ^ b) >> 40) as f32 * (1.0 / 16_777_216.0)
+}
+
 impl Rng {
     /// The stream of sample `sample` of pixel (x, y) in full-image coordinates.
     pub fn for_sample(x: u32, y: u32, sample: u32, seed: u64) -> Rng {

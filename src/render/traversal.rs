@@ -298,9 +298,14 @@ pub(crate) struct TriangleHit {
 }
 
 /// Tests the triangles in slots `base + i` for the set bits i of `mask` (i < 32), except
-/// the one in slot `skip`; returns the nearest hit in [ray.tmin, tmax], or None.
-/// `stop_at_any`: return the first hit found (its t need not be the nearest).
+/// the one in slot `skip`; returns the nearest hit in [ray.tmin, tmax] that `keep`
+/// accepts, or None. `stop_at_any`: return the first such hit found (its t need not be
+/// the nearest). `keep` is how masked (alpha-tested) surfaces are passed through: a hit
+/// it refuses is as if that triangle were not there, and its block is tested again
+/// without it (rare: only masked triangles are ever refused, and `|_| true` compiles
+/// the retry away).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn test_group(
     tris: &Triangles,
     ray: &Ray,
@@ -309,6 +314,7 @@ fn test_group(
     mut mask: u32,
     skip: u32,
     stop_at_any: bool,
+    keep: &impl Fn(&TriangleHit) -> bool,
 ) -> Option<TriangleHit> {
     if skip.wrapping_sub(base) < 32 {
         mask &= !(1 << (skip - base));
@@ -319,15 +325,19 @@ fn test_group(
     let mut lanes = (mask as u64) << (base as usize % LANES);
     let mut block = base as usize / LANES;
     while lanes != 0 {
-        let in_block = (lanes & 0xff) as u32;
-        if in_block != 0
+        let mut in_block = (lanes & 0xff) as u32;
+        while in_block != 0
             && let Some(h) = test_block(tris, ray, limit, block, in_block)
         {
-            limit = h.t;
-            best = Some(h);
-            if stop_at_any {
+            if keep(&h) {
+                limit = h.t;
+                best = Some(h);
                 break;
             }
+            in_block &= !(1 << (h.slot as usize - block * LANES));
+        }
+        if stop_at_any && best.is_some() {
+            break;
         }
         lanes >>= LANES;
         block += 1;
@@ -479,18 +489,19 @@ fn test_block(
     best
 }
 
-/// The closest triangle the ray hits in [ray.tmin, ray.tmax], skipping the one in BVH slot
-/// `skip`.
+/// The closest triangle the ray hits in [ray.tmin, ray.tmax] that `keep` accepts,
+/// skipping the one in BVH slot `skip`.
 #[inline]
 pub(crate) fn closest_hit(
     bvh: &CwBvh,
     tris: &Triangles,
     ray: &Ray,
     skip: u32,
+    keep: impl Fn(&TriangleHit) -> bool,
 ) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     traverse(bvh, ray, |base, group, tmax| {
-        match test_group(tris, ray, tmax, base, group, skip, false) {
+        match test_group(tris, ray, tmax, base, group, skip, false, &keep) {
             Some(h) => {
                 best = Some(h);
                 Visit::Continue(h.t)
@@ -502,12 +513,18 @@ pub(crate) fn closest_hit(
 }
 
 /// Whether any triangle but the one in slot `skip` blocks the ray within
-/// [ray.tmin, ray.tmax]. Stops at the first blocker found.
+/// [ray.tmin, ray.tmax], among those `keep` accepts. Stops at the first blocker found.
 #[inline]
-pub(crate) fn occluded(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> bool {
+pub(crate) fn occluded(
+    bvh: &CwBvh,
+    tris: &Triangles,
+    ray: &Ray,
+    skip: u32,
+    keep: impl Fn(&TriangleHit) -> bool,
+) -> bool {
     let mut blocked = false;
     traverse(bvh, ray, |base, group, tmax| {
-        if test_group(tris, ray, tmax, base, group, skip, true).is_some() {
+        if test_group(tris, ray, tmax, base, group, skip, true, &keep).is_some() {
             blocked = true;
             Visit::Stop
         } else {
@@ -574,7 +591,7 @@ mod tests {
                 .map(|(s, t)| (s as u32, t.intersect(&ray)))
                 .filter(|(_, t)| t.is_finite() && *t <= tmax)
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            let ours = closest_hit(&bvh, &tris, &ray, skip);
+            let ours = closest_hit(&bvh, &tris, &ray, skip, |_| true);
             match (ours, brute) {
                 (None, None) => {}
                 (Some(h), Some((slot, t))) => {
@@ -615,7 +632,11 @@ mod tests {
             let brute_blocked = brute.is_some_and(|(_, t)| t < tmax);
             if brute.is_none_or(|(_, t)| (t - tmax).abs() > 1e-3) {
                 blocked_checked += 1;
-                assert_eq!(occluded(&bvh, &tris, &ray, skip), brute_blocked, "ray {i}");
+                assert_eq!(
+                    occluded(&bvh, &tris, &ray, skip, |_| true),
+                    brute_blocked,
+                    "ray {i}"
+                );
             }
         }
         assert!(
@@ -623,5 +644,68 @@ mod tests {
             "only {hits} rays hit: the test isn't testing much"
         );
         assert!(blocked_checked > 3000);
+    }
+
+    /// A `keep` that refuses some triangles (a mask) gives what brute force gives over
+    /// the triangles it accepts, for closest hits and occlusion: on a stack of cards (as
+    /// leaves are), where a ray crosses many refused triangles before one it keeps.
+    #[test]
+    fn refused_triangles_are_passed_through() {
+        let mut rng = Rng::for_sample(5, 4, 3, 2);
+        let mut r = || rng.next_f32();
+        let mut cards = Vec::new();
+        for layer in 0..40 {
+            for _ in 0..40 {
+                let (x, y, z) = (r() * 8.0, r() * 8.0, layer as f32 * 0.25);
+                let corner = |dx: f32, dy: f32| Vec3A::new(x + dx, y + dy, z);
+                cards.push(Triangle {
+                    v0: corner(0.0, 0.0),
+                    v1: corner(1.5, 0.0),
+                    v2: corner(0.0, 1.5),
+                });
+            }
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &cards,
+            BvhBuildParams::medium_build(),
+            &mut std::time::Duration::default(),
+        );
+        let slots: Vec<RtTriangle> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&cards[i as usize]))
+            .collect();
+        let tris = Triangles::new(bvh.primitive_indices.iter().map(|&i| {
+            let t = &cards[i as usize];
+            [t.v0, t.v1, t.v2]
+        }));
+        // Two triangles in three are refused.
+        let keep = |h: &TriangleHit| h.slot.is_multiple_of(3);
+        let mut refused_first = 0;
+        for _ in 0..3000 {
+            let o = Vec3A::new(r() * 8.0, r() * 8.0, -1.0);
+            let d = Vec3A::new(r() - 0.5, r() - 0.5, 1.0).normalize();
+            let ray = Ray::new(o, d, 0.0, f32::INFINITY);
+            let nearest_kept = (0..slots.len())
+                .filter(|s| s % 3 == 0)
+                .map(|s| (s as u32, slots[s].intersect(&ray)))
+                .filter(|(_, t)| t.is_finite())
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let ours = closest_hit(&bvh, &tris, &ray, u32::MAX, keep);
+            if closest_hit(&bvh, &tris, &ray, u32::MAX, |_| true).is_some_and(|h| !keep(&h)) {
+                refused_first += 1;
+            }
+            // Cards of one layer overlap: equal t, so compare t (and that it was kept).
+            assert_eq!(ours.is_some(), nearest_kept.is_some());
+            if let (Some(h), Some((_, t))) = (ours, nearest_kept) {
+                assert!(keep(&h));
+                assert!((h.t - t).abs() <= 1e-4 * t.max(1.0), "t {} vs {t}", h.t);
+            }
+            assert_eq!(occluded(&bvh, &tris, &ray, u32::MAX, keep), ours.is_some());
+        }
+        assert!(
+            refused_first > 1000,
+            "only {refused_first} rays met a refused card first"
+        );
     }
 }

@@ -2,9 +2,12 @@
 //! and check everything a render needs, reporting `file:line:column` for each problem.
 
 use super::LoadError;
-use super::yaml::{self, CameraSpec, EnvironmentSpec, ObjectSpec, SceneFile, ShapeKind, SunSpec};
+use super::yaml::{
+    self, CameraSpec, EnvironmentSpec, NormalsSpec, ObjectSpec, SceneFile, ShapeKind, SunSpec,
+};
 use super::{
-    Camera, Environment, EnvironmentMap, Material, Mesh, Scene, Sun, primitives, transform,
+    Camera, Environment, EnvironmentMap, Material, Mesh, Scene, Sun, Texture, primitives, texture,
+    transform,
 };
 use crate::error::{FileLoc, InputError, IoContext, IoOp, from_yaml_error};
 use glam::{DMat3, DMat4, DVec3, Vec3};
@@ -65,12 +68,12 @@ impl Resolver<'_> {
 
     fn resolve(&self, file: SceneFile) -> Result<Scene> {
         let mut warnings = Vec::new();
-        let materials = self.materials(&file)?;
+        let (materials, textures) = self.materials(&file)?;
         let mut meshes = Vec::new();
         let mut skipped = 0usize;
         let (mut triangles, max_triangles) = (0u64, crate::settings::limits::get().triangles);
         for (i, object) in file.objects.iter().enumerate() {
-            let (mesh, dropped) = self.object(i, object, &file, &materials)?;
+            let (mesh, dropped) = self.object(i, object, &file, &materials, &mut warnings)?;
             skipped += dropped;
             triangles += mesh.triangles.len() as u64;
             if triangles > max_triangles {
@@ -117,6 +120,7 @@ impl Resolver<'_> {
         Ok(Scene {
             source: self.path.to_path_buf(),
             materials,
+            textures,
             meshes,
             cameras,
             environment,
@@ -126,32 +130,89 @@ impl Resolver<'_> {
         })
     }
 
-    fn materials(&self, file: &SceneFile) -> Result<Vec<Material>> {
+    fn materials(&self, file: &SceneFile) -> Result<(Vec<Material>, Vec<Texture>)> {
         let mut out = Vec::new();
-        for (name, spec) in &file.materials.0 {
-            let a = spec.diffuse.value.0;
-            if a.iter().any(|c| *c > 1.0) {
-                return self.err(
-                    &spec.diffuse.referenced,
-                    format!("a diffuse albedo must be at most 1 per channel (energy conservation), found {a:?}"),
-                );
+        // One decode per image and use, however many materials name it.
+        let mut textures: Vec<(PathBuf, texture::Use, Texture)> = Vec::new();
+        let mut texture = |at: &Spanned<String>, usage| -> Result<u32> {
+            let path = self.dir.join(&at.value);
+            if let Some(i) = textures
+                .iter()
+                .position(|(p, u, _)| *p == path && *u == usage)
+            {
+                return Ok(i as u32);
             }
+            let t = texture::load(&path, usage).map_err(|source| match source {
+                texture::TextureError::TooLarge(m) => LoadError::Input(InputError::new(
+                    self.loc(&at.referenced),
+                    format!("texture {}: {m}", path.display()),
+                )),
+                source => LoadError::Texture {
+                    loc: self.loc(&at.referenced),
+                    path: path.clone(),
+                    source: Box::new(source),
+                },
+            })?;
+            textures.push((path, usage, t));
+            Ok(textures.len() as u32 - 1)
+        };
+        for (name, spec) in &file.materials.0 {
+            let albedo = match (&spec.diffuse, &spec.texture) {
+                (Some(d), None) => {
+                    let a = d.value.0;
+                    if a.iter().any(|c| *c > 1.0) {
+                        return self.err(
+                            &d.referenced,
+                            format!("a diffuse albedo must be at most 1 per channel (energy conservation), found {a:?}"),
+                        );
+                    }
+                    rgb(&d.value)
+                }
+                // Decoded 8-bit colour is in [0, 1]: energy is conserved by construction.
+                (None, Some(_)) => Vec3::ONE,
+                (Some(d), Some(_)) => {
+                    return self.err(
+                        &d.referenced,
+                        "give one of `diffuse` and `texture` (a texture is the albedo)",
+                    );
+                }
+                (None, None) => {
+                    return self.err(
+                        &name.referenced,
+                        "a material needs `diffuse: [r, g, b]` or `texture: FILE`",
+                    );
+                }
+            };
+            let albedo_texture = spec
+                .texture
+                .as_ref()
+                .map(|t| texture(t, texture::Use::Albedo))
+                .transpose()?;
+            let opacity = spec
+                .mask
+                .as_ref()
+                .map(|t| texture(t, texture::Use::Opacity))
+                .transpose()?;
             out.push(Material {
                 name: name.value.clone(),
-                albedo: rgb(&spec.diffuse.value),
+                albedo,
+                albedo_texture,
+                opacity,
                 two_sided: spec.two_sided,
             });
         }
-        Ok(out)
+        Ok((out, textures.into_iter().map(|(_, _, t)| t).collect()))
     }
 
-    /// Returns the world-space mesh and how many degenerate triangles were dropped.
+    /// Returns the world-space mesh and how many degenerate triangles were dropped;
+    /// warns of what an OBJ gave for some corners only.
     fn object(
         &self,
         index: usize,
         spec: &ObjectSpec,
         file: &SceneFile,
         materials: &[Material],
+        warnings: &mut Vec<String>,
     ) -> Result<(Mesh, usize)> {
         let name = spec
             .name
@@ -179,6 +240,13 @@ impl Resolver<'_> {
                 );
             }
         }
+        if let (Some(n), false) = (&spec.normals, shape == ShapeKind::Obj) {
+            return self.err(
+                &n.referenced,
+                "`normals` is only valid with `shape: obj` (primitives are shaded flat)",
+            );
+        }
+        let (mut normals, mut uvs) = (Vec::new(), Vec::new());
         let local = match shape {
             ShapeKind::Rectangle => primitives::rectangle(),
             ShapeKind::Cube => primitives::cube(),
@@ -193,10 +261,25 @@ impl Resolver<'_> {
                     );
                 };
                 let p = self.dir.join(&f.value);
-                super::obj::load(&p).map_err(|e| match e.line {
+                let obj = super::obj::load(&p).map_err(|e| match e.line {
                     Some(line) => InputError::new(FileLoc::new(&p, line, 1), e.message),
                     None => InputError::new(self.loc(&f.referenced), e.message),
-                })?
+                })?;
+                for what in &obj.partial {
+                    warnings.push(format!(
+                        "{}: {what} are given for some face corners only, and not used",
+                        p.display()
+                    ));
+                }
+                if spec
+                    .normals
+                    .as_ref()
+                    .is_none_or(|n| n.value == NormalsSpec::Vertex)
+                {
+                    normals = obj.normals;
+                }
+                uvs = obj.uvs;
+                obj.shape
             }
         };
 
@@ -229,6 +312,32 @@ impl Resolver<'_> {
             }
         };
 
+        if let Some(m) = material.map(|i| &materials[i as usize]) {
+            let at = &spec
+                .material
+                .as_ref()
+                .expect("a material was named")
+                .referenced;
+            if (m.albedo_texture.is_some() || m.opacity.is_some()) && uvs.is_empty() {
+                return self.err(
+                    at,
+                    format!(
+                        "material `{}` reads a texture, but this object has no texture coordinates (an OBJ with `vt`)",
+                        m.name
+                    ),
+                );
+            }
+            if m.opacity.is_some() && spec.emission.is_some() {
+                return self.err(
+                    at,
+                    format!(
+                        "material `{}` has a `mask`, and an emitter can't be masked (light sampling would see its holes)",
+                        m.name
+                    ),
+                );
+            }
+        }
+
         let matrix = match &spec.transform {
             Some(t) => transform::to_matrix(&t.value)
                 .or_else(|e| self.err(e.at.as_ref().unwrap_or(&t.referenced), e.message))?,
@@ -254,6 +363,13 @@ impl Resolver<'_> {
             }
             triangles.push(if flip { [a, c, b] } else { [a, b, c] });
         }
+        // Normals transform by the inverse transpose; turned inside out, they turn too.
+        let normal_matrix = DMat3::from_mat4(matrix).inverse().transpose();
+        let side = if spec.flip_normals { -1.0 } else { 1.0 };
+        let normals = normals
+            .iter()
+            .map(|n| ((normal_matrix * *n).normalize() * side).as_vec3())
+            .collect();
         let emission = spec
             .emission
             .as_ref()
@@ -264,6 +380,8 @@ impl Resolver<'_> {
                 name,
                 positions,
                 triangles,
+                normals,
+                uvs,
                 material,
                 emission,
             },

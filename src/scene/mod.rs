@@ -9,14 +9,16 @@
 pub(crate) mod load;
 pub(crate) mod obj;
 pub(crate) mod primitives;
+pub mod texture;
 pub(crate) mod transform;
 pub(crate) mod yaml;
 
 pub use load::{load_file, load_str};
+pub use texture::{Texels, Texture, TextureError};
 
 use crate::asset::AssetError;
 use crate::error::{Culprit, FileLoc, InputError, IoError};
-use glam::{DMat3, DVec3, Vec3};
+use glam::{DMat3, DVec3, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 pub(crate) use yaml::{FacadeMode, FovAxis};
@@ -36,6 +38,14 @@ pub enum LoadError {
         path: PathBuf,
         #[source]
         source: exr::error::Error,
+    },
+    /// A material's texture or mask can't be read or decoded.
+    #[error("{loc}: cannot use the texture {}: {source}", path.display())]
+    Texture {
+        loc: FileLoc,
+        path: PathBuf,
+        #[source]
+        source: Box<TextureError>,
     },
     /// The Facade the scene places can't be used.
     #[error("{loc}: cannot use the Facade {}: {source}", dir.display())]
@@ -86,6 +96,8 @@ pub struct Scene {
     /// The scene file (for messages; relative paths in it were resolved against its folder).
     pub source: PathBuf,
     pub materials: Vec<Material>,
+    /// Images the materials read (by index), decoded to linear values.
+    pub textures: Vec<Texture>,
     pub meshes: Vec<Mesh>,
     pub cameras: Vec<Camera>,
     pub environment: Option<Environment>,
@@ -103,13 +115,33 @@ impl Scene {
     /// change it. What a capture of the set reads, and nothing else.
     pub(crate) fn content_hash(&self) -> crate::hash::ContentHash {
         let mut h = crate::hash::Canonical::default();
-        h.tag("facade-scene-v1");
+        h.tag("facade-scene-v2");
+        let index = |i: Option<u32>| i.map_or(u64::MAX, |x| x as u64);
         h.u64(self.materials.len() as u64);
         for m in &self.materials {
             for c in m.albedo.to_array() {
                 h.f32(c);
             }
             h.u64(m.two_sided as u64);
+            h.u64(index(m.albedo_texture)).u64(index(m.opacity));
+        }
+        h.u64(self.textures.len() as u64);
+        for t in &self.textures {
+            h.u64(t.width as u64).u64(t.height as u64);
+            match &t.texels {
+                Texels::Rgb(v) => {
+                    h.tag("rgb").u64(v.len() as u64);
+                    for p in v {
+                        h.f32(p.x).f32(p.y).f32(p.z);
+                    }
+                }
+                Texels::Scalar(v) => {
+                    h.tag("scalar").u64(v.len() as u64);
+                    for p in v {
+                        h.f32(*p);
+                    }
+                }
+            }
         }
         h.u64(self.meshes.len() as u64);
         for m in &self.meshes {
@@ -125,6 +157,14 @@ impl Scene {
             h.u64(m.triangles.len() as u64);
             for t in &m.triangles {
                 h.u64(t[0] as u64).u64(t[1] as u64).u64(t[2] as u64);
+            }
+            h.u64(m.normals.len() as u64);
+            for n in &m.normals {
+                h.f32(n.x).f32(n.y).f32(n.z);
+            }
+            h.u64(m.uvs.len() as u64);
+            for uv in &m.uvs {
+                h.f32(uv.x).f32(uv.y);
             }
         }
         match &self.environment {
@@ -174,7 +214,13 @@ impl Scene {
     pub(crate) fn with_objects_of(&self, other: &Scene) -> Scene {
         let mut s = self.clone();
         let offset = s.materials.len() as u32;
-        s.materials.extend(other.materials.iter().cloned());
+        let textures = s.textures.len() as u32;
+        s.materials.extend(other.materials.iter().map(|m| Material {
+            albedo_texture: m.albedo_texture.map(|i| i + textures),
+            opacity: m.opacity.map(|i| i + textures),
+            ..m.clone()
+        }));
+        s.textures.extend(other.textures.iter().cloned());
         s.meshes.extend(other.meshes.iter().map(|m| Mesh {
             material: m.material.map(|i| i + offset),
             ..m.clone()
@@ -195,7 +241,13 @@ impl Scene {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Material {
     pub name: String,
+    /// The albedo where there is no `albedo_texture`.
     pub albedo: Vec3,
+    /// Index into [`Scene::textures`] (RGB): the albedo at each texture coordinate.
+    pub albedo_texture: Option<u32>,
+    /// Index into [`Scene::textures`] (scalar): an opacity mask. A ray meets the surface
+    /// with probability = opacity and otherwise passes through (Mitsuba's `mask`).
+    pub opacity: Option<u32>,
     pub two_sided: bool,
 }
 
@@ -206,6 +258,11 @@ pub struct Mesh {
     pub name: String,
     pub positions: Vec<DVec3>,
     pub triangles: Vec<[u32; 3]>,
+    /// Unit shading normals per vertex (world space, on the side of the front), or none:
+    /// then shading uses the geometric normal.
+    pub normals: Vec<Vec3>,
+    /// Texture coordinates per vertex (OBJ's convention: v grows upwards), or none.
+    pub uvs: Vec<Vec2>,
     /// Index into [`Scene::materials`]; `None` reflects nothing (a pure emitter).
     pub material: Option<u32>,
     /// Radiance emitted from the front side, if the mesh is an area light.

@@ -3,6 +3,7 @@
 
 use glam::DVec3;
 
+#[derive(Debug)]
 pub(crate) struct TriMesh {
     pub positions: Vec<DVec3>,
     pub triangles: Vec<[u32; 3]>,

@@ -127,15 +127,35 @@ pub(crate) struct FacadeSpec {
     pub mode: FacadeMode,
 }
 
-/// A Lambertian material.
+/// A Lambertian material, optionally textured and masked.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct MaterialSpec {
-    /// Albedo (diffuse reflectance), each channel in [0, 1].
-    pub diffuse: Spanned<Rgb>,
+    /// Albedo (diffuse reflectance), each channel in [0, 1]. Exactly one of `diffuse`
+    /// and `texture`.
+    #[serde(default)]
+    pub diffuse: Option<Spanned<Rgb>>,
+    /// Albedo from an image (PNG or JPEG, sRGB), looked up at the mesh's texture
+    /// coordinates; relative to the scene file.
+    #[serde(default)]
+    pub texture: Option<Spanned<String>>,
+    /// Opacity from an image's alpha channel (or a grey image's value): the surface is
+    /// met with that probability, else passed through (Mitsuba's `mask`).
+    #[serde(default)]
+    pub mask: Option<Spanned<String>>,
     /// Reflect on both sides. Default: only the front side reflects, as in Mitsuba.
     #[serde(default)]
     pub two_sided: bool,
+}
+
+/// Which normal shading uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum NormalsSpec {
+    /// The OBJ's vertex normals, interpolated (the triangle's own where the file has none).
+    Vertex,
+    /// The triangle's own normal (Mitsuba's `face_normals: true`).
+    Face,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -172,6 +192,10 @@ pub(crate) struct ObjectSpec {
     /// Turn the object inside out (front side becomes back side), as Mitsuba's `flip_normals`.
     #[serde(default)]
     pub flip_normals: bool,
+    /// For `shape: obj`: shade with the file's vertex normals (default, as Mitsuba) or
+    /// with the flat triangle normal.
+    #[serde(default)]
+    pub normals: Option<Spanned<NormalsSpec>>,
     #[serde(default)]
     pub transform: Option<Spanned<TransformSpec>>,
 }
