@@ -11,6 +11,7 @@ mod farm;
 mod faults;
 mod fuzz_regressions;
 mod limits;
+mod living_room;
 mod measurement;
 mod mitsuba_reference;
 mod openjd;
