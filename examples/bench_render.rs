@@ -1,15 +1,29 @@
 //! Renderer benchmark: prints medians of repeated runs.
 //!
-//!     cargo run --release --example bench_render [-- --runs N] [--spp N] [--cornell-only]
+//!     cargo run --release --example bench_render -- [--runs N] [--spp N] [--only SETS]
+//!         [--living-room SCENE.yaml] [--build-triangles N]
 //!
-//! 1. The Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s
-//!    (compare with Mitsuba 3 on the same machine; see the README).
-//! 2. A sphere field of over 1M triangles: BVH build time and memory, and rays/s.
-
+//! SETS is a comma-separated list of (default: all but `build`):
+//! - `cornell`: the Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s,
+//!   then traversal alone on random rays (compare with `tests/tools/bench_mitsuba.py`).
+//! - `living-room`: a real interior, 131,807 triangles and a sky map, at its own
+//!   resolution (320x180 from `tests/tools/living_room_flat.py`, whose output
+//!   /tmp/living-room-flat/scene.yaml is the default), 16 spp.
+//! - `street`: the demo set `facade run` uses (jobs/demo/street.yaml, 1.3M triangles, most
+//!   of them in emissive lamp spheres) from shot sh010's camera, 320x180, 16 spp.
+//! - `field`: a sphere field of over 1M triangles: BVH build time and memory, rays/s.
+//! - `build`: BVH build time, its memory and the process's peak RSS for a set of
+//!   `--build-triangles` triangles (default 1e7).
+//!
+//! `--spp` overrides every set's spp (fewer for instruction counts under callgrind).
 use facade::render::{self, Prepared, RenderSettings, RenderStats};
 use facade::scene;
 use facade::settings::{MaxDepth, Spp};
 use std::path::Path;
+
+#[path = "shared/street.rs"]
+mod street;
+use street::street_yaml;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -38,26 +52,57 @@ fn sphere_field_yaml(rows: usize, level: u32) -> String {
     y
 }
 
-fn main() {
-    let runs: usize = std::env::args()
-        .skip_while(|a| a != "--runs")
-        .nth(1)
-        .map(|v| v.parse().expect("--runs N"))
-        .unwrap_or(5);
-    let cornell_only = std::env::args().any(|a| a == "--cornell-only");
-    // Fewer samples for instruction counting under callgrind; 64 is the benchmark.
-    let spp: u32 = std::env::args()
-        .skip_while(|a| a != "--spp")
-        .nth(1)
-        .map(|v| v.parse().expect("--spp N"))
-        .unwrap_or(64);
+fn arg<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::args().skip_while(|a| a != name).nth(1).map(|v| {
+        v.parse()
+            .unwrap_or_else(|_| panic!("{name}: bad value {v}"))
+    })
+}
 
-    let cornell = scene::load_file(Path::new(concat!(
+fn main() {
+    let runs: usize = arg("--runs").unwrap_or(5);
+    let spp: Option<u32> = arg("--spp");
+    let only: String = arg("--only").unwrap_or_else(|| "cornell,living-room,street,field".into());
+    let sets: Vec<&str> = only.split(',').collect();
+    if std::env::args().any(|a| a == "--cornell-only") {
+        return bench_set("cornell-box", &cornell(), spp.unwrap_or(64), runs, true);
+    }
+    if sets.contains(&"cornell") {
+        bench_set("cornell-box", &cornell(), spp.unwrap_or(64), runs, true);
+    }
+    if sets.contains(&"living-room") {
+        let path: String =
+            arg("--living-room").unwrap_or_else(|| "/tmp/living-room-flat/scene.yaml".into());
+        match scene::load_file(Path::new(&path)) {
+            Ok(s) => bench_set("living-room", &s, spp.unwrap_or(16), runs, false),
+            Err(e) => println!(
+                "living-room: can't load {path} ({e}); write it with python3 tests/tools/living_room_flat.py"
+            ),
+        }
+    }
+    if sets.contains(&"street") {
+        let street = scene::load_str(&street_yaml(320, 180), Path::new("street.yaml")).unwrap();
+        bench_set("street", &street, spp.unwrap_or(16), runs, false);
+    }
+    if sets.contains(&"field") {
+        sphere_field(runs);
+    }
+    if sets.contains(&"build") {
+        build_only(arg("--build-triangles").unwrap_or(10_000_000));
+    }
+}
+
+fn cornell() -> scene::Scene {
+    scene::load_file(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/examples/cornell-box/scene.yaml"
     )))
-    .unwrap();
-    let prepared = Prepared::new(&cornell, None).unwrap();
+    .unwrap()
+}
+
+/// Renders `scene`'s first camera `runs` times after a warm-up and prints the medians.
+fn bench_set(name: &str, scene: &scene::Scene, spp: u32, runs: usize, traversal: bool) {
+    let prepared = Prepared::new(scene, None).unwrap();
     let settings = RenderSettings {
         spp: Spp::new(spp).unwrap(),
         max_depth: MaxDepth::Unbounded,
@@ -66,7 +111,7 @@ fn main() {
     let _warm = render::render(
         &prepared,
         &RenderSettings {
-            spp: Spp::new(4).unwrap(),
+            spp: Spp::new(1).unwrap(),
             ..settings.clone()
         },
     )
@@ -78,24 +123,66 @@ fn main() {
     let sps = median(all.iter().map(|s| s.samples_per_second()).collect());
     let rps = median(all.iter().map(|s| s.rays_per_second()).collect());
     let wall = median(all.iter().map(|s| s.wall_seconds).collect());
+    let cpu = median(all.iter().map(|s| s.cpu_seconds).collect());
     // Below the thread count when threads wait (load imbalance, or a busy machine).
     let busy = median(all.iter().map(|s| s.cpu_seconds / s.wall_seconds).collect());
     let s = &all[0];
+    let (w, h) = (s.resolution[0], s.resolution[1]);
     println!(
-        "cornell-box 256x256 {spp}spp max_depth=-1, {} threads, median of {runs}:",
+        "{name} {w}x{h} {spp}spp max_depth=-1, {} triangles, {} threads, median of {runs}:",
+        prepared.geometry.triangle_count(),
         s.threads
     );
     println!(
-        "  wall {wall:.3} s (busy threads {busy:.2}), {:.3} M samples/s, {:.2} M rays/s ({:.2} rays/sample)",
+        "  wall {wall:.3} s, CPU {cpu:.3} s (busy threads {busy:.2}), {:.3} M samples/s, {:.2} M rays/s ({:.2} rays/sample)",
         sps / 1e6,
         rps / 1e6,
         s.total_rays() as f64 / s.samples as f64
     );
-
-    traversal_only(&prepared.geometry, runs);
-    if cornell_only {
-        return;
+    if traversal {
+        traversal_only(&prepared.geometry, runs);
     }
+}
+
+/// Peak resident set size of this process (Linux), in bytes.
+fn peak_rss() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// BVH build of `triangles` triangles (spheres of 20 * 4^8 triangles on a grid).
+fn build_only(triangles: usize) {
+    let per = 20 * 4usize.pow(8);
+    let count = triangles.div_ceil(per);
+    let rows = (count as f64).sqrt().ceil() as usize;
+    let mut y = String::from("materials:\n  ball: { diffuse: [0.7, 0.3, 0.2] }\nobjects:\n");
+    for k in 0..count {
+        y += &format!(
+            "  - {{ shape: sphere, subdivisions: 8, material: ball, transform: {{ scale: 0.9, translate: [{}, 1, {}] }} }}\n",
+            (k % rows) as f64 * 2.2,
+            -((k / rows) as f64) * 2.2
+        );
+    }
+    y += "cameras:\n  main: { position: [0, 6, 8], look_at: [0, 0, -4], fov: 60, resolution: [64, 64] }\n";
+    let set = scene::load_str(&y, Path::new("build.yaml")).unwrap();
+    let rss_scene = peak_rss().unwrap_or(0);
+    let p = Prepared::new(&set, None).unwrap();
+    let g = &p.geometry;
+    println!(
+        "BVH build, {} triangles: {:.2} s ({:.2} M tris/s), BVH + triangle data {:.0} MiB ({:.0} bytes/triangle); peak RSS {:.0} MiB (scene alone {:.0} MiB)",
+        g.triangle_count(),
+        g.build_seconds,
+        g.triangle_count() as f64 / g.build_seconds / 1e6,
+        g.memory_bytes() as f64 / 1048576.0,
+        g.memory_bytes() as f64 / g.triangle_count() as f64,
+        peak_rss().unwrap_or(0) as f64 / 1048576.0,
+        rss_scene as f64 / 1048576.0
+    );
+}
+
+fn sphere_field(runs: usize) {
     let yaml = sphere_field_yaml(4, 6);
     let field = scene::load_str(&yaml, Path::new("sphere-field.yaml")).unwrap();
     let mut builds = Vec::new();
