@@ -1,14 +1,33 @@
 //! Piecewise-constant distributions for importance sampling (lights by power, environment
 //! texels by luminance).
 
-/// A discrete distribution over `n` bins with a continuous extension on [0, 1).
+/// A discrete distribution over `n` bins with a continuous extension on [0, 1), sampled
+/// with Walker's alias method (Vose's construction): `u * n` picks a bin's column, and the
+/// column's fraction decides between the bin and its alias. That is one memory access
+/// per sample where a binary search over the cumulative sums took log2(n) dependent ones:
+/// on the living room's 2048x1024 sky map (16 MiB of sums) that search cost a tenth of
+/// the instructions and more of the time, waiting for cache misses, and the demo street's
+/// 1.3M emissive triangles were searched the same way.
+///
+/// The probabilities are exactly the normalised weights, as with the sums; only which
+/// u falls into which bin differs (so the noise, not the expectation, changes).
 #[derive(Debug, Clone)]
 pub(crate) struct Distribution1D {
     /// Number of bins.
     n: usize,
-    /// Normalised cumulative sums, `cdf[0] = 0`, `cdf[n] = 1`.
-    cdf: Vec<f64>,
+    /// One column per bin, so a sample reads one 16-byte entry.
+    columns: Vec<Column>,
     total: f64,
+}
+
+/// Column `i` of the alias table: bin `i` with probability `keep` (of the column's
+/// 1 / n), else bin `alias`; and both bins' probabilities.
+#[derive(Debug, Clone, Copy)]
+struct Column {
+    keep: f32,
+    alias: u32,
+    pmf: f32,
+    alias_pmf: f32,
 }
 
 impl Distribution1D {
@@ -19,59 +38,70 @@ impl Distribution1D {
     pub(crate) fn new(weights: Vec<f64>) -> Self {
         let n = weights.len();
         assert!(n > 0, "a distribution needs at least one bin");
-        let mut cdf = Vec::with_capacity(n + 1);
-        cdf.push(0.0f64);
-        let mut acc = 0.0f64;
-        for w in &weights {
-            debug_assert!(w.is_finite() && *w >= 0.0);
-            acc += *w;
-            cdf.push(acc);
-        }
-        let total = acc;
-        if total > 0.0 {
-            for c in cdf.iter_mut() {
-                *c /= total;
-            }
+        let total: f64 = weights.iter().sum();
+        debug_assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+        let pmf: Vec<f64> = if total > 0.0 {
+            weights.iter().map(|w| w / total).collect()
         } else {
-            for (i, c) in cdf.iter_mut().enumerate() {
-                *c = i as f64 / n as f64;
+            vec![1.0 / n as f64; n]
+        };
+        // Vose: each column holds what it can of its own bin (scaled so a column holds 1)
+        // and is topped up from one bin that has more than 1.
+        let mut scaled: Vec<f64> = pmf.iter().map(|p| p * n as f64).collect();
+        let mut keep = vec![1f64; n];
+        let mut alias: Vec<u32> = (0..n as u32).collect();
+        let (mut small, mut large): (Vec<u32>, Vec<u32>) =
+            (0..n as u32).partition(|&i| scaled[i as usize] < 1.0);
+        // Empty bins are served first (the stack's top), so none is left over should
+        // rounding empty `large` early: a left-over column keeps its own bin.
+        small.sort_by_key(|&i| scaled[i as usize] == 0.0);
+        while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
+            small.pop();
+            keep[s as usize] = scaled[s as usize];
+            alias[s as usize] = l;
+            scaled[l as usize] -= 1.0 - scaled[s as usize];
+            if scaled[l as usize] < 1.0 {
+                large.pop();
+                small.push(l);
             }
         }
-        *cdf.last_mut().unwrap() = 1.0;
-        Distribution1D { n, cdf, total }
+        // What is left holds 1 up to rounding: its columns keep their own bin.
+        let columns = (0..n)
+            .map(|i| Column {
+                keep: keep[i] as f32,
+                alias: alias[i],
+                pmf: pmf[i] as f32,
+                alias_pmf: pmf[alias[i] as usize] as f32,
+            })
+            .collect();
+        Distribution1D { n, columns, total }
     }
 
     pub(crate) fn total(&self) -> f64 {
         self.total
     }
 
-    /// The bin that contains `u` in [0, 1).
-    #[inline]
-    fn find(&self, u: f64) -> usize {
-        // Largest i with cdf[i] <= u, skipping empty bins.
-        let i = self.cdf.partition_point(|&c| c <= u);
-        i.saturating_sub(1).min(self.n - 1)
-    }
-
     /// Probability of choosing bin `i`.
     #[inline]
     pub(crate) fn pmf(&self, i: usize) -> f32 {
-        (self.cdf[i + 1] - self.cdf[i]) as f32
+        self.columns[i].pmf
     }
 
     /// A bin chosen in proportion to its weight, its probability, and `u` remapped to
     /// [0, 1) inside the bin (so it can be reused).
     #[inline]
     pub(crate) fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
-        let u = u as f64;
-        let i = self.find(u);
-        let (lo, hi) = (self.cdf[i], self.cdf[i + 1]);
-        let remapped = if hi > lo {
-            ((u - lo) / (hi - lo)).min(1.0 - f64::EPSILON)
+        // In f64: u's 24 bits split into column and fraction without rounding.
+        let x = u as f64 * self.n as f64;
+        let i = (x as usize).min(self.n - 1);
+        let f = (x - i as f64) as f32;
+        let c = &self.columns[i];
+        let (bin, pmf, remapped) = if f < c.keep {
+            (i, c.pmf, f / c.keep)
         } else {
-            0.0
+            (c.alias as usize, c.alias_pmf, (f - c.keep) / (1.0 - c.keep))
         };
-        (i, (hi - lo) as f32, remapped as f32)
+        (bin, pmf, remapped.min(1.0 - f32::EPSILON))
     }
 
     /// A point in [0, 1) with density proportional to the weights, its density, and bin.
@@ -161,5 +191,43 @@ mod tests {
         assert!((integral / (n * n) as f64 - 1.0).abs() < 1e-4);
         let ([u, v], pdf) = d.sample(0.3, 0.7);
         assert!((d.pdf(u, v) - pdf).abs() < 1e-5 * pdf);
+    }
+
+    /// The alias table reproduces the weights (skewed, with empty bins and one that holds
+    /// most of the mass), and the remapped u is uniform inside the chosen bin.
+    #[test]
+    fn alias_table_matches_weights() {
+        let mut w: Vec<f64> = (0..1000).map(|i| ((i * 7919) % 13) as f64).collect();
+        w[500] = 5000.0;
+        let d = Distribution1D::new(w.clone());
+        let total: f64 = w.iter().sum();
+        let n = 1 << 22;
+        let mut counts = vec![0usize; w.len()];
+        let mut remapped_sum = vec![0f64; w.len()];
+        for k in 0..n {
+            let u = (k as f32 + 0.5) / n as f32;
+            let (i, pmf, r) = d.sample_discrete(u);
+            assert!(w[i] > 0.0, "empty bin {i} chosen");
+            assert_eq!(pmf, (w[i] / total) as f32);
+            assert!((0.0..1.0).contains(&r));
+            counts[i] += 1;
+            remapped_sum[i] += r as f64;
+        }
+        for i in 0..w.len() {
+            let p = w[i] / total;
+            let got = counts[i] as f64 / n as f64;
+            // Each column rounds its split to the grid of u: an error of one grid step per
+            // column the bin takes part in.
+            assert!(
+                (got - p).abs() <= 4.0 / n as f64 + 2e-5 * p,
+                "bin {i}: {got} vs {p}"
+            );
+            if counts[i] > 100 {
+                assert!(
+                    (remapped_sum[i] / counts[i] as f64 - 0.5).abs() < 0.02,
+                    "bin {i}"
+                );
+            }
+        }
     }
 }
