@@ -56,7 +56,9 @@ pub struct Hit {
     pub t: f32,
     /// Index into [`Geometry::info`].
     pub prim: u32,
-    /// The BVH slot of the triangle (what `intersect_from` / `occluded_from` skip).
+    /// What `intersect_from` / `occluded_from` take to skip this triangle: its index (the
+    /// same as `prim`; with spatial splits a triangle fills several BVH slots, and a ray
+    /// leaving it skips them all).
     pub slot: u32,
     /// Hit point from barycentric interpolation of the vertices (more precise than o + t d).
     pub p: Vec3A,
@@ -161,16 +163,22 @@ fn round_away(mut po: Vec3A, offset: Vec3A) -> Vec3A {
 
 /// BVH build quality by size: below 100k triangles the slowest preset costs milliseconds
 /// and traces faster; above, its build time grows faster than it repays.
+///
+/// Spatial splits (obvhs' `pre_split`: a large or long thin triangle's box cut into
+/// several tighter ones, each a BVH slot of the same triangle) are on: traversal skips the
+/// triangle a ray leaves by its index, stored beside the vertices in every slot it fills
+/// (`traversal::Triangles`), so splits cost the self-intersection rule nothing. On the
+/// living room (131,807 triangles, architectural: walls, long mouldings) they took
+/// render instructions from 2.196e9 to 2.164e9 (callgrind, 1+2 spp); the preset itself
+/// mattered less (very_slow_build: 2.193e9 without splits, 2.167e9 with).
 fn build_params(triangles: usize) -> BvhBuildParams {
     let preset = if triangles < 100_000 {
         BvhBuildParams::very_slow_build()
     } else {
         BvhBuildParams::medium_build()
     };
-    // No spatial splits: each triangle then has exactly one BVH slot, so a spawned ray can
-    // skip the triangle it leaves by comparing slots, without a lookup per candidate.
     BvhBuildParams {
-        pre_split: false,
+        pre_split: true,
         ..preset
     }
 }
@@ -272,11 +280,11 @@ impl Geometry {
         } else {
             obvhs::cwbvh::builder::build_cwbvh_from_tris(&tris, build_params(tris.len()), &mut core)
         };
-        // Traversal reads triangles by BVH slot; with spatial splits a triangle can fill
+        // Traversal reads triangles by BVH slot; with spatial splits a triangle fills
         // several slots, so everything else stays indexed by triangle.
         let rt = super::traversal::Triangles::new(bvh.primitive_indices.iter().map(|&i| {
             let t = &tris[i as usize];
-            [t.v0, t.v1, t.v2]
+            (i, [t.v0, t.v1, t.v2])
         }));
         let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
@@ -324,7 +332,7 @@ impl Geometry {
         self.intersect_from(origin, dir, tmin, tmax, NO_INDEX)
     }
 
-    /// As [`Geometry::intersect`] for a ray leaving the triangle in BVH slot `from`
+    /// As [`Geometry::intersect`] for a ray leaving triangle `from`
     /// ([`Hit::slot`]; NO_INDEX for none), which it can't hit:
     /// the offset origin keeps it off the surface, but the Moller-Trumbore test has no
     /// error bound on t, so at grazing angles it could report the triangle itself.
@@ -339,8 +347,7 @@ impl Geometry {
     ) -> Option<Hit> {
         let ray = super::traversal::ray(origin, dir, tmin, tmax);
         let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from)?;
-        let (t, slot, b1, b2) = (h.t, h.slot as usize, h.b1, h.b2);
-        let prim = self.bvh.primitive_indices[slot];
+        let (t, prim, b1, b2) = (h.t, h.id, h.b1, h.b2);
         let b0 = 1.0 - b1 - b2;
         let [v0, v1, v2] = self.verts[prim as usize];
         let p = v0 * b0 + v1 * b1 + v2 * b2;
@@ -348,7 +355,7 @@ impl Geometry {
         Some(Hit {
             t,
             prim,
-            slot: slot as u32,
+            slot: prim,
             p,
             p_error,
             b1,
@@ -356,7 +363,7 @@ impl Geometry {
         })
     }
 
-    /// Whether anything but the triangle in slot `from` blocks the segment from `origin` along `dir`
+    /// Whether anything but triangle `from` ([`Hit::slot`]) blocks the segment from `origin` along `dir`
     /// up to `tmax`. Stops at the first blocker (the semantics of obvhs' `ray_traverse_miss`),
     /// not a closest-hit search.
     #[inline]

@@ -256,41 +256,59 @@ unsafe fn node_hits_avx2(
 
 /// Triangles by BVH slot, in blocks of eight consecutive slots; a block holds twelve
 /// arrays of eight floats (v0, e1 = v0 - v1, e2 = v2 - v0, ng = e1 x e2; x, y, z of
-/// each), so every coordinate of a block is at a constant offset and one pointer reaches
-/// them all (a stride kept in a register made the 8-wide test spill).
+/// each) and a thirteenth of the slots' triangle indices (as f32 bits), so every value of
+/// a block is at a constant offset and one pointer reaches them all (a stride kept in a
+/// register made the 8-wide test spill).
+///
+/// The indices are what a query skips: with spatial splits one triangle fills several
+/// slots, and a ray leaving it must skip all of them. Comparing eight indices with the
+/// one to skip costs one load and one compare per block.
+///
+/// A block is 14 rows (the last one padding) aligned to 64 bytes: exactly seven cache
+/// lines, so a test touches no line of a neighbouring block.
 #[derive(Default)]
 pub(crate) struct Triangles {
-    blocks: Vec<[[f32; LANES]; 12]>,
+    blocks: Vec<Block>,
 }
 
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Block([[f32; LANES]; 14]);
+
 const LANES: usize = 8;
+/// The row of a block that holds triangle indices.
+const IDS: usize = 12;
 
 impl Triangles {
-    /// `by_slot[i]` = the vertices of the triangle in BVH slot i.
-    pub(crate) fn new(by_slot: impl ExactSizeIterator<Item = [Vec3A; 3]>) -> Triangles {
+    /// `by_slot[i]` = the triangle in BVH slot i: its index and vertices.
+    pub(crate) fn new(by_slot: impl ExactSizeIterator<Item = (u32, [Vec3A; 3])>) -> Triangles {
         let len = by_slot.len();
-        let mut blocks = vec![[[0f32; LANES]; 12]; len.div_ceil(LANES)];
-        for (i, [a, b, c]) in by_slot.enumerate() {
+        // Unused lanes of the last block are never tested: no node names their slots.
+        let mut blocks = vec![Block([[0f32; LANES]; 14]); len.div_ceil(LANES)];
+        for (i, (id, [a, b, c])) in by_slot.enumerate() {
             let (e1, e2) = (a - b, c - a);
             let ng = e1.cross(e2);
             for (k, v) in [a, e1, e2, ng].into_iter().enumerate() {
                 for axis in 0..3 {
-                    blocks[i / LANES][k * 3 + axis][i % LANES] = v[axis];
+                    blocks[i / LANES].0[k * 3 + axis][i % LANES] = v[axis];
                 }
             }
+            blocks[i / LANES].0[IDS][i % LANES] = f32::from_bits(id);
         }
         Triangles { blocks }
     }
 
     pub(crate) fn memory_bytes(&self) -> usize {
-        self.blocks.len() * std::mem::size_of::<[[f32; LANES]; 12]>()
+        self.blocks.len() * std::mem::size_of::<Block>()
     }
 }
 
 /// A ray's nearest hit among some triangles.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct TriangleHit {
-    pub slot: u32,
+    /// The triangle's index (`bvh.primitive_indices` of its slot, read from the block the
+    /// test loaded anyway).
+    pub id: u32,
     pub t: f32,
     /// Barycentric weights of the triangle's second and third vertex.
     pub b1: f32,
@@ -298,7 +316,8 @@ pub(crate) struct TriangleHit {
 }
 
 /// Tests the triangles in slots `base + i` for the set bits i of `mask` (i < 32), except
-/// the one in slot `skip`; returns the nearest hit in [ray.tmin, tmax], or None.
+/// those of triangle `skip` (an index, not a slot); returns the nearest hit in
+/// [ray.tmin, tmax], or None.
 /// `stop_at_any`: return the first hit found (its t need not be the nearest).
 #[inline(always)]
 fn test_group(
@@ -306,13 +325,10 @@ fn test_group(
     ray: &Ray,
     tmax: f32,
     base: u32,
-    mut mask: u32,
+    mask: u32,
     skip: u32,
     stop_at_any: bool,
 ) -> Option<TriangleHit> {
-    if skip.wrapping_sub(base) < 32 {
-        mask &= !(1 << (skip - base));
-    }
     let mut best: Option<TriangleHit> = None;
     let mut limit = tmax;
     // The group's slots, re-based on the block holding `base`.
@@ -321,7 +337,7 @@ fn test_group(
     while lanes != 0 {
         let in_block = (lanes & 0xff) as u32;
         if in_block != 0
-            && let Some(h) = test_block(tris, ray, limit, block, in_block)
+            && let Some(h) = test_block(tris, ray, limit, block, in_block, skip)
         {
             limit = h.t;
             best = Some(h);
@@ -336,7 +352,7 @@ fn test_group(
 }
 
 /// The nearest hit in [ray.tmin, tmax] among the slots of `block` whose bits are set in
-/// the 8-bit `lanes`.
+/// the 8-bit `lanes`, but not of triangle `skip`.
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
@@ -349,13 +365,13 @@ fn test_block(
     tmax: f32,
     block: usize,
     lanes: u32,
+    skip: u32,
 ) -> Option<TriangleHit> {
     use std::arch::x86_64::*;
-    let b = &tris.blocks[block];
+    let b = &tris.blocks[block].0;
     // SAFETY: the cfg guarantees AVX2 and FMA; loads read whole arrays of the block.
     unsafe {
         let ld = |k: usize| _mm256_loadu_ps(b[k].as_ptr());
-        let start = block * LANES;
         let (ox, oy, oz) = (
             _mm256_set1_ps(ray.origin.x),
             _mm256_set1_ps(ray.origin.y),
@@ -388,9 +404,10 @@ fn test_block(
         let t = _mm256_mul_ps(dot(cx, cy, cz, 9), inv_det);
         let zero = _mm256_setzero_ps();
         let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
-        let selected = _mm256_castsi256_ps(_mm256_cmpeq_epi32(
-            _mm256_and_si256(_mm256_set1_epi32(lanes as i32), bit),
-            bit,
+        let ids = _mm256_loadu_si256(b[IDS].as_ptr() as *const __m256i);
+        let selected = _mm256_castsi256_ps(_mm256_andnot_si256(
+            _mm256_cmpeq_epi32(ids, _mm256_set1_epi32(skip as i32)),
+            _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(lanes as i32), bit), bit),
         ));
         let inside = _mm256_and_ps(
             _mm256_and_ps(
@@ -425,7 +442,7 @@ fn test_block(
         let index = _mm256_set1_epi32(lane as i32);
         let pick = |x: __m256| _mm256_cvtss_f32(_mm256_permutevar8x32_ps(x, index));
         Some(TriangleHit {
-            slot: (start as u32) + lane,
+            id: _mm256_cvtsi256_si32(_mm256_permutevar8x32_epi32(ids, index)) as u32,
             t: pick(t),
             b1: pick(u),
             b2: pick(v),
@@ -446,14 +463,17 @@ fn test_block(
     tmax: f32,
     block: usize,
     lanes: u32,
+    skip: u32,
 ) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     let mut bits = lanes;
     while bits != 0 {
         let lane = bits.trailing_zeros() as usize;
-        let i = block * LANES + lane;
         bits &= bits - 1;
-        let l = |k: usize| tris.blocks[block][k][lane];
+        if tris.blocks[block].0[IDS][lane].to_bits() == skip {
+            continue;
+        }
+        let l = |k: usize| tris.blocks[block].0[k][lane];
         let v3 = |k: usize| Vec3A::new(l(k), l(k + 1), l(k + 2));
         let (v0, e1, e2, ng) = (v3(0), v3(3), v3(6), v3(9));
         let c = v0 - ray.origin;
@@ -468,7 +488,7 @@ fn test_block(
         if den != 0.0 && u >= 0.0 && v >= 0.0 && w >= 0.0 && t >= ray.tmin && t <= limit {
             if best.is_none_or(|b| t < b.t) {
                 best = Some(TriangleHit {
-                    slot: i as u32,
+                    id: tris.blocks[block].0[IDS][lane].to_bits(),
                     t,
                     b1: u,
                     b2: v,
@@ -479,8 +499,8 @@ fn test_block(
     best
 }
 
-/// The closest triangle the ray hits in [ray.tmin, ray.tmax], skipping the one in BVH slot
-/// `skip`.
+/// The closest triangle the ray hits in [ray.tmin, ray.tmax], skipping triangle `skip`
+/// (its index, in every slot it fills).
 #[inline]
 pub(crate) fn closest_hit(
     bvh: &CwBvh,
@@ -501,7 +521,7 @@ pub(crate) fn closest_hit(
     best
 }
 
-/// Whether any triangle but the one in slot `skip` blocks the ray within
+/// Whether any triangle but triangle `skip` blocks the ray within
 /// [ray.tmin, ray.tmax]. Stops at the first blocker found.
 #[inline]
 pub(crate) fn occluded(bvh: &CwBvh, tris: &Triangles, ray: &Ray, skip: u32) -> bool {
@@ -526,17 +546,29 @@ mod tests {
     use obvhs::triangle::Triangle;
 
     /// Against a brute-force loop over obvhs' own triangle test, on a random triangle soup
-    /// large enough for several BVH levels and full leaves: the same nearest t (to
-    /// rounding: ours uses FMA), the same triangle unless two are that close, and the
-    /// same occlusion answer away from such ties.
+    /// large enough for several BVH levels and full leaves, built without and with
+    /// spatial splits (a triangle in several slots): the same nearest t (to rounding: ours
+    /// uses FMA), the same triangle unless two are that close, the skipped triangle never
+    /// reported from any of its slots, and the same occlusion answer away from such ties.
     #[test]
     fn queries_agree_with_brute_force() {
+        for pre_split in [false, true] {
+            queries_agree_with_brute_force_for(BvhBuildParams {
+                pre_split,
+                ..BvhBuildParams::medium_build()
+            });
+        }
+    }
+
+    fn queries_agree_with_brute_force_for(params: BvhBuildParams) {
         let mut rng = Rng::for_sample(9, 8, 7, 6);
         let mut r = || rng.next_f32() * 2.0 - 1.0;
+        // Some long thin triangles, the kind spatial splits cut into several slots.
         let soup: Vec<Triangle> = (0..3000)
-            .map(|_| {
+            .map(|i| {
                 let c = Vec3A::new(r(), r(), r()) * 10.0;
-                let mut v = || c + Vec3A::new(r(), r(), r());
+                let s = if i % 10 == 0 { 8.0 } else { 1.0 };
+                let mut v = || c + Vec3A::new(r() * s, r(), r());
                 Triangle {
                     v0: v(),
                     v1: v(),
@@ -546,35 +578,51 @@ mod tests {
             .collect();
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             &soup,
-            BvhBuildParams::medium_build(),
+            params,
             &mut std::time::Duration::default(),
+        );
+        assert_eq!(
+            params.pre_split,
+            bvh.primitive_indices.len() > soup.len(),
+            "splits expected exactly when asked for"
         );
         let by_slot: Vec<Triangle> = bvh
             .primitive_indices
             .iter()
             .map(|&i| soup[i as usize])
             .collect();
-        let tris = Triangles::new(by_slot.iter().map(|t| [t.v0, t.v1, t.v2]));
+        let tris = Triangles::new(
+            bvh.primitive_indices
+                .iter()
+                .zip(&by_slot)
+                .map(|(&id, t)| (id, [t.v0, t.v1, t.v2])),
+        );
         let reference: Vec<RtTriangle> = by_slot.iter().map(RtTriangle::from).collect();
         let (mut hits, mut blocked_checked) = (0, 0);
         for i in 0..4000 {
             let o = Vec3A::new(r(), r(), r()) * 12.0;
             let d = Vec3A::new(r(), r(), r()).normalize();
             let tmax = if i % 2 == 0 { f32::INFINITY } else { 8.0 };
-            let skip = if i % 3 == 0 {
-                (i as u32 * 7) % 3000
-            } else {
-                u32::MAX
-            };
             let ray = Ray::new(o, d, 0.0, tmax);
-            let brute = reference
-                .iter()
-                .enumerate()
-                .filter(|(s, _)| *s as u32 != skip)
-                .map(|(s, t)| (s as u32, t.intersect(&ray)))
-                .filter(|(_, t)| t.is_finite() && *t <= tmax)
-                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let nearest = |skip: u32| {
+                reference
+                    .iter()
+                    .enumerate()
+                    .filter(|(s, _)| bvh.primitive_indices[*s] != skip)
+                    .map(|(s, t)| (s as u32, t.intersect(&ray)))
+                    .filter(|(_, t)| t.is_finite() && *t <= tmax)
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+            };
+            // Every third ray skips the triangle it would hit first, as a ray leaving it.
+            let skip = match nearest(u32::MAX) {
+                Some((slot, _)) if i % 3 == 0 => bvh.primitive_indices[slot as usize],
+                _ => u32::MAX,
+            };
+            let brute = nearest(skip);
             let ours = closest_hit(&bvh, &tris, &ray, skip);
+            if let Some(h) = ours {
+                assert_ne!(h.id, skip, "ray {i}");
+            }
             match (ours, brute) {
                 (None, None) => {}
                 (Some(h), Some((slot, t))) => {
@@ -584,15 +632,15 @@ mod tests {
                         "ray {i}: t {} vs {t}",
                         h.t
                     );
-                    if h.slot != slot {
-                        let other = reference[h.slot as usize].intersect(&ray);
+                    if h.id != bvh.primitive_indices[slot as usize] {
+                        let other = RtTriangle::from(&soup[h.id as usize]).intersect(&ray);
                         assert!((other - t).abs() <= 1e-4 * t.max(1.0), "ray {i}: slot");
                     }
                     let p = o + d * h.t;
                     let [a, b, c] = [0, 1, 2].map(|k| match k {
-                        0 => by_slot[h.slot as usize].v0,
-                        1 => by_slot[h.slot as usize].v1,
-                        _ => by_slot[h.slot as usize].v2,
+                        0 => soup[h.id as usize].v0,
+                        1 => soup[h.id as usize].v1,
+                        _ => soup[h.id as usize].v2,
                     });
                     let q = a * (1.0 - h.b1 - h.b2) + b * h.b1 + c * h.b2;
                     assert!((p - q).length() < 1e-3, "ray {i}: barycentrics");
@@ -600,8 +648,11 @@ mod tests {
                 (a, b) => {
                     // Only a grazing hit at the edge of a triangle may differ.
                     let t = a.map(|h| h.t).or(b.map(|b| b.1)).unwrap();
-                    let s = a.map(|h| h.slot).or(b.map(|b| b.0)).unwrap();
-                    let tri = &by_slot[s as usize];
+                    let id = a
+                        .map(|h| h.id)
+                        .or(b.map(|b| bvh.primitive_indices[b.0 as usize]))
+                        .unwrap();
+                    let tri = &soup[id as usize];
                     let rt = RtTriangle::from(tri);
                     let uv = rt.compute_barycentric(&ray);
                     let edge = uv.x.min(uv.y).min(1.0 - uv.x - uv.y).abs();
