@@ -8,7 +8,7 @@ use std::path::Path;
 /// Bottom to top. A module may use modules listed before it, never after.
 const LAYERS: &[&str] = &[
     "error", "settings", "hash", "estimate", "atomic", "fsread", "cpu_time", "exr_io", "cubemap",
-    "asset", "scene", "render", "facade", "sequence", "plan", "cache", "report", "exec",
+    "asset", "scene", "city", "render", "facade", "sequence", "plan", "cache", "report", "exec",
     "progress", "commands", "cli", "fuzzing",
 ];
 
