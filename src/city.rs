@@ -100,22 +100,10 @@ pub const GROUPS: [GroupLook; 9] = [
     ("lamps", [0.0; 3], Some([40.0, 30.0, 16.0])),
 ];
 
-/// splitmix64: a small, fixed generator, so a seed makes the same city everywhere.
-struct Rng(u64);
+/// The seeded stream (splitmix64), with a range draw.
+use crate::estimate::SplitMix as Rng;
 
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.unit()
     }

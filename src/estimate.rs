@@ -158,11 +158,12 @@ pub(crate) struct Estimate {
     pub ci95: Interval,
 }
 
-/// splitmix64: a fixed, seedable stream, so an interval is the same on every run.
-struct SplitMix(u64);
+/// splitmix64: a fixed, seedable stream, so an interval (or a generated set) is the same
+/// on every run and machine.
+pub(crate) struct SplitMix(pub(crate) u64);
 
 impl SplitMix {
-    fn next(&mut self) -> u64 {
+    pub(crate) fn next(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -170,8 +171,13 @@ impl SplitMix {
         z ^ (z >> 31)
     }
 
+    /// Uniform in [0, 1).
+    pub(crate) fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
     fn below(&mut self, n: usize) -> usize {
-        ((self.next() >> 11) as f64 / (1u64 << 53) as f64 * n as f64) as usize
+        (self.unit() * n as f64) as usize
     }
 }
 
