@@ -32,18 +32,18 @@ pub(crate) const BLOCK: u32 = 8;
 pub(crate) const RESAMPLES: usize = 2000;
 
 /// Pixels of one image, RGBA, row-major.
-pub(crate) type Pixels<'a> = &'a [[f32; 4]];
+pub type Pixels<'a> = &'a [[f32; 4]];
 
 /// One render's two independent halves.
 #[derive(Clone, Copy)]
-pub(crate) struct Halves<'a> {
+pub struct Halves<'a> {
     pub a: Pixels<'a>,
     pub b: Pixels<'a>,
 }
 
 impl Halves<'_> {
     /// The image the halves make: their mean, pixel by pixel.
-    pub(crate) fn image(&self) -> Vec<[f32; 4]> {
+    pub fn image(&self) -> Vec<[f32; 4]> {
         self.a
             .iter()
             .zip(self.b)
@@ -67,7 +67,7 @@ fn relative(v: f64, reference: f64) -> f64 {
 
 /// Noise (relMSE of the image against its own expectation) of a render from its halves,
 /// relative to `reference` (the render itself when it is the reference), over `mask`.
-pub(crate) fn noise_relmse(render: Halves, reference: Halves, mask: &[bool]) -> f64 {
+pub fn noise_relmse(render: Halves, reference: Halves, mask: &[bool]) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
     for (i, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
         n += 1;
@@ -81,7 +81,7 @@ pub(crate) fn noise_relmse(render: Halves, reference: Halves, mask: &[bool]) -> 
 /// Per-block sums of a per-pixel quantity over the masked pixels of one frame: what the
 /// bootstrap resamples.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct Blocks {
+pub struct Blocks {
     pub sums: Vec<f64>,
     pub counts: Vec<u32>,
 }
@@ -116,7 +116,7 @@ impl Blocks {
     }
 
     /// The mean over every pixel counted, or None if there is none.
-    pub(crate) fn mean(&self) -> Option<f64> {
+    pub fn mean(&self) -> Option<f64> {
         let n: u64 = self.counts.iter().map(|&c| c as u64).sum();
         (n > 0).then(|| self.sums.iter().sum::<f64>() / n as f64)
     }
@@ -124,7 +124,7 @@ impl Blocks {
 
 /// The squared-bias estimate of a test render against a reference, per pixel (mean of
 /// the three channels), relative as relMSE is: see the module's comment.
-pub(crate) fn bias_blocks(
+pub fn bias_blocks(
     test: Halves,
     reference: Halves,
     denominator: Pixels,
@@ -146,14 +146,14 @@ pub(crate) fn bias_blocks(
 
 /// A two-sided 95% interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Interval {
+pub struct Interval {
     pub lo: f64,
     pub hi: f64,
 }
 
 /// An estimate of a mean over frames with its 95% interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Estimate {
+pub struct Estimate {
     pub value: f64,
     pub ci95: Interval,
 }
@@ -186,7 +186,7 @@ impl SplitMix {
 /// (frames stay separate strata). Resampling pixels treats the frame's pixels as a sample
 /// of its content, so spatial variation of the error widens the interval as noise does:
 /// conservative, never narrower than the noise alone warrants. None without any pixel.
-pub(crate) fn bootstrap_mean(frames: &[Blocks], seed: u64) -> Option<Estimate> {
+pub fn bootstrap_mean(frames: &[Blocks], seed: u64) -> Option<Estimate> {
     let frames: Vec<&Blocks> = frames.iter().filter(|f| !f.sums.is_empty()).collect();
     if frames.is_empty() {
         return None;

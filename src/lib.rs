@@ -32,7 +32,7 @@ pub mod commands;
 pub mod cpu_time;
 pub mod cubemap;
 pub mod error;
-pub(crate) mod estimate;
+pub mod estimate;
 pub mod exec;
 pub mod exr_io;
 pub mod facade;
