@@ -302,6 +302,16 @@ pub struct RenderArgs {
     /// Extra outputs, comma-separated: albedo, normal.
     #[arg(long, value_delimiter = ',')]
     pub aov: Vec<AovName>,
+    /// How next-event estimation picks an emissive triangle, over the scene file's
+    /// `light_sampler`: tree (a light BVH) or power.
+    #[arg(long)]
+    pub light_sampler: Option<LightSamplerName>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightSamplerName {
+    Tree,
+    Power,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -569,7 +579,13 @@ fn render_error(e: RenderError) -> Error {
 
 fn render_command(args: RenderArgs) -> Result<()> {
     check_output_dir(&args.out)?;
-    let scene = scene::load_file(&args.scene)?;
+    let mut scene = scene::load_file(&args.scene)?;
+    if let Some(s) = args.light_sampler {
+        scene.light_sampler = match s {
+            LightSamplerName::Tree => scene::LightSampler::Tree,
+            LightSamplerName::Power => scene::LightSampler::Power,
+        };
+    }
     let settings = RenderSettings {
         camera: args.camera.clone(),
         spp: args.spp,

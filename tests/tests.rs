@@ -13,6 +13,7 @@ mod fuzz_regressions;
 mod limits;
 mod living_room;
 mod malformed;
+mod many_lights;
 mod measurement;
 mod mitsuba_reference;
 mod openjd;

@@ -471,6 +471,7 @@ mod tests {
             sun: None,
             facade: None,
             warnings: vec![],
+            light_sampler: Default::default(),
         }
     }
 

@@ -19,6 +19,13 @@
 //! - Next-event estimation: [`Lights::sample_li`] picks a light with equal probability
 //!   and asks it for [`Light::sample_li`] with the rest of the uniforms.
 //!
+//! Among the emissive triangles, the scene's `light_sampler` chooses: a light BVH
+//! ([`super::light_tree`], the default), which weighs each triangle by a bound of what it
+//! can send to the shading point and so needs the point's normal in the
+//! [`LightContext`], or power alone (an alias table). With thousands of lamps in a city
+//! the tree's choice is the one a production renderer makes (pbrt-v4, Cycles); power
+//! sampling spends most shadow rays on lamps streets away.
+//!
 //! The kinds are an enum matched in each operation: static dispatch, no vtable in the
 //! path loop, and the hot operations inline into it. On the Cornell box this costs no
 //! more than the per-kind calls it replaced (callgrind, 4 spp: 3.052e9 instructions
@@ -39,8 +46,9 @@
 use super::distribution::{Distribution1D, Distribution2D};
 use super::facade_light::FacadeLight;
 use super::geometry::{Geometry, NO_INDEX};
+use super::light_tree::{LightBounds, LightTree};
 use super::sampler::sin_cos_turns;
-use crate::scene::{Environment, Scene};
+use crate::scene::{Environment, LightSampler, Scene};
 use glam::{Mat3A, Vec3, Vec3A};
 use std::f32::consts::PI;
 
@@ -73,9 +81,17 @@ enum LightKind {
 
 /// Where a light is sampled or evaluated from (pbrt-v4's `LightSampleContext`), with the
 /// scene data a light reads besides its own: the Facade's geometry, when there is one.
+///
+/// `n` is the receiver's shading normal, turned to the side the path arrived from (zero:
+/// no surface). The shading normal, not the geometric one, because it is the one the
+/// estimator's cosine uses: a light behind it contributes nothing, so the light tree may
+/// give it probability zero; behind the geometric normal a light may still be in front
+/// of a bent shading normal. At an emitter hit the context is the previous vertex's, the
+/// one its next-event estimation used, so the MIS pdf is the probability it had.
 #[derive(Clone, Copy)]
 pub(crate) struct LightContext<'a> {
     pub p: Vec3A,
+    pub n: Vec3A,
     pub facade: Option<&'a Geometry>,
 }
 
@@ -99,18 +115,28 @@ pub(crate) struct LightLiSample {
     pub pdf: f32,
 }
 
-/// Every emissive triangle of the scene, one light chosen among them by power.
+/// Every emissive triangle of the scene, one light chosen among them by the scene's
+/// light sampler.
 pub(crate) struct AreaLights {
     /// By light index, what sampling and evaluating a light reads, in one place.
     tris: Vec<LightTriangle>,
-    dist: Distribution1D,
+    choice: TriangleChoice,
+}
+
+/// How one of the triangles is chosen.
+enum TriangleChoice {
+    /// By power: the probability is each triangle's own, folded into its `density`.
+    Power(Distribution1D),
+    /// By the light BVH: the probability depends on the receiver, `density` is 1 / area.
+    Tree(LightTree),
 }
 
 struct LightTriangle {
     vertices: [Vec3A; 3],
     normal: Vec3A,
     emission: Vec3A,
-    /// Probability per unit area of a point on this light: pmf / area.
+    /// Probability per unit area of a point on this light once it is chosen, times the
+    /// probability of choosing it where that is fixed (power sampling): pmf / area.
     density: f32,
 }
 
@@ -226,6 +252,28 @@ impl Lights {
             .filter(|l| matches!(l.kind, LightKind::Facade(_)))
     }
 
+    /// Bytes the light sampler holds beyond the lights themselves (the light tree).
+    pub fn sampler_memory_bytes(&self) -> usize {
+        self.lights
+            .iter()
+            .map(|l| match &l.kind {
+                LightKind::Area(a) => a.sampler_memory_bytes(),
+                _ => 0,
+            })
+            .sum()
+    }
+
+    /// Seconds the light tree took to build (0 without one).
+    pub fn tree_build_seconds(&self) -> f64 {
+        match self.area().map(|l| &l.kind) {
+            Some(LightKind::Area(AreaLights {
+                choice: TriangleChoice::Tree(t),
+                ..
+            })) => t.build_seconds,
+            _ => 0.0,
+        }
+    }
+
     /// SampleLi with a light chosen uniformly: `u[0]` picks the light and, rescaled,
     /// serves it again (an area light's triangle, a Facade face); `u[1]` and `u[2]` choose
     /// the point or direction.
@@ -281,7 +329,7 @@ impl Light {
     #[inline]
     pub(crate) fn pdf_li(&self, ctx: LightContext, at: &LightPoint) -> f32 {
         match &self.kind {
-            LightKind::Area(a) => a.pdf_li(self.pmf, ctx.p, at.tri, at.p),
+            LightKind::Area(a) => a.pdf_li(self.pmf, ctx, at.tri, at.p),
             LightKind::Facade(f) => ctx
                 .facade
                 .map_or(0.0, |g| f.pdf_li(g, self.pmf, ctx.p, at.tri, at.p)),
@@ -293,7 +341,7 @@ impl Light {
     #[inline]
     pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
         match &self.kind {
-            LightKind::Area(a) => a.sample_li(self.pmf, ctx.p, u),
+            LightKind::Area(a) => a.sample_li(self.pmf, ctx, u),
             LightKind::ConstantEnvironment(c) => {
                 Some(sample_constant_environment(*c, self.pmf, u[1], u[2]))
             }
@@ -324,29 +372,58 @@ impl AreaLights {
             area.push(triangle_area(geometry.vertices(i as u32)));
         }
         (!prims.is_empty()).then(|| {
-            let power = emission
+            let power: Vec<f64> = emission
                 .iter()
                 .zip(&area)
                 .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
                 .collect();
-            let dist = Distribution1D::new(power);
-            let tris = prims
+            let mut tris: Vec<LightTriangle> = prims
                 .iter()
                 .enumerate()
                 .map(|(k, &prim)| LightTriangle {
                     vertices: geometry.vertices(prim),
                     normal: geometry.info[prim as usize].normal,
                     emission: emission[k],
-                    density: dist.pmf(k) / area[k],
+                    density: 1.0 / area[k],
                 })
                 .collect();
-            AreaLights { tris, dist }
+            let choice = match scene.light_sampler {
+                LightSampler::Power => {
+                    let dist = Distribution1D::new(power);
+                    for (k, t) in tris.iter_mut().enumerate() {
+                        // pmf / area, the division the renders before the tree made.
+                        t.density = dist.pmf(k) / area[k];
+                    }
+                    TriangleChoice::Power(dist)
+                }
+                LightSampler::Tree => {
+                    let bounds: Vec<LightBounds> = tris
+                        .iter()
+                        .zip(&power)
+                        .map(|(t, p)| LightBounds::triangle(t.vertices, t.normal, *p))
+                        .collect();
+                    TriangleChoice::Tree(LightTree::build(&bounds).expect("lights exist"))
+                }
+            };
+            AreaLights { tris, choice }
         })
     }
 
+    fn sampler_memory_bytes(&self) -> usize {
+        match &self.choice {
+            TriangleChoice::Power(_) => 0,
+            TriangleChoice::Tree(t) => t.memory_bytes(),
+        }
+    }
+
     #[inline]
-    fn sample_li(&self, pmf: f32, p: Vec3A, u: [f32; 3]) -> Option<LightLiSample> {
-        let (k, _, _) = self.dist.sample_discrete(u[0]);
+    fn sample_li(&self, pmf: f32, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
+        let p = ctx.p;
+        // Power sampling's probability is in `density` already: times 1 is exact.
+        let (k, choose) = match &self.choice {
+            TriangleChoice::Power(dist) => (dist.sample_discrete(u[0]).0, 1.0),
+            TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, u[0]),
+        };
         let light = &self.tris[k];
         let [v0, v1, v2] = light.vertices;
         let su = u[1].sqrt();
@@ -363,7 +440,7 @@ impl AreaLights {
         if cos_light <= 0.0 {
             return None;
         }
-        let pdf = pmf * light.density * d2 / cos_light;
+        let pdf = pmf * (choose * light.density) * d2 / cos_light;
         Some(LightLiSample {
             wi,
             dist,
@@ -373,17 +450,21 @@ impl AreaLights {
     }
 
     /// Solid-angle pdf with which `sample_li` chooses the point `q` of triangle `k`, seen
-    /// from `p`.
+    /// from `ctx`.
     #[inline]
-    fn pdf_li(&self, pmf: f32, p: Vec3A, k: u32, q: Vec3A) -> f32 {
-        let d = q - p;
+    fn pdf_li(&self, pmf: f32, ctx: LightContext, k: u32, q: Vec3A) -> f32 {
+        let d = q - ctx.p;
         let d2 = d.length_squared();
         let light = &self.tris[k as usize];
         let cos_light = -(d / d2.sqrt()).dot(light.normal);
         if cos_light <= 0.0 {
             return 0.0;
         }
-        pmf * light.density * d2 / cos_light
+        let choose = match &self.choice {
+            TriangleChoice::Power(_) => 1.0,
+            TriangleChoice::Tree(tree) => tree.pmf(ctx.p, ctx.n, k as usize),
+        };
+        pmf * (choose * light.density) * d2 / cos_light
     }
 }
 

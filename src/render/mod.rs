@@ -10,6 +10,7 @@ mod duplicates;
 pub(crate) mod facade_light;
 pub mod geometry;
 pub(crate) mod integrator;
+mod light_tree;
 pub(crate) mod lights;
 pub mod sampler;
 pub(crate) mod stats;

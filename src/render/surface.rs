@@ -150,6 +150,7 @@ mod tests {
             sun: None,
             facade: None,
             warnings: vec![],
+            light_sampler: Default::default(),
         }
     }
 

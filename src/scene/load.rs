@@ -126,6 +126,7 @@ impl Resolver<'_> {
             sun,
             facade,
             warnings,
+            light_sampler: file.light_sampler,
         })
     }
 

@@ -117,6 +117,22 @@ pub struct Scene {
     pub facade: Option<FacadeInstance>,
     /// Things worth telling the user that did not stop the load (skipped triangles, ...).
     pub warnings: Vec<String>,
+    /// How next-event estimation picks one of the emissive triangles.
+    #[serde(default)]
+    pub light_sampler: LightSampler,
+}
+
+/// How next-event estimation picks one of the scene's emissive triangles (the scene
+/// file's top-level `light_sampler:`). Either is unbiased; they differ in noise.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LightSampler {
+    /// A light BVH ([`crate::render`]'s `light_tree`): lights in proportion to a bound of
+    /// what each could send to the shading point (position, orientation, power).
+    #[default]
+    Tree,
+    /// In proportion to power (luminance times area) alone, wherever the point is.
+    Power,
 }
 
 impl Scene {
@@ -217,6 +233,11 @@ impl Scene {
                 )
                 .tag(&format!("{:?}", f.mode)),
         };
+        // The sampler changes the noise of every capture, not its expectation.
+        h.tag(match self.light_sampler {
+            LightSampler::Tree => "light-sampler-tree",
+            LightSampler::Power => "light-sampler-power",
+        });
         h.finish()
     }
 
@@ -325,4 +346,29 @@ pub struct Sun {
     pub radiance: Vec3,
     /// Cosine of half the angular diameter.
     pub cos_half_angle: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The light sampler is part of what a scene describes: captures made with one
+    /// sampler are not another's (their noise differs).
+    #[test]
+    fn light_sampler_changes_the_content_hash() {
+        let text = "objects:\n  - shape: rectangle\n    emission: [1, 1, 1]\n";
+        let tree = load_str(text, std::path::Path::new("s.yaml")).unwrap();
+        assert_eq!(tree.light_sampler, LightSampler::Tree);
+        let power = Scene {
+            light_sampler: LightSampler::Power,
+            ..tree.clone()
+        };
+        assert_ne!(tree.content_hash(), power.content_hash());
+        let written = load_str(
+            &format!("light_sampler: power\n{text}"),
+            std::path::Path::new("s.yaml"),
+        )
+        .unwrap();
+        assert_eq!(written.content_hash(), power.content_hash());
+    }
 }

@@ -106,6 +106,9 @@ pub(crate) struct SceneFile {
     /// A baked Facade standing in for (or lighting instead of) the set.
     #[serde(default)]
     pub facade: Option<Spanned<FacadeSpec>>,
+    /// How next-event estimation picks an emissive triangle: `tree` (default) or `power`.
+    #[serde(default)]
+    pub light_sampler: super::LightSampler,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]

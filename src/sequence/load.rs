@@ -679,5 +679,6 @@ fn empty_scene_file() -> SceneFile {
         environment: None,
         sun: None,
         facade: None,
+        light_sampler: Default::default(),
     }
 }
