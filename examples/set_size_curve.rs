@@ -346,6 +346,7 @@ fn measure(args: &Args, triangles: u64, emitters: u64) -> Vec<Row> {
     let (denominator, _) = render_once(&full, REFERENCE_SPP / 2, 2000);
     let noisy = render_halves(&full, 2 * NOISE_SPP, 3000);
     let full_build = full.geometry.build_seconds;
+    let full_light_bytes = full.lights.sampler_memory_bytes() as u64;
     drop(full);
     drop(full_scene);
     eprintln!(
@@ -375,21 +376,22 @@ fn measure(args: &Args, triangles: u64, emitters: u64) -> Vec<Row> {
             &mask,
         );
         let bias_hi = estimate::bootstrap_mean(&[bias], 7).map_or(f64::NAN, |e| e.ci95.hi.max(0.0));
-        let side = |h: &Halved, build: f64| Side {
+        let side = |h: &Halved, build: f64, light_bytes: u64| Side {
             noise_per_spp: estimate::noise_relmse(h.halves(), reference.halves(), &mask)
                 * (2 * NOISE_SPP) as f64,
             core_s_per_spp: h.core_s_per_spp(),
             bvh_build_s: build,
-            memory_bytes: memory(&h.stats[0]),
+            memory_bytes: memory(&h.stats[0]) + light_bytes,
         };
         rows.push(Row {
             triangles: made_triangles,
             lights: made_emitters,
             mode,
-            full: side(&noisy, full_build),
+            full: side(&noisy, full_build, full_light_bytes),
             facade: side(
                 &f_noisy,
                 p.geometry.build_seconds + p.facade.as_ref().map_or(0.0, |f| f.build_seconds),
+                p.lights.sampler_memory_bytes() as u64,
             ),
             facade_bias_relmse: bias_hi,
             facade_build_core_s: baked.cpu_seconds,

@@ -264,15 +264,21 @@ impl City {
             .emitters
             .saturating_sub(lamp_count)
             .min(windows.len() as u64);
-        // Lit windows: a seeded choice of `lit_wanted` of them (partial Fisher-Yates).
-        let mut order: Vec<u32> = (0..windows.len() as u32).collect();
-        for i in 0..lit_wanted as usize {
-            let j = i + (rng.next() % (order.len() - i) as u64) as usize;
-            order.swap(i, j);
-        }
+        // Lit windows: the `lit_wanted` whose own seeded draw is lowest. A window's draw
+        // depends only on the seed and its index (windows are numbered block by block, so
+        // the first blocks' windows have the same numbers in every city), so cities lit in
+        // the same proportion light the same windows near the origin: the cost curve
+        // (examples/set_size_curve.rs) compares sets that differ in size, not in which
+        // window happens to shine beside its foreground.
+        let draw =
+            |i: usize| Rng(params.seed ^ (i as u64).wrapping_mul(0x2545_f491_4f6c_dd1d)).next();
+        let mut order: Vec<(u64, u32)> = (0..windows.len()).map(|i| (draw(i), i as u32)).collect();
         let mut lit = vec![false; windows.len()];
-        for &i in &order[..lit_wanted as usize] {
-            lit[i as usize] = true;
+        if lit_wanted > 0 {
+            order.select_nth_unstable(lit_wanted as usize - 1);
+            for &(_, i) in &order[..lit_wanted as usize] {
+                lit[i as usize] = true;
+            }
         }
         for (i, [a, b, c, d]) in windows.into_iter().enumerate() {
             let group = if !lit[i] {
