@@ -29,7 +29,7 @@ fn capture(at: DVec3, resolution: u32, tiles: u32, spp: u32) -> CaptureSettings 
     }
 }
 
-fn capture_all(set: &Scene, s: CaptureSettings) -> Vec<FaceCapture> {
+pub fn capture_all(set: &Scene, s: CaptureSettings) -> Vec<FaceCapture> {
     let mut rig = Rig::new(set, s).unwrap();
     Face::ALL
         .iter()
@@ -487,15 +487,21 @@ fn a_facade_lights_the_foreground_like_the_set() {
     };
     let (fa, fb) = (mean_rgb(&pick(&a)), mean_rgb(&pick(&b)));
     eprintln!("sphere mean: Facade {fa:?}, full set {fb:?}");
+    // The Facade can't show the sphere's own shadow on the set (it was baked without
+    // the sphere), so a few percent brighter is expected, not more.
+    assert_means_close("sphere", fa, fb, 0.08);
+}
+
+/// Each channel of the Facade's mean `facade` within `tolerance` (relative) of the full
+/// set's `set`.
+pub fn assert_means_close(what: &str, facade: [f64; 3], set: [f64; 3], tolerance: f64) {
     for c in 0..3 {
-        // The Facade can't show the sphere's own shadow on the set (it was baked without
-        // the sphere), so a few percent brighter is expected, not more.
-        let rel = (fa[c] - fb[c]) / fb[c];
+        let rel = (facade[c] - set[c]) / set[c];
         assert!(
-            rel.abs() < 0.08,
-            "channel {c}: Facade {} vs set {} ({:+.1}%)",
-            fa[c],
-            fb[c],
+            rel.abs() < tolerance,
+            "{what}: channel {c}: Facade {} vs set {} ({:+.1}%)",
+            facade[c],
+            set[c],
             rel * 100.0
         );
     }

@@ -7,6 +7,7 @@ mod cli;
 mod closed_form;
 mod determinism;
 mod facade;
+mod facade_scale;
 mod farm;
 mod faults;
 mod fuzz_regressions;

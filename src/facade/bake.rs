@@ -78,7 +78,7 @@ pub fn bake(
         for ty in 0..c.tiles {
             for tx in 0..c.tiles {
                 let (tile, stats) = rig.capture_tile(face, tx, ty, settings.threads)?;
-                rays += stats.total_rays() + tile.corners.len() as u64;
+                rays += stats.total_rays() + tile.corners.len() as u64 * capture::RAYS_PER_CORNER;
                 pool_cpu += stats.cpu_seconds;
                 tiles.push(tile);
                 on_tile(face, tx, ty);

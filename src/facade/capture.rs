@@ -6,6 +6,7 @@
 use super::FacadeError;
 use crate::asset::FaceCapture;
 use crate::cubemap::{Face, corner_cube_point};
+use crate::render::geometry::Geometry;
 use crate::render::{self, Prepared, Rect, RenderSettings, RenderStats};
 use crate::scene::{Camera, FovAxis, Scene};
 use crate::settings::CaptureSettings;
@@ -116,22 +117,15 @@ impl<'s> Rig<'s> {
         Ok((tile, stats))
     }
 
-    /// Depth along each corner's own ray (see `cubemap` for why these rays agree across faces).
+    /// Depth along each corner's own ray (see `cubemap` for why these rays agree across
+    /// faces), made robust to the cracks between triangles (`corner_depth`).
     fn corner_depths(&self, face: Face, rect: Rect) -> Vec<f32> {
         let g = &self.prepared.geometry;
         let res = self.settings.resolution;
         let mut out = Vec::with_capacity(((rect.width + 1) * (rect.height + 1)) as usize);
         for j in rect.y..=rect.y + rect.height {
             for i in rect.x..=rect.x + rect.width {
-                let p = corner_cube_point(face, i, j, res);
-                let len = p.length();
-                let dir = Vec3A::from((p / len).as_vec3());
-                let z = match g.intersect(Vec3A::ZERO, dir, 0.0, f32::INFINITY) {
-                    // Local t -> world distance -> axis depth (the cube point has axis length 1).
-                    Some(hit) => (hit.t as f64 / g.scale / len) as f32,
-                    None => f32::INFINITY,
-                };
-                out.push(z);
+                out.push(corner_depth(g, corner_cube_point(face, i, j, res)));
             }
         }
         out
@@ -155,6 +149,67 @@ impl<'s> Rig<'s> {
         }
         Ok((assemble(face, self.settings.resolution, &tiles)?, stats))
     }
+}
+
+/// How far (radians, about) a corner's helper rays lean off the corner's own ray: far
+/// above the f32 rounding of a hit's barycentrics (a relative 1e-7) so they land clear of
+/// any edge the corner ray runs along, far below a pixel (2 / R rad: 5e-4 at R = 4096).
+const LEAN: f64 = 1.0 / 65536.0;
+/// A helper ray's hit replaces the corner ray's when nearer by more than this (relative).
+/// On a smooth surface the helpers' depths differ from the corner's by about LEAN (times
+/// the slope), far below it; through a crack or past a silhouette they differ by a lot.
+const CRACK: f64 = 1e-3;
+/// Rays traced per pixel corner: its own and one leaning toward each octant (+-1, +-1, +-1).
+pub(crate) const RAYS_PER_CORNER: u64 = 9;
+
+/// The axis depth of a pixel corner whose cube point is `p`.
+///
+/// A corner ray that runs exactly along an edge of the set (a cube-face border along a
+/// room's wall-to-wall edge, a quad's diagonal) meets two triangles exactly at their
+/// shared edge, where the renderer's (non-watertight) test may report neither: one-ulp
+/// rounding decides, and the ray leaks to the sky or to whatever is behind. At the scales
+/// where the set's coordinates are powers of two the ties happen to resolve as hits; at
+/// any other scale they don't (the Cornell box at scale 3 lost 37 of its +X face's corners
+/// to the sky against 16 at scale 1, and gained 1,600 triangles). So a corner also traces
+/// eight rays leaning by `LEAN` toward the eight octants, of which some land inside the
+/// triangles met at the edge (at a room's corner, where three walls meet, only a lean off
+/// all three axes does: hence octants, not axes), and, if the nearest of them is nearer
+/// than its own hit by more than `CRACK`, takes where its own ray meets that triangle's
+/// plane (the edge itself); otherwise its own ray's depth, exactly. The leans are in
+/// world axes, not the face's own, so the two faces of an edge still trace the same rays
+/// for its corners and agree.
+fn corner_depth(g: &Geometry, p: DVec3) -> f32 {
+    let len = p.length();
+    let d = p / len;
+    let trace =
+        |dir: DVec3| g.intersect(Vec3A::ZERO, Vec3A::from(dir.as_vec3()), 0.0, f32::INFINITY);
+    // Local distances along rays from the capture point (the local frame's origin).
+    let own = trace(d).map_or(f64::INFINITY, |hit| hit.t as f64);
+    let nearest = (0..8)
+        .filter_map(|k| {
+            let sign = |bit: u32| if k & bit == 0 { 1.0 } else { -1.0 };
+            let lean = DVec3::new(sign(1), sign(2), sign(4)) * LEAN;
+            let hit = trace((d + lean).normalize())?;
+            // Where the corner's own ray meets the plane of the triangle the lean hit: on
+            // that surface exactly (the lean's own distance is off by LEAN times the
+            // slope), unless the plane is nearly along the ray.
+            let n = g.info[hit.prim as usize].normal.as_dvec3();
+            let on_plane = n.dot(hit.p.as_dvec3()) / n.dot(d);
+            let t = hit.t as f64;
+            Some(if (on_plane - t).abs() <= CRACK * t {
+                on_plane
+            } else {
+                t
+            })
+        })
+        .fold(f64::INFINITY, f64::min);
+    let t = if nearest < own * (1.0 - CRACK) {
+        nearest
+    } else {
+        own
+    };
+    // Local distance -> world distance -> axis depth (the cube point has axis length 1).
+    (t / g.scale / len) as f32
 }
 
 /// Puts tiles together into a face. Every pixel must be covered exactly once; corners

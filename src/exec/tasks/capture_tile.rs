@@ -3,7 +3,7 @@
 
 use super::{Outcome, Result, TaskInput, write_rgbaz, write_z};
 use crate::exr_io::Window;
-use crate::facade::capture::Rig;
+use crate::facade::capture::{self, Rig};
 
 pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let p = t.params.capture_tile()?;
@@ -38,7 +38,7 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
         &tile.corners,
     )?;
     Ok(Outcome {
-        rays: stats.total_rays() + tile.corners.len() as u64,
+        rays: stats.total_rays() + tile.corners.len() as u64 * capture::RAYS_PER_CORNER,
         memory_bytes: stats.bvh_memory_bytes + stats.texture_memory_bytes,
         pool_cpu_seconds: stats.cpu_seconds,
         log: format!("{stats}"),
