@@ -62,19 +62,14 @@ pub struct Hit {
     /// same as `prim`; with spatial splits a triangle fills several BVH slots, and a ray
     /// leaving it skips them all).
     pub slot: u32,
-    /// Hit point from barycentric interpolation of the vertices (more precise than o + t d).
+    /// Hit point from its barycentrics on the triangle (more precise than o + t d), from
+    /// the vertex and edges its test read (`Triangles::point`).
     pub p: Vec3A,
     /// Conservative bound on the absolute rounding error of `p`, per axis.
     pub p_error: Vec3A,
     /// Barycentric weights of the second and third vertex.
     pub b1: f32,
     pub b2: f32,
-}
-
-#[inline]
-const fn gamma(n: i32) -> f32 {
-    let e = f32::EPSILON * 0.5;
-    (n as f32 * e) / (1.0 - n as f32 * e)
 }
 
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
@@ -399,10 +394,7 @@ impl Geometry {
             keep(h.id, h.b1, h.b2)
         })?;
         let (t, prim, b1, b2) = (h.t, h.id, h.b1, h.b2);
-        let b0 = 1.0 - b1 - b2;
-        let [v0, v1, v2] = self.verts[prim as usize];
-        let p = v0 * b0 + v1 * b1 + v2 * b2;
-        let p_error = ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs()) * gamma(7);
+        let (p, p_error) = self.tris.point(h.slot, b1, b2);
         Some(Hit {
             t,
             prim,
