@@ -49,6 +49,7 @@ for s in shapes:
     y.append(f"  - shape: obj")
     y.append(f"    file: {json.dumps(os.path.join(src, s['obj']))}")
     y.append(f"    material: {s['material']}")
+    y.append("    normals: face")
     y.append(f"    transform: {{ matrix: {rows(s['matrix'])} }}")
 y.append("cameras:")
 y.append("  main:")
