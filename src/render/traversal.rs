@@ -63,6 +63,11 @@ fn octant_inv4(direction: Vec3A) -> u32 {
 /// Byte offsets in a CwBvhNode of the child planes a ray meets first and last on each
 /// axis (x near, x far, y near, ...): the min planes unless the ray runs backwards. Chosen
 /// once per ray, so the node test has no branch on the direction.
+// Without AVX2 the node test is obvhs' own, which picks planes itself.
+#[cfg_attr(
+    not(all(target_feature = "avx2", target_feature = "fma")),
+    allow(dead_code)
+)]
 struct Planes([usize; 6]);
 
 impl Planes {
