@@ -126,9 +126,9 @@ fn main() {
         let rel_mse = |s: &Side| {
             let mut sum = 0.0;
             for (i, r) in reference.iter().enumerate() {
-                for c in 0..3 {
+                for (c, rc) in r.iter().enumerate() {
                     let d = s.renders[0][i][c] as f64 - s.renders[1][i][c] as f64;
-                    sum += d * d / 2.0 / (r[c] * r[c] + 0.01);
+                    sum += d * d / 2.0 / (rc * rc + 0.01);
                 }
             }
             sum / (3 * pixels) as f64

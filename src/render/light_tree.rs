@@ -4,8 +4,9 @@
 //! cone: axis and cos theta_o, with cos theta_e for the spread about it; every emitter
 //! here is a one-sided triangle, theta_e = pi/2) and power. From a shading point (p, n)
 //! sampling descends choosing a child with probability proportional to a conservative
-//! bound of what it could send to p ([`LightBounds::importance`]); the light's
-//! probability is the product of the choices.
+//! bound of what it could send to p (`Node::importance`); the light's probability is
+//! the product of the choices. A leaf holds one triangle, or the two of a quad (they
+//! touch and face the same way), chosen between by power.
 //!
 //! Its density must be the one the integrator's MIS weight is told, exactly: `pmf`
 //! replays the descent along the light's bit trail (a bit per level: 0 first child, 1
@@ -48,16 +49,29 @@ struct Node {
     cos_o: f32,
     cos_e: f32,
     power: f32,
-    /// Interior: the index of the second child (the first follows the node). Leaf: the
-    /// light's index with `LEAF` set.
+    /// Interior: the index of the second child (the first follows the node). Leaf:
+    /// `LEAF`, the number of lights less one at `PAIR`, and where they start in `order`.
     child: u32,
 }
 
 const LEAF: u32 = 1 << 31;
+/// A leaf of two lights.
+const PAIR: u32 = 1 << 30;
+const START: u32 = PAIR - 1;
+
+/// Leaves hold one light, or two that touch and face the same way within this cosine
+/// (a quad's two triangles): chosen between by power, they cost no importance bound.
+/// On the Cornell box, whose light is one quad, the tree is then one leaf and costs
+/// what power sampling does; with a bound per triangle it cost 14% more instructions.
+const PAIR_COS: f32 = 0.95;
 
 /// The tree, nodes in depth-first order, and each light's bit trail.
 pub(crate) struct LightTree {
     nodes: Vec<Node>,
+    /// Light indices, each leaf's together.
+    order: Vec<u32>,
+    /// By light, its probability within its leaf (power over the leaf's).
+    in_leaf: Vec<f32>,
     trails: Vec<u64>,
     /// Seconds the build took (reported by the many-light example).
     pub build_seconds: f64,
@@ -274,14 +288,17 @@ impl LightTree {
             lights,
             scale,
             nodes: Vec::with_capacity(2 * lights.len()),
+            in_leaf: vec![1.0; lights.len()],
             trails: vec![0; lights.len()],
             // Median splits from here down need log2(n) more levels at most.
             median_depth: 63 - (usize::BITS - lights.len().leading_zeros()),
         };
         let mut order: Vec<u32> = (0..lights.len() as u32).collect();
-        builder.build(&mut order, 0, 0);
+        builder.build(&mut order, 0, 0, 0);
         Some(LightTree {
             nodes: builder.nodes,
+            order,
+            in_leaf: builder.in_leaf,
             trails: builder.trails,
             build_seconds: t.elapsed().as_secs_f64(),
         })
@@ -289,7 +306,25 @@ impl LightTree {
 
     /// Bytes the tree holds.
     pub(crate) fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node>() + self.trails.len() * 8
+        self.nodes.len() * std::mem::size_of::<Node>() + self.trails.len() * (8 + 4 + 4)
+    }
+
+    /// Leaf `child`'s light for `u`, and its probability within the leaf.
+    #[inline]
+    fn in_leaf(&self, child: u32, u: f32) -> (usize, f32) {
+        let start = (child & START) as usize;
+        let first = self.order[start] as usize;
+        if child & PAIR == 0 {
+            return (first, 1.0);
+        }
+        let p = self.in_leaf[first];
+        match u < p {
+            true => (first, p),
+            false => {
+                let second = self.order[start + 1] as usize;
+                (second, self.in_leaf[second])
+            }
+        }
     }
 
     /// Probability of the first child of interior node `i` (second at `second`).
@@ -314,7 +349,8 @@ impl LightTree {
         loop {
             let node = &self.nodes[i];
             if node.child & LEAF != 0 {
-                return ((node.child & !LEAF) as usize, pmf);
+                let (light, p) = self.in_leaf(node.child, u);
+                return (light, pmf * p);
             }
             let second = node.child as usize;
             let p0 = self.first_probability(i, second, p, n);
@@ -340,8 +376,7 @@ impl LightTree {
         loop {
             let node = &self.nodes[i];
             if node.child & LEAF != 0 {
-                debug_assert_eq!((node.child & !LEAF) as usize, light);
-                return pmf;
+                return pmf * self.in_leaf[light];
             }
             let second = node.child as usize;
             let p0 = self.first_probability(i, second, p, n);
@@ -362,6 +397,7 @@ struct Builder<'a> {
     /// 1 / total power: node powers are stored relative to the root's.
     scale: f64,
     nodes: Vec<Node>,
+    in_leaf: Vec<f32>,
     trails: Vec<u64>,
     median_depth: u32,
 }
@@ -369,22 +405,38 @@ struct Builder<'a> {
 const BINS: usize = 12;
 
 impl Builder<'_> {
-    /// Appends the subtree over `order` (light indices) at `depth`, whose lights' trails
-    /// so far are `trail`; returns the bounds of it.
-    fn build(&mut self, order: &mut [u32], depth: u32, trail: u64) -> LightBounds {
+    /// Appends the subtree over `order` (light indices, from `start` in the whole
+    /// order) at `depth`, whose lights' trails so far are `trail`; returns its bounds.
+    fn build(&mut self, order: &mut [u32], start: usize, depth: u32, trail: u64) -> LightBounds {
         let at = self.nodes.len();
         if let [light] = order {
             let b = self.lights[*light as usize];
             self.trails[*light as usize] = trail;
-            self.nodes.push(self.node(&b, *light | LEAF));
+            self.nodes.push(self.node(&b, start as u32 | LEAF));
             return b;
+        }
+        if let [l0, l1] = order {
+            let (a, b) = (self.lights[*l0 as usize], self.lights[*l1 as usize]);
+            let touch = a.lo.cmple(b.hi).all() && b.lo.cmple(a.hi).all();
+            if touch && a.axis.dot(b.axis) >= PAIR_COS {
+                let both = a.union(&b);
+                let p0 = (a.power / both.power) as f32;
+                // The second's is what the first leaves, so sampling realises both.
+                for (l, p) in [(*l0, p0), (*l1, 1.0 - p0)] {
+                    self.trails[l as usize] = trail;
+                    self.in_leaf[l as usize] = p;
+                }
+                self.nodes
+                    .push(self.node(&both, start as u32 | LEAF | PAIR));
+                return both;
+            }
         }
         self.nodes.push(self.node(&LightBounds::empty(), 0));
         let mid = self.split(order, depth);
         let (first, second) = order.split_at_mut(mid);
-        let a = self.build(first, depth + 1, trail);
+        let a = self.build(first, start, depth + 1, trail);
         let second_at = self.nodes.len() as u32;
-        let b = self.build(second, depth + 1, trail | (1 << depth));
+        let b = self.build(second, start + mid, depth + 1, trail | (1 << depth));
         let bounds = a.union(&b);
         self.nodes[at] = self.node(&bounds, second_at);
         bounds
@@ -496,7 +548,7 @@ mod tests {
         let mut r = || rng.next_f32();
         let mut tris = Vec::new();
         let mut bounds = Vec::new();
-        for _ in 0..count {
+        for k in 0..count {
             let c = Vec3A::new(r() - 0.5, r() - 0.5, r() - 0.5) * spread;
             let size = 0.01 + 0.2 * r();
             let v = [0, 1, 2].map(|_| c + Vec3A::new(r() - 0.5, r() - 0.5, r() - 0.5) * size);
@@ -504,6 +556,12 @@ mod tests {
             let power = (0.1 + 10.0 * r() * r()) as f64;
             tris.push(v);
             bounds.push(LightBounds::triangle(v, normal, power));
+            // Every third a quad: its second triangle, sharing an edge (a pair leaf).
+            if k % 3 == 0 {
+                let w = [v[0], v[2], v[0] + v[2] - v[1]];
+                tris.push(w);
+                bounds.push(LightBounds::triangle(w, normal, 0.3 * power));
+            }
         }
         (tris, bounds)
     }
@@ -546,6 +604,11 @@ mod tests {
         let mut rng = Rng::for_sample(5, 9, 2, 6);
         let (_, lights) = random_lights(&mut rng, 24, 3.0);
         let tree = LightTree::build(&lights).unwrap();
+        let pairs = tree
+            .nodes
+            .iter()
+            .filter(|n| n.child & (LEAF | PAIR) == LEAF | PAIR);
+        assert!(pairs.count() >= 4, "the quads make pair leaves");
         for _ in 0..6 {
             let p = (Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0) * 3.0;
             let n = random_unit(&mut rng);
@@ -568,9 +631,9 @@ mod tests {
                 chi2 += (c as f64 - expected).powi(2) / expected;
                 dof += 1;
             }
-            // Far beyond the chi-square's 99.99th percentile for < 24 degrees of freedom
-            // (about 52), far below what a wrong pmf gives at 2e5 draws.
-            assert!(chi2 < 60.0, "chi2 {chi2} with {dof} bins at {p}");
+            // Beyond the chi-square's 99.99th percentile for the < 32 degrees of freedom
+            // (about 66), far below what a wrong pmf gives at 2e5 draws.
+            assert!(chi2 < 75.0, "chi2 {chi2} with {dof} bins at {p}");
         }
     }
 
