@@ -1,5 +1,5 @@
 //! The scene's lights, behind one interface in the manner of pbrt-v4's `Light`: emissive
-//! triangles (chosen in proportion to their power), the environment (constant, or a
+//! triangles (chosen by a light tree, or by power), the environment (constant, or a
 //! lat-long map importance-sampled by luminance), the sun (a cone of directions) and the
 //! Facade ([`super::facade_light`]).
 //!
