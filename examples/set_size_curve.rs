@@ -9,7 +9,10 @@
 //! 64), `--face-res N` (Facade face resolution, default 64), `--sizes T:L,T:L,...`
 //! (triangles:emitters), `--svg PATH` (the log-log plot), `--work DIR` (where the cities
 //! and Facades are written, default target/set-size-curve), `--power` (pick lights by
-//! power instead of the light tree, for the full set and the bake alike).
+//! power instead of the light tree, for the full set and the bake alike), `--from-csv
+//! FILE` (repeatable: read earlier runs' output instead of measuring, and print the
+//! table and draw the plot of all of them, costed at this run's `--target` and
+//! `--frame`).
 //!
 //! The CSV goes to stdout, progress to stderr. Per city:
 //! - The foreground: a diffuse sphere (radius 1 m, albedo 0.8) on the street between the
@@ -62,6 +65,8 @@ struct Args {
     svg: PathBuf,
     work: PathBuf,
     power: bool,
+    /// Earlier runs' CSV output, read back instead of measuring.
+    from_csv: Vec<PathBuf>,
 }
 
 fn parse_args() -> Args {
@@ -83,6 +88,7 @@ fn parse_args() -> Args {
         svg: PathBuf::from("target/set-size-curve/curve.svg"),
         work: PathBuf::from("target/set-size-curve"),
         power: false,
+        from_csv: Vec::new(),
     };
     let mut it = std::env::args().skip(1);
     let value = |it: &mut dyn Iterator<Item = String>, flag: &str| {
@@ -105,6 +111,7 @@ fn parse_args() -> Args {
             "--svg" => a.svg = PathBuf::from(value(&mut it, &flag)),
             "--work" => a.work = PathBuf::from(value(&mut it, &flag)),
             "--power" => a.power = true,
+            "--from-csv" => a.from_csv.push(PathBuf::from(value(&mut it, &flag))),
             "--sizes" => {
                 a.sizes = value(&mut it, &flag)
                     .split(',')
@@ -150,7 +157,7 @@ fn usage(why: &str) -> ! {
         eprintln!("set_size_curve: {why}");
     }
     eprintln!(
-        "usage: set_size_curve [--quick] [--sizes T:L,...] [--target RELMSE] [--frame W,H] [--res N] [--face-res N] [--svg PATH] [--work DIR] [--power]"
+        "usage: set_size_curve [--quick] [--sizes T:L,...] [--target RELMSE] [--frame W,H] [--res N] [--face-res N] [--svg PATH] [--work DIR] [--power] [--from-csv FILE]..."
     );
     std::process::exit(2)
 }
@@ -218,11 +225,11 @@ fn full_text(city_yaml: &str, res: u32, power: bool) -> String {
             1,
         )
         .replacen("objects:\n", &format!("objects:\n{FOREGROUND}"), 1);
-    body + &camera(res) + sampler_line(power)
+    with_sampler(&(body + &camera(res)), power)
 }
 
 fn set_text(city_yaml: &str, power: bool) -> String {
-    city_yaml.to_string() + sampler_line(power)
+    with_sampler(city_yaml, power)
 }
 
 fn facade_text(asset: &str, mode: &str, res: u32) -> String {
@@ -232,8 +239,17 @@ fn facade_text(asset: &str, mode: &str, res: u32) -> String {
     )
 }
 
-fn sampler_line(power: bool) -> &'static str {
-    if power { "light_sampler: power\n" } else { "" }
+/// The city asks for the light tree; `--power` swaps it for power sampling.
+fn with_sampler(yaml: &str, power: bool) -> String {
+    assert!(
+        yaml.contains("light_sampler: tree\n"),
+        "the city asks for the tree"
+    );
+    if power {
+        yaml.replace("light_sampler: tree\n", "light_sampler: power\n")
+    } else {
+        yaml.to_string()
+    }
 }
 
 /// A render of `spp` split into two halves of independent seeds.
@@ -579,13 +595,73 @@ fn svg(rows: &[Row], args: &Args) -> String {
     s + "</svg>\n"
 }
 
+/// Rows of an earlier run's CSV: the measured columns, not the costs derived from them.
+fn rows_from_csv(path: &Path) -> Vec<Row> {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| usage(&format!("{}: {e}", path.display())));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    lines
+        .enumerate()
+        .map(|(k, line)| {
+            let cells: Vec<&str> = line.split(',').collect();
+            let get = |name: &str| -> &str {
+                header
+                    .iter()
+                    .position(|h| *h == name)
+                    .and_then(|i| cells.get(i).copied())
+                    .unwrap_or_else(|| {
+                        usage(&format!("{}:{}: no column {name}", path.display(), k + 2))
+                    })
+            };
+            let f = |name: &str| -> f64 { number(get(name), name) };
+            let side = |who: &str| Side {
+                noise_per_spp: f(&format!("{who}_noise_relmse_per_spp")),
+                core_s_per_spp: f(&format!("{who}_core_s_per_spp")),
+                bvh_build_s: f(&format!("{who}_bvh_build_s")),
+                memory_bytes: f(&format!("{who}_memory_bytes")) as u64,
+            };
+            Row {
+                triangles: f("triangles") as u64,
+                lights: f("lights") as u64,
+                mode: match get("mode") {
+                    "lighting" => "lighting",
+                    "visible" => "visible",
+                    other => usage(&format!("{}:{}: mode {other}", path.display(), k + 2)),
+                },
+                full: side("full"),
+                facade: side("facade"),
+                facade_bias_relmse: f("facade_bias_relmse_hi"),
+                facade_build_core_s: f("facade_build_core_s"),
+                facade_triangles: f("facade_triangles") as u64,
+                reference_noise_relmse: f("reference_noise_relmse"),
+            }
+        })
+        .collect()
+}
+
 fn main() {
     let args = parse_args();
-    std::fs::create_dir_all(&args.work).expect("the work directory");
     let start = Instant::now();
     println!("{}", csv_header());
     let mut rows = Vec::new();
-    for &(t, l) in &args.sizes {
+    if !args.from_csv.is_empty() {
+        for path in &args.from_csv {
+            for r in rows_from_csv(path) {
+                println!("{}", csv_row(&r, &args));
+                rows.push(r);
+            }
+        }
+    }
+    let sizes = if args.from_csv.is_empty() {
+        &args.sizes[..]
+    } else {
+        &[]
+    };
+    if !sizes.is_empty() {
+        std::fs::create_dir_all(&args.work).expect("the work directory");
+    }
+    for &(t, l) in sizes {
         for r in measure(&args, t, l) {
             println!("{}", csv_row(&r, &args));
             rows.push(r);

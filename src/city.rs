@@ -367,7 +367,7 @@ impl City {
         }
         let _ = writeln!(
             yaml,
-            "environment: {{ constant: [0.01, 0.012, 0.03] }}\ncameras:\n  street: {{ position: [-10, 1.7, -6], look_at: [{}, 8, {}], fov: 60, resolution: [640, 360] }}\n  above: {{ position: [{}, {}, {}], look_at: [{}, 0, {}], fov: 50, resolution: [640, 360] }}",
+            "environment: {{ constant: [0.01, 0.012, 0.03] }}\nlight_sampler: tree\ncameras:\n  street: {{ position: [-10, 1.7, -6], look_at: [{}, 8, {}], fov: 60, resolution: [640, 360] }}\n  above: {{ position: [{}, {}, {}], look_at: [{}, 0, {}], fov: 50, resolution: [640, 360] }}",
             ex * 0.5,
             ez * 0.3,
             -ex * 0.2,

@@ -265,7 +265,7 @@ pub fn stored_scene(data: &[u8]) -> bool {
     }
     let _ = cache.scene(&any);
     let _ = std::fs::remove_file(path(&any));
-    let Some(body) = data.strip_prefix(b"facade-scene-v2\n".as_slice()) else {
+    let Some(body) = data.strip_prefix(b"facade-scene-v3\n".as_slice()) else {
         return false;
     };
     let Ok(decoded) = postcard::from_bytes::<Scene>(body) else {

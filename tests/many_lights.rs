@@ -94,8 +94,8 @@ fn tree_agrees_with_power_sampling() {
     let scene = load_yaml(&many_quads_yaml(), &dir);
     assert_eq!(
         scene.light_sampler,
-        LightSampler::Tree,
-        "tree is the default"
+        LightSampler::Power,
+        "power is the default"
     );
     let (w, h) = (48, 36);
     let [tree, power] = [(LightSampler::Tree, 11), (LightSampler::Power, 21)]

@@ -14,7 +14,7 @@ use crate::scene::Scene;
 use std::fs;
 use std::path::PathBuf;
 
-const FORMAT: &[u8] = b"facade-scene-v2\n";
+const FORMAT: &[u8] = b"facade-scene-v3\n";
 
 impl Cache {
     fn scene_path(&self, hash: &ContentHash) -> PathBuf {

@@ -129,9 +129,13 @@ pub struct Scene {
 pub enum LightSampler {
     /// A light BVH ([`crate::render`]'s `light_tree`): lights in proportion to a bound of
     /// what each could send to the shading point (position, orientation, power).
-    #[default]
     Tree,
-    /// In proportion to power (luminance times area) alone, wherever the point is.
+    /// In proportion to power (luminance times area) alone, wherever the point is. The
+    /// default: the tree's build is O(n log n) in emissive triangles with a large constant
+    /// (9 s for the demo street's 1.3M, lamps tessellated as fine spheres, against 2 s for
+    /// the rest of the scene's preparation), paid by every task that prepares the set.
+    /// Sets with many separate lights ask for `tree` (the procedural city does).
+    #[default]
     Power,
 }
 
@@ -141,7 +145,7 @@ impl Scene {
     /// change it. What a capture of the set reads, and nothing else.
     pub(crate) fn content_hash(&self) -> crate::hash::ContentHash {
         let mut h = crate::hash::Canonical::default();
-        h.tag("facade-scene-v2");
+        h.tag("facade-scene-v3");
         let index = |i: Option<u32>| i.map_or(u64::MAX, |x| x as u64);
         h.u64(self.materials.len() as u64);
         for m in &self.materials {
@@ -357,18 +361,22 @@ mod tests {
     #[test]
     fn light_sampler_changes_the_content_hash() {
         let text = "objects:\n  - shape: rectangle\n    emission: [1, 1, 1]\n";
-        let tree = load_str(text, std::path::Path::new("s.yaml")).unwrap();
-        assert_eq!(tree.light_sampler, LightSampler::Tree);
-        let power = Scene {
-            light_sampler: LightSampler::Power,
-            ..tree.clone()
+        let power = load_str(text, std::path::Path::new("s.yaml")).unwrap();
+        assert_eq!(
+            power.light_sampler,
+            LightSampler::Power,
+            "power is the default"
+        );
+        let tree = Scene {
+            light_sampler: LightSampler::Tree,
+            ..power.clone()
         };
         assert_ne!(tree.content_hash(), power.content_hash());
         let written = load_str(
-            &format!("light_sampler: power\n{text}"),
+            &format!("light_sampler: tree\n{text}"),
             std::path::Path::new("s.yaml"),
         )
         .unwrap();
-        assert_eq!(written.content_hash(), power.content_hash());
+        assert_eq!(written.content_hash(), tree.content_hash());
     }
 }
