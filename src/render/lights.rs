@@ -20,9 +20,10 @@
 //!   and asks it for [`Light::sample_li`] with the rest of the uniforms.
 //!
 //! Among the emissive triangles, the scene's `light_sampler` chooses: a light BVH
-//! ([`super::light_tree`], the default), which weighs each triangle by a bound of what it
-//! can send to the shading point and so needs the point's normal in the
-//! [`LightContext`], or power alone (an alias table). With thousands of lamps in a city
+//! ([`super::light_tree`]), which weighs each triangle by a bound of what it can send to
+//! the shading point and so needs the point's normal in the [`LightContext`], or power
+//! alone (an alias table, the default: the tree's build is slow on finely tessellated
+//! lamps, see `scene::LightSampler`). With thousands of lamps in a city
 //! the tree's choice is the one a production renderer makes (pbrt-v4, Cycles); power
 //! sampling spends most shadow rays on lamps streets away.
 //!

@@ -106,7 +106,7 @@ pub(crate) struct SceneFile {
     /// A baked Facade standing in for (or lighting instead of) the set.
     #[serde(default)]
     pub facade: Option<Spanned<FacadeSpec>>,
-    /// How next-event estimation picks an emissive triangle: `tree` (default) or `power`.
+    /// How next-event estimation picks an emissive triangle: `power` (default) or `tree`.
     #[serde(default)]
     pub light_sampler: super::LightSampler,
 }
