@@ -342,8 +342,6 @@ fn measure(args: &Args, triangles: u64, emitters: u64) -> Vec<Row> {
         },
         threads: 0,
     };
-    // The asset's load time is the facade's, not the set's: bake with the set's BVH
-    // built once inside.
     let baked = bake::bake(&set, &bake_settings, &dir.join("facade"), &|_, _, _| {})
         .expect("the city bakes");
     drop(set);
