@@ -13,8 +13,6 @@
 /// u falls into which bin differs (so the noise, not the expectation, changes).
 #[derive(Debug, Clone)]
 pub(crate) struct Distribution1D {
-    /// Number of bins.
-    n: usize,
     /// One column per bin, so a sample reads one 16-byte entry.
     columns: Vec<Column>,
     total: f64,
@@ -30,51 +28,96 @@ struct Column {
     alias_pmf: f32,
 }
 
+/// The alias table of `weights` (Vose), appended to `columns`; returns the weights' sum.
+/// Weights must be finite and non-negative; if they sum to zero, the table is uniform.
+fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
+    let n = weights.len();
+    assert!(n > 0, "a distribution needs at least one bin");
+    let total: f64 = weights.iter().sum();
+    debug_assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+    let pmf: Vec<f64> = if total > 0.0 {
+        weights.iter().map(|w| w / total).collect()
+    } else {
+        vec![1.0 / n as f64; n]
+    };
+    // Vose: each column holds what it can of its own bin (scaled so a column holds 1)
+    // and is topped up from one bin that has more than 1.
+    let mut scaled: Vec<f64> = pmf.iter().map(|p| p * n as f64).collect();
+    let mut keep = vec![1f64; n];
+    let mut alias: Vec<u32> = (0..n as u32).collect();
+    let (mut small, mut large): (Vec<u32>, Vec<u32>) =
+        (0..n as u32).partition(|&i| scaled[i as usize] < 1.0);
+    // Empty bins are served first (the stack's top), so none is left over should
+    // rounding empty `large` early: a left-over column keeps its own bin.
+    small.sort_by_key(|&i| scaled[i as usize] == 0.0);
+    while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
+        small.pop();
+        keep[s as usize] = scaled[s as usize];
+        alias[s as usize] = l;
+        scaled[l as usize] -= 1.0 - scaled[s as usize];
+        if scaled[l as usize] < 1.0 {
+            large.pop();
+            small.push(l);
+        }
+    }
+    // What is left holds 1 up to rounding: its columns keep their own bin.
+    columns.extend((0..n).map(|i| Column {
+        keep: keep[i] as f32,
+        alias: alias[i],
+        pmf: pmf[i] as f32,
+        alias_pmf: pmf[alias[i] as usize] as f32,
+    }));
+    total
+}
+
+/// The column `u` reads in a table of `n`, and the fraction of it `u` falls at.
+#[inline(always)]
+fn column_of(n: usize, u: f32) -> (usize, f32) {
+    // In f64: u's 24 bits split into column and fraction without rounding.
+    let x = u as f64 * n as f64;
+    let i = (x as usize).min(n - 1);
+    (i, (x - i as f64) as f32)
+}
+
+/// A bin of the table `columns` chosen with `u`, its probability, and `u` remapped to
+/// [0, 1) inside the bin.
+#[inline(always)]
+fn sample_discrete_in(columns: &[Column], u: f32) -> (usize, f32, f32) {
+    let (i, f) = column_of(columns.len(), u);
+    let c = &columns[i];
+    let (bin, pmf, remapped) = if f < c.keep {
+        (i, c.pmf, f / c.keep)
+    } else {
+        (c.alias as usize, c.alias_pmf, (f - c.keep) / (1.0 - c.keep))
+    };
+    (bin, pmf, remapped.min(1.0 - f32::EPSILON))
+}
+
+/// A point in [0, 1) with density proportional to the table's weights, its density, and
+/// bin.
+#[inline(always)]
+fn sample_continuous_in(columns: &[Column], u: f32) -> (f32, f32, usize) {
+    let (i, pmf, du) = sample_discrete_in(columns, u);
+    let n = columns.len() as f32;
+    let x = ((i as f32 + du) / n).min(1.0 - f32::EPSILON);
+    (x, pmf * n, i)
+}
+
+/// Density anywhere in bin `i` of the table (the continuous extension).
+#[inline(always)]
+fn pdf_continuous_in(columns: &[Column], i: usize) -> f32 {
+    columns[i].pmf * columns.len() as f32
+}
+
 impl Distribution1D {
     /// Weights must be finite and non-negative. If they sum to zero, the distribution is
     /// uniform (callers that need "no light at all" check `total()` themselves). They are
     /// f64 so that powers of extreme emitters (radiance near f32::MAX times area) neither
     /// overflow nor lose the small ones beside them.
     pub(crate) fn new(weights: Vec<f64>) -> Self {
-        let n = weights.len();
-        assert!(n > 0, "a distribution needs at least one bin");
-        let total: f64 = weights.iter().sum();
-        debug_assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
-        let pmf: Vec<f64> = if total > 0.0 {
-            weights.iter().map(|w| w / total).collect()
-        } else {
-            vec![1.0 / n as f64; n]
-        };
-        // Vose: each column holds what it can of its own bin (scaled so a column holds 1)
-        // and is topped up from one bin that has more than 1.
-        let mut scaled: Vec<f64> = pmf.iter().map(|p| p * n as f64).collect();
-        let mut keep = vec![1f64; n];
-        let mut alias: Vec<u32> = (0..n as u32).collect();
-        let (mut small, mut large): (Vec<u32>, Vec<u32>) =
-            (0..n as u32).partition(|&i| scaled[i as usize] < 1.0);
-        // Empty bins are served first (the stack's top), so none is left over should
-        // rounding empty `large` early: a left-over column keeps its own bin.
-        small.sort_by_key(|&i| scaled[i as usize] == 0.0);
-        while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
-            small.pop();
-            keep[s as usize] = scaled[s as usize];
-            alias[s as usize] = l;
-            scaled[l as usize] -= 1.0 - scaled[s as usize];
-            if scaled[l as usize] < 1.0 {
-                large.pop();
-                small.push(l);
-            }
-        }
-        // What is left holds 1 up to rounding: its columns keep their own bin.
-        let columns = (0..n)
-            .map(|i| Column {
-                keep: keep[i] as f32,
-                alias: alias[i],
-                pmf: pmf[i] as f32,
-                alias_pmf: pmf[alias[i] as usize] as f32,
-            })
-            .collect();
-        Distribution1D { n, columns, total }
+        let mut columns = Vec::with_capacity(weights.len());
+        let total = push_alias_table(&weights, &mut columns);
+        Distribution1D { columns, total }
     }
 
     pub(crate) fn total(&self) -> f64 {
@@ -91,34 +134,20 @@ impl Distribution1D {
     /// [0, 1) inside the bin (so it can be reused).
     #[inline]
     pub(crate) fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
-        // In f64: u's 24 bits split into column and fraction without rounding.
-        let x = u as f64 * self.n as f64;
-        let i = (x as usize).min(self.n - 1);
-        let f = (x - i as f64) as f32;
-        let c = &self.columns[i];
-        let (bin, pmf, remapped) = if f < c.keep {
-            (i, c.pmf, f / c.keep)
-        } else {
-            (c.alias as usize, c.alias_pmf, (f - c.keep) / (1.0 - c.keep))
-        };
-        (bin, pmf, remapped.min(1.0 - f32::EPSILON))
+        sample_discrete_in(&self.columns, u)
     }
 
     /// A point in [0, 1) with density proportional to the weights, its density, and bin.
     #[inline]
     pub(crate) fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
-        let (i, pmf, du) = self.sample_discrete(u);
-        let n = self.n as f32;
-        let x = ((i as f32 + du) / n).min(1.0 - f32::EPSILON);
-        (x, pmf * n, i)
+        sample_continuous_in(&self.columns, u)
     }
 
     /// Density at a point of [0, 1) (the continuous extension).
     #[inline]
     pub(crate) fn pdf_continuous(&self, x: f32) -> f32 {
-        let n = self.n;
-        let i = ((x * n as f32) as usize).min(n - 1);
-        self.pmf(i) * n as f32
+        let n = self.columns.len();
+        pdf_continuous_in(&self.columns, ((x * n as f32) as usize).min(n - 1))
     }
 }
 
@@ -126,19 +155,31 @@ impl Distribution1D {
 /// over rows, then a conditional per row.
 #[derive(Debug, Clone)]
 pub(crate) struct Distribution2D {
-    rows: Vec<Distribution1D>,
+    width: usize,
+    /// Row `y`'s alias table is `conditional[y * width..][..width]`: one allocation, on
+    /// huge pages (a sky map's is 32 MiB, read at random).
+    conditional: Vec<Column>,
     marginal: Distribution1D,
 }
 
 impl Distribution2D {
     pub(crate) fn new(weights: &[f64], width: usize, height: usize) -> Self {
         assert_eq!(weights.len(), width * height);
-        let rows: Vec<Distribution1D> = weights
+        let mut conditional = super::memory::vec_on_huge_pages(weights.len());
+        let row_totals = weights
             .chunks_exact(width)
-            .map(|r| Distribution1D::new(r.to_vec()))
+            .map(|r| push_alias_table(r, &mut conditional))
             .collect();
-        let marginal = Distribution1D::new(rows.iter().map(|r| r.total()).collect());
-        Distribution2D { rows, marginal }
+        Distribution2D {
+            width,
+            conditional,
+            marginal: Distribution1D::new(row_totals),
+        }
+    }
+
+    #[inline(always)]
+    fn row(&self, y: usize) -> &[Column] {
+        &self.conditional[y * self.width..][..self.width]
     }
 
     pub(crate) fn total(&self) -> f64 {
@@ -148,14 +189,30 @@ impl Distribution2D {
     /// (u, v) in [0,1)^2 and the density there.
     pub(crate) fn sample(&self, u0: f32, u1: f32) -> ([f32; 2], f32) {
         let (v, pdf_v, row) = self.marginal.sample_continuous(u1);
-        let (u, pdf_u, _) = self.rows[row].sample_continuous(u0);
+        let (u, pdf_u, _) = sample_continuous_in(self.row(row), u0);
         ([u, v], pdf_u * pdf_v)
     }
 
+    /// Starts loading what `sample(u0, u1)` will read from its row's alias table (the
+    /// marginal, small, is read now).
+    #[inline]
+    pub(crate) fn prefetch_sample(&self, u0: f32, u1: f32) {
+        let (_, _, row) = self.marginal.sample_continuous(u1);
+        super::memory::prefetch(&self.conditional[row * self.width + column_of(self.width, u0).0]);
+    }
+
+    /// The density `pdf` gives anywhere in cell (`x`, `y`), as `pdf` computes it (the
+    /// same bits).
+    pub(crate) fn cell_density(&self, x: usize, y: usize) -> f32 {
+        pdf_continuous_in(&self.marginal.columns, y) * pdf_continuous_in(self.row(y), x)
+    }
+
     pub(crate) fn pdf(&self, u: f32, v: f32) -> f32 {
-        let h = self.rows.len();
+        let h = self.marginal.columns.len();
         let row = ((v * h as f32) as usize).min(h - 1);
-        self.marginal.pdf_continuous(v) * self.rows[row].pdf_continuous(u)
+        let w = self.width;
+        self.marginal.pdf_continuous(v)
+            * pdf_continuous_in(self.row(row), ((u * w as f32) as usize).min(w - 1))
     }
 }
 

@@ -187,7 +187,7 @@ impl FacadeLight {
         pmf: f32,
         p: Vec3A,
         u: [f32; 3],
-    ) -> Option<super::lights::LightLiSample> {
+    ) -> Option<super::lights::LightLiSample<'static>> {
         let q = self.sample(g, u[0], u[1], u[2])?;
         let d = q.p - p;
         let d2 = d.length_squared();
@@ -203,7 +203,7 @@ impl FacadeLight {
         Some(super::lights::LightLiSample {
             wi,
             dist,
-            li: q.radiance,
+            li: super::lights::SampledLi::Known(q.radiance),
             pdf: pmf * q.area_pdf * d2 / cos_light,
         })
     }

@@ -186,8 +186,11 @@ fn drop_duplicates(
     before - tris.len()
 }
 
-/// BVH build quality by size: below 100k triangles the slowest preset costs milliseconds
-/// and traces faster; above, its build time grows faster than it repays.
+/// BVH build quality by size: below a million triangles the slowest preset (full
+/// reinsertion) costs at most about a second more and traces faster (the living room,
+/// 131,807 triangles: 0.10 s to build either way, 4% more samples/s than `medium`; a
+/// 0.8M-triangle city: 1.5 s against 0.7 s). Above, its build time grows faster than it
+/// repays (1.0M triangles: 2.2 s against 0.8 s), and the 1e7-triangle build would double.
 ///
 /// Spatial splits (obvhs' `pre_split`: a large or long thin triangle's box cut into
 /// several tighter ones, each a BVH slot of the same triangle) are on: traversal skips the
@@ -197,7 +200,7 @@ fn drop_duplicates(
 /// render instructions from 2.196e9 to 2.164e9 (callgrind, 1+2 spp); the preset itself
 /// mattered less (very_slow_build: 2.193e9 without splits, 2.167e9 with).
 fn build_params(triangles: usize) -> BvhBuildParams {
-    let preset = if triangles < 100_000 {
+    let preset = if triangles < 1_000_000 {
         BvhBuildParams::very_slow_build()
     } else {
         BvhBuildParams::medium_build()
@@ -391,6 +394,11 @@ impl Geometry {
     ) -> Option<Hit> {
         let ray = super::traversal::ray(origin, dir, tmin, tmax);
         let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from, |h| {
+            // Each closer hit is a candidate for the one the caller shades, and the first
+            // thing it reads is the triangle's info (4 MiB on the living room, a miss
+            // that cost a twentieth of the render): start loading it while the traversal
+            // goes on.
+            super::memory::prefetch(&self.info[h.id as usize]);
             keep(h.id, h.b1, h.b2)
         })?;
         let (t, prim, b1, b2) = (h.t, h.id, h.b1, h.b2);
@@ -415,8 +423,9 @@ impl Geometry {
     }
 
     /// As [`Geometry::occluded_from`], with only the hits `keep(prim, b1, b2)` accepts
-    /// blocking.
-    #[inline]
+    /// blocking. Not inlined: inlined into the path loop, it left that loop's code
+    /// slower (living room, 0.875 against 0.882 M samples/s).
+    #[inline(never)]
     pub(crate) fn occluded_where(
         &self,
         origin: Vec3A,

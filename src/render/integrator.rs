@@ -233,6 +233,10 @@ pub(crate) fn trace(
 
     loop {
         let draw = view.mask_draw(rng);
+        // The uniforms of next-event estimation at the surface this ray finds, drawn
+        // before it is traced so that what they will read can load meanwhile.
+        let nee_u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+        lights.prefetch_sample_li(nee_u);
         let found = view.intersect(origin, dir, tmin, tmax, leaving, draw);
         if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
             let limit = found.map_or(tmax, |h| h.t);
@@ -314,13 +318,12 @@ pub(crate) fn trace(
         };
 
         // Next-event estimation.
-        let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
         let ctx = LightContext {
             p: hit.p,
             n: ns,
             facade: view.facade,
         };
-        if let Some(ls) = lights.sample_li(ctx, u) {
+        if let Some(ls) = lights.sample_li(ctx, nee_u) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
                 let t_max = if ls.dist.is_finite() {
@@ -332,7 +335,8 @@ pub(crate) fn trace(
                 let draw = view.mask_draw(rng);
                 if !view.occluded(leave_to(ls.wi), ls.wi, t_max, hit.slot, draw) {
                     let f_cos = albedo * (cos * FRAC_1_PI);
-                    radiance += beta * f_cos * ls.li * weight_over_pdf(ls.pdf, cos * FRAC_1_PI);
+                    radiance +=
+                        beta * f_cos * ls.li.value() * weight_over_pdf(ls.pdf, cos * FRAC_1_PI);
                 }
             }
         }

@@ -50,7 +50,7 @@ use super::geometry::{Geometry, NO_INDEX};
 use super::light_tree::{LightBounds, LightTree};
 use super::sampler::sin_cos_turns;
 use crate::scene::{Environment, LightSampler, Scene};
-use glam::{Mat3A, Vec3, Vec3A};
+use glam::{Mat3A, Vec3, Vec3A, Vec4};
 use std::f32::consts::PI;
 
 /// The scene's lights, in the order the light sampler numbers them: area, environment,
@@ -107,13 +107,39 @@ pub(crate) struct LightPoint {
 }
 
 /// A sampled light direction as seen from a shading point (pbrt-v4's `LightLiSample`).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct LightLiSample {
+#[derive(Clone, Copy)]
+pub(crate) struct LightLiSample<'a> {
     pub wi: Vec3A,
     /// Distance to the sampled point; infinite for distant lights.
     pub dist: f32,
-    pub li: Vec3A,
+    pub li: SampledLi<'a>,
     pub pdf: f32,
+}
+
+/// The radiance a light sample brings, or where to read it.
+///
+/// A sky map's texels are read only once the shadow ray has found the direction clear:
+/// in an interior most are blocked, and the texels (prefetched when the direction was
+/// sampled) have had the shadow ray's traversal to arrive. On the living room reading
+/// them at sampling time cost about a fifth of the render, waiting on memory.
+#[derive(Clone, Copy)]
+pub(crate) enum SampledLi<'a> {
+    Known(Vec3A),
+    EnvironmentMap {
+        map: &'a EnvMapLight,
+        u: f32,
+        v: f32,
+    },
+}
+
+impl SampledLi<'_> {
+    #[inline]
+    pub(crate) fn value(self) -> Vec3A {
+        match self {
+            SampledLi::Known(li) => li,
+            SampledLi::EnvironmentMap { map, u, v } => map.lookup(u, v),
+        }
+    }
 }
 
 /// Every emissive triangle of the scene, one light chosen among them by the scene's
@@ -144,7 +170,10 @@ struct LightTriangle {
 pub(crate) struct EnvMapLight {
     width: usize,
     height: usize,
-    texels: Vec<Vec3A>,
+    /// Radiance in x, y, z; in w, the lane a `Vec3A` would leave as padding, the density
+    /// `dist` gives the texel's cell. An escaped ray's pdf is then read from a texel its
+    /// lookup reads anyway, not from the alias table (a second miss: each is 32 MiB).
+    texels: Vec<Vec4>,
     to_world: Mat3A,
     to_local: Mat3A,
     dist: Distribution2D,
@@ -279,16 +308,33 @@ impl Lights {
     /// serves it again (an area light's triangle, a Facade face); `u[1]` and `u[2]` choose
     /// the point or direction.
     #[inline]
-    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
+    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample<'_>> {
+        let (k, u_rest) = self.choose(u[0])?;
+        self.lights[k].sample_li(ctx, [u_rest, u[1], u[2]])
+    }
+
+    /// Starts loading what `sample_li(_, u)` will read from memory, where that is known
+    /// before the shading point is: the sky map's alias-table column.
+    #[inline]
+    pub(crate) fn prefetch_sample_li(&self, u: [f32; 3]) {
+        if let Some((k, _)) = self.choose(u[0])
+            && let LightKind::EnvironmentMap(m) = &self.lights[k].kind
+        {
+            m.dist.prefetch_sample(u[1], u[2]);
+        }
+    }
+
+    /// The light `u` picks, uniformly, and `u` rescaled to serve again.
+    #[inline(always)]
+    fn choose(&self, u: f32) -> Option<(usize, f32)> {
         let n = self.lights.len();
         if n == 0 {
             return None;
         }
-        let scaled = u[0] * n as f32;
+        let scaled = u * n as f32;
         // In usize, so that `k < n` is evident and the index needs no bounds check.
         let k = (scaled as u32 as usize).min(n - 1);
-        let u_rest = (scaled - k as f32).min(1.0 - f32::EPSILON);
-        self.lights[k].sample_li(ctx, [u_rest, u[1], u[2]])
+        Some((k, (scaled - k as f32).min(1.0 - f32::EPSILON)))
     }
 }
 
@@ -340,7 +386,7 @@ impl Light {
 
     /// SampleLi: a direction towards the light from `ctx.p`, with three uniforms.
     #[inline]
-    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
+    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample<'_>> {
         match &self.kind {
             LightKind::Area(a) => a.sample_li(self.pmf, ctx, u),
             LightKind::ConstantEnvironment(c) => {
@@ -418,7 +464,7 @@ impl AreaLights {
     }
 
     #[inline]
-    fn sample_li(&self, pmf: f32, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample> {
+    fn sample_li(&self, pmf: f32, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample<'_>> {
         let p = ctx.p;
         // Power sampling's probability is in `density` already: times 1 is exact.
         let (k, choose) = match &self.choice {
@@ -445,7 +491,7 @@ impl AreaLights {
         Some(LightLiSample {
             wi,
             dist,
-            li: light.emission,
+            li: SampledLi::Known(light.emission),
             pdf,
         })
     }
@@ -469,7 +515,7 @@ impl AreaLights {
     }
 }
 
-fn sample_constant_environment(c: Vec3A, pmf: f32, u1: f32, u2: f32) -> LightLiSample {
+fn sample_constant_environment(c: Vec3A, pmf: f32, u1: f32, u2: f32) -> LightLiSample<'static> {
     let z = 1.0 - 2.0 * u1;
     let r = (1.0 - z * z).max(0.0).sqrt();
     let (sin_phi, cos_phi) = sin_cos_turns(u2);
@@ -477,15 +523,19 @@ fn sample_constant_environment(c: Vec3A, pmf: f32, u1: f32, u2: f32) -> LightLiS
     LightLiSample {
         wi,
         dist: f32::INFINITY,
-        li: c,
+        li: SampledLi::Known(c),
         pdf: pmf / (4.0 * PI),
     }
 }
 
 impl EnvMapLight {
     fn build(m: &crate::scene::EnvironmentMap) -> Option<EnvMapLight> {
-        let texels: Vec<Vec3A> = m.texels.iter().map(|t| Vec3A::from(*t)).collect();
         let (w, h) = (m.width, m.height);
+        let luminances: Vec<f32> = m
+            .texels
+            .iter()
+            .map(|t| luminance(Vec3A::from(*t)))
+            .collect();
         // Weight each texel by the brightest of its 3x3 neighbourhood: bilinear lookups
         // reach one texel out, and the pdf must be positive wherever the radiance is.
         let mut weights = vec![0f64; w * h];
@@ -497,7 +547,7 @@ impl EnvMapLight {
                     let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
                     for dx in -1i64..=1 {
                         let xx = (x as i64 + dx).rem_euclid(w as i64) as usize;
-                        m = m.max(luminance(texels[yy * w + xx]));
+                        m = m.max(luminances[yy * w + xx]);
                     }
                 }
                 weights[y * w + x] = m as f64 * sin_theta;
@@ -507,6 +557,13 @@ impl EnvMapLight {
         if dist.total() <= 0.0 {
             return None;
         }
+        let mut texels = super::memory::vec_on_huge_pages(w * h);
+        texels.extend(
+            m.texels
+                .iter()
+                .enumerate()
+                .map(|(i, t)| t.extend(dist.cell_density(i % w, i / w))),
+        );
         let to_world = Mat3A::from(m.to_world.as_mat3());
         Some(EnvMapLight {
             width: w,
@@ -518,12 +575,15 @@ impl EnvMapLight {
         })
     }
 
-    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> Option<LightLiSample> {
+    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> Option<LightLiSample<'_>> {
         let ([u, v], pdf_uv) = self.dist.sample(u1, u2);
         let theta = v * PI;
         let sin_theta = theta.sin();
         if pdf_uv <= 0.0 || sin_theta <= 0.0 {
             return None;
+        }
+        for i in self.footprint(u, v).0 {
+            super::memory::prefetch(&self.texels[i]);
         }
         let phi = u * 2.0 * PI;
         let local = Vec3A::new(sin_theta * phi.sin(), theta.cos(), -sin_theta * phi.cos());
@@ -532,7 +592,7 @@ impl EnvMapLight {
         Some(LightLiSample {
             wi,
             dist: f32::INFINITY,
-            li: self.lookup(u, v),
+            li: SampledLi::EnvironmentMap { map: self, u, v },
             pdf,
         })
     }
@@ -545,30 +605,46 @@ impl EnvMapLight {
         let v = local.y.clamp(-1.0, 1.0).acos() / PI;
         let sin_theta = (1.0 - local.y * local.y).max(0.0).sqrt();
         let pdf = if sin_theta > 0.0 {
-            pmf * self
-                .dist
-                .pdf(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON))
-                / (2.0 * PI * PI * sin_theta)
+            // The cell `dist.pdf(u, v)` would read, clamped as it is.
+            let cell =
+                |t: f32, n: usize| ((t.min(1.0 - f32::EPSILON) * n as f32) as usize).min(n - 1);
+            let density = self.texels[cell(v, self.height) * self.width + cell(u, self.width)].w;
+            pmf * density / (2.0 * PI * PI * sin_theta)
         } else {
             0.0
         };
         (self.lookup(u, v), pdf)
     }
 
-    /// Bilinear lookup at (u, v) in [0,1]^2; texel centres at half-integers, u wraps.
-    #[inline]
-    fn lookup(&self, u: f32, v: f32) -> Vec3A {
+    /// The texels a bilinear lookup at (u, v) in [0,1]^2 reads (top left, top right,
+    /// bottom left, bottom right) and its weights; texel centres at half-integers, u
+    /// wraps.
+    #[inline(always)]
+    fn footprint(&self, u: f32, v: f32) -> ([usize; 4], f32, f32) {
         let (w, h) = (self.width as i64, self.height as i64);
         let x = u * w as f32 - 0.5;
         let y = v * h as f32 - 0.5;
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
         let xi = |i: i64| i.rem_euclid(w) as usize;
-        let yi = |j: i64| j.clamp(0, h - 1) as usize;
+        let yi = |j: i64| j.clamp(0, h - 1) as usize * self.width;
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let t = |xx: usize, yy: usize| self.texels[yy * self.width + xx];
-        let top = t(xi(x0), yi(y0)) * (1.0 - fx) + t(xi(x0 + 1), yi(y0)) * fx;
-        let bottom = t(xi(x0), yi(y0 + 1)) * (1.0 - fx) + t(xi(x0 + 1), yi(y0 + 1)) * fx;
+        let (left, right) = (xi(x0), xi(x0 + 1));
+        let (top, bottom) = (yi(y0), yi(y0 + 1));
+        (
+            [top + left, top + right, bottom + left, bottom + right],
+            fx,
+            fy,
+        )
+    }
+
+    /// Bilinear lookup at (u, v) in [0,1]^2.
+    #[inline]
+    fn lookup(&self, u: f32, v: f32) -> Vec3A {
+        let ([tl, tr, bl, br], fx, fy) = self.footprint(u, v);
+        let t = |i: usize| Vec3A::from_vec4(self.texels[i]);
+        let top = t(tl) * (1.0 - fx) + t(tr) * fx;
+        let bottom = t(bl) * (1.0 - fx) + t(br) * fx;
         top * (1.0 - fy) + bottom * fy
     }
 }
@@ -585,7 +661,7 @@ impl SunLight {
         (d.dot(self.dir) >= self.cos_max).then(|| (self.radiance, pmf * self.pdf()))
     }
 
-    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> LightLiSample {
+    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> LightLiSample<'static> {
         let one_minus_cos = u1 * self.one_minus_cos_max;
         let cos_theta = 1.0 - one_minus_cos;
         let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
@@ -596,8 +672,103 @@ impl SunLight {
         LightLiSample {
             wi,
             dist: f32::INFINITY,
-            li: self.radiance,
+            li: SampledLi::Known(self.radiance),
             pdf: pmf * self.pdf(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::sampler::Rng;
+    use glam::DMat3;
+
+    /// A 64x32 map with dark rows, a black band and one bright texel, turned by a rotation.
+    fn test_map() -> EnvMapLight {
+        let (w, h) = (64, 32);
+        let texels = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                if (x, y) == (40, 9) {
+                    Vec3::splat(500.0)
+                } else if (20..24).contains(&x) {
+                    Vec3::ZERO
+                } else {
+                    Vec3::new(0.2 + (x % 7) as f32 * 0.1, 0.5, 1.0 + (y % 5) as f32)
+                }
+            })
+            .collect();
+        let m = crate::scene::EnvironmentMap {
+            path: "test.exr".into(),
+            width: w,
+            height: h,
+            texels,
+            to_world: DMat3::from_rotation_y(0.7) * DMat3::from_rotation_x(-0.3),
+        };
+        EnvMapLight::build(&m).expect("the map has light")
+    }
+
+    /// The escaped ray's pdf, read from the texel's padding lane, is the distribution's
+    /// own pdf to the bit; it integrates to one over the sphere; and a sampled direction
+    /// finds again, through `le`, the pdf and radiance `sample_li` gave it.
+    #[test]
+    fn environment_map_pdf_from_texels_matches_sampling() {
+        let map = test_map();
+        let pmf = 0.5;
+        let mut rng = Rng::for_sample(3, 1, 4, 1);
+        // Over a grid four times finer than the map's, in map space (solid angle
+        // 2 pi^2 sin(theta) du dv), through `le`'s own mapping from world directions.
+        let (gw, gh) = (4 * map.width, 4 * map.height);
+        let mut integral = 0f64;
+        for j in 0..gh {
+            for i in 0..gw {
+                let (u, v) = ((i as f32 + 0.5) / gw as f32, (j as f32 + 0.5) / gh as f32);
+                let (theta, phi) = (v * PI, u * 2.0 * PI);
+                let local = Vec3A::new(
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                    -theta.sin() * phi.cos(),
+                );
+                let d = (map.to_world * local).normalize();
+                let (_, pdf) = map.le(pmf, d);
+                let (lu, lv, sin_theta) = {
+                    let l = map.to_local * d;
+                    let lu = (l.x.atan2(-l.z) / (2.0 * PI)).rem_euclid(1.0);
+                    (
+                        lu,
+                        l.y.clamp(-1.0, 1.0).acos() / PI,
+                        (1.0 - l.y * l.y).max(0.0).sqrt(),
+                    )
+                };
+                let expected = pmf
+                    * map
+                        .dist
+                        .pdf(lu.min(1.0 - f32::EPSILON), lv.min(1.0 - f32::EPSILON))
+                    / (2.0 * PI * PI * sin_theta);
+                assert_eq!(pdf.to_bits(), expected.to_bits(), "at {d}");
+                integral += (pdf / pmf * 2.0 * PI * PI * theta.sin()) as f64 / (gw * gh) as f64;
+            }
+        }
+        assert!(
+            (integral - 1.0).abs() < 1e-3,
+            "pdf integrates to {integral}"
+        );
+
+        let mut mismatched = 0;
+        for _ in 0..20_000 {
+            let Some(s) = map.sample_li(pmf, rng.next_f32(), rng.next_f32()) else {
+                continue;
+            };
+            let (le, pdf) = map.le(pmf, s.wi);
+            let li = s.li.value();
+            // Off a cell border, the direction's round trip lands in the sampled cell.
+            if (pdf - s.pdf).abs() > 1e-3 * s.pdf
+                || (le - li).abs().max_element() > 1e-3 * li.max_element() + 1e-6
+            {
+                mismatched += 1;
+            }
+        }
+        assert!(mismatched < 20, "{mismatched} samples disagree with le");
     }
 }

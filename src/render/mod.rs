@@ -12,6 +12,7 @@ pub mod geometry;
 pub(crate) mod integrator;
 mod light_tree;
 pub(crate) mod lights;
+mod memory;
 pub mod sampler;
 pub(crate) mod stats;
 pub(crate) mod surface;
