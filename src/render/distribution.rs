@@ -115,7 +115,9 @@ impl Distribution1D {
     /// f64 so that powers of extreme emitters (radiance near f32::MAX times area) neither
     /// overflow nor lose the small ones beside them.
     pub(crate) fn new(weights: Vec<f64>) -> Self {
-        let mut columns = Vec::with_capacity(weights.len());
+        // On huge pages when large: power sampling among a million emissive triangles
+        // reads a column at random.
+        let mut columns = super::memory::vec_on_huge_pages(weights.len());
         let total = push_alias_table(&weights, &mut columns);
         Distribution1D { columns, total }
     }
@@ -135,6 +137,15 @@ impl Distribution1D {
     #[inline]
     pub(crate) fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
         sample_discrete_in(&self.columns, u)
+    }
+
+    /// Starts loading the column `sample_discrete(u)` will read; returns its index (the
+    /// bin chosen unless the column's alias is).
+    #[inline]
+    pub(crate) fn prefetch_sample(&self, u: f32) -> usize {
+        let (i, _) = column_of(self.columns.len(), u);
+        super::memory::prefetch(&self.columns[i]);
+        i
     }
 
     /// A point in [0, 1) with density proportional to the weights, its density, and bin.

@@ -314,13 +314,19 @@ impl Lights {
     }
 
     /// Starts loading what `sample_li(_, u)` will read from memory, where that is known
-    /// before the shading point is: the sky map's alias-table column.
+    /// before the shading point is: the sky map's alias-table column, or power sampling's
+    /// column among the emissive triangles and the triangle it names unless its alias is
+    /// taken (the demo street's 1.3M lamp triangles are 21 MiB of columns and 100 MiB of
+    /// triangles).
     #[inline]
     pub(crate) fn prefetch_sample_li(&self, u: [f32; 3]) {
-        if let Some((k, _)) = self.choose(u[0])
-            && let LightKind::EnvironmentMap(m) = &self.lights[k].kind
-        {
-            m.dist.prefetch_sample(u[1], u[2]);
+        let Some((k, u_rest)) = self.choose(u[0]) else {
+            return;
+        };
+        match &self.lights[k].kind {
+            LightKind::EnvironmentMap(m) => m.dist.prefetch_sample(u[1], u[2]),
+            LightKind::Area(a) => a.prefetch_sample(u_rest),
+            _ => {}
         }
     }
 
@@ -424,16 +430,13 @@ impl AreaLights {
                 .zip(&area)
                 .map(|(e, a)| (luminance(*e) as f64).max(1e-30) * *a as f64)
                 .collect();
-            let mut tris: Vec<LightTriangle> = prims
-                .iter()
-                .enumerate()
-                .map(|(k, &prim)| LightTriangle {
-                    vertices: geometry.vertices(prim),
-                    normal: geometry.info[prim as usize].normal,
-                    emission: emission[k],
-                    density: 1.0 / area[k],
-                })
-                .collect();
+            let mut tris: Vec<LightTriangle> = super::memory::vec_on_huge_pages(prims.len());
+            tris.extend(prims.iter().enumerate().map(|(k, &prim)| LightTriangle {
+                vertices: geometry.vertices(prim),
+                normal: geometry.info[prim as usize].normal,
+                emission: emission[k],
+                density: 1.0 / area[k],
+            }));
             let choice = match scene.light_sampler {
                 LightSampler::Power => {
                     let dist = Distribution1D::new(power);
@@ -460,6 +463,18 @@ impl AreaLights {
         match &self.choice {
             TriangleChoice::Power(_) => 0,
             TriangleChoice::Tree(t) => t.memory_bytes(),
+        }
+    }
+
+    /// See [`Lights::prefetch_sample_li`]: `u` is the one `sample_li` will be given first.
+    #[inline]
+    fn prefetch_sample(&self, u: f32) {
+        // A few thousand triangles stay in cache: the prefetch would be instructions spent.
+        if let TriangleChoice::Power(dist) = &self.choice
+            && self.tris.len() > 1 << 14
+        {
+            let column = dist.prefetch_sample(u);
+            super::memory::prefetch(&self.tris[column]);
         }
     }
 
@@ -577,16 +592,17 @@ impl EnvMapLight {
 
     fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> Option<LightLiSample<'_>> {
         let ([u, v], pdf_uv) = self.dist.sample(u1, u2);
-        let theta = v * PI;
-        let sin_theta = theta.sin();
+        // theta = v pi and phi = u 2 pi, in turns: no libm call (sinf was 2% of the
+        // living room's render).
+        let (sin_theta, cos_theta) = sin_cos_turns(v * 0.5);
         if pdf_uv <= 0.0 || sin_theta <= 0.0 {
             return None;
         }
         for i in self.footprint(u, v).0 {
             super::memory::prefetch(&self.texels[i]);
         }
-        let phi = u * 2.0 * PI;
-        let local = Vec3A::new(sin_theta * phi.sin(), theta.cos(), -sin_theta * phi.cos());
+        let (sin_phi, cos_phi) = sin_cos_turns(u);
+        let local = Vec3A::new(sin_theta * sin_phi, cos_theta, -sin_theta * cos_phi);
         let wi = (self.to_world * local).normalize();
         let pdf = pmf * pdf_uv / (2.0 * PI * PI * sin_theta);
         Some(LightLiSample {
