@@ -5,11 +5,13 @@ material says `omit` left out, geometric normals (Mitsuba: `face_normals`), the 
 with its to_world, the camera's to_world. Writes a facade scene and a Mitsuba 3 XML scene
 that describe the same thing.
 
-    python3 tests/tools/living_room_flat.py [SCENE_DIR] [OUT_DIR] [WIDTH HEIGHT]
+    python3 tests/tools/living_room_flat.py [--constant-sky] [SCENE_DIR] [OUT_DIR] [WIDTH HEIGHT]
 
 SCENE_DIR defaults to ../shared/scenes/living-room beside the checkout, OUT_DIR to
 /tmp/living-room-flat, the resolution to 320x180. Writes OUT_DIR/scene.yaml and
-OUT_DIR/scene.xml (both name the OBJ and EXR files by absolute path).
+OUT_DIR/scene.xml (both name the OBJ and EXR files by absolute path). `--constant-sky`
+replaces the sky map by a constant white sky (the geometry's share of the render time;
+OUT_DIR then defaults to /tmp/living-room-const).
 """
 
 import json
@@ -17,11 +19,14 @@ import os
 import sys
 
 here = os.path.dirname(os.path.abspath(__file__))
+constant_sky = "--constant-sky" in sys.argv
+argv = [a for a in sys.argv if a != "--constant-sky"]
 src = os.path.abspath(
-    sys.argv[1] if len(sys.argv) > 1 else os.path.join(here, "../../../shared/scenes/living-room")
+    argv[1] if len(argv) > 1 else os.path.join(here, "../../../shared/scenes/living-room")
 )
-out = os.path.abspath(sys.argv[2] if len(sys.argv) > 2 else "/tmp/living-room-flat")
-width, height = (int(sys.argv[3]), int(sys.argv[4])) if len(sys.argv) > 4 else (320, 180)
+default_out = "/tmp/living-room-const" if constant_sky else "/tmp/living-room-flat"
+out = os.path.abspath(argv[2] if len(argv) > 2 else default_out)
+width, height = (int(argv[3]), int(argv[4])) if len(argv) > 4 else (320, 180)
 scene = json.load(open(os.path.join(src, "scene.json")))
 os.makedirs(out, exist_ok=True)
 
@@ -58,8 +63,11 @@ y.append(f"    fov: {cam['fov_deg']}")
 y.append(f"    fov_axis: {cam['fov_axis']}")
 y.append(f"    resolution: [{width}, {height}]")
 y.append("environment:")
-y.append(f"  map: {json.dumps(os.path.join(src, env['file']))}")
-y.append(f"  transform: {{ matrix: {rows(env['to_world'])} }}")
+if constant_sky:
+    y.append("  constant: [1.0, 1.0, 1.0]")
+else:
+    y.append(f"  map: {json.dumps(os.path.join(src, env['file']))}")
+    y.append(f"  transform: {{ matrix: {rows(env['to_world'])} }}")
 open(os.path.join(out, "scene.yaml"), "w").write("\n".join(y) + "\n")
 
 x = ['<scene version="3.0.0">', '  <integrator type="path"><integer name="max_depth" value="-1"/></integrator>']
@@ -83,10 +91,13 @@ for s in shapes:
     x.append(f'    <transform name="to_world"><matrix value="{flat(s["matrix"])}"/></transform>')
     x.append(f'    <ref id="{s["material"]}"/>')
     x.append("  </shape>")
-x.append('  <emitter type="envmap">')
-x.append(f'    <string name="filename" value="{os.path.join(src, env["file"])}"/>')
-x.append(f'    <transform name="to_world"><matrix value="{flat(env["to_world"])}"/></transform>')
-x.append("  </emitter>")
+if constant_sky:
+    x.append('  <emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>')
+else:
+    x.append('  <emitter type="envmap">')
+    x.append(f'    <string name="filename" value="{os.path.join(src, env["file"])}"/>')
+    x.append(f'    <transform name="to_world"><matrix value="{flat(env["to_world"])}"/></transform>')
+    x.append("  </emitter>")
 x.append("</scene>")
 open(os.path.join(out, "scene.xml"), "w").write("\n".join(x) + "\n")
 print(f"wrote {out}/scene.yaml and {out}/scene.xml ({len(shapes)} shapes)")
