@@ -158,13 +158,33 @@ enum TriangleChoice {
     Tree(LightTree),
 }
 
+/// One emissive triangle: one 64-byte cache line (as `Vec3A`s, 96 bytes and two lines),
+/// since power sampling reads one at random per shadow ray.
+#[repr(C, align(64))]
 struct LightTriangle {
-    vertices: [Vec3A; 3],
-    normal: Vec3A,
-    emission: Vec3A,
+    vertices: [[f32; 3]; 3],
+    normal: [f32; 3],
+    emission: [f32; 3],
     /// Probability per unit area of a point on this light once it is chosen, times the
     /// probability of choosing it where that is fixed (power sampling): pmf / area.
     density: f32,
+}
+
+impl LightTriangle {
+    #[inline(always)]
+    fn vertices(&self) -> [Vec3A; 3] {
+        self.vertices.map(Vec3A::from_array)
+    }
+
+    #[inline(always)]
+    fn normal(&self) -> Vec3A {
+        Vec3A::from_array(self.normal)
+    }
+
+    #[inline(always)]
+    fn emission(&self) -> Vec3A {
+        Vec3A::from_array(self.emission)
+    }
 }
 
 pub(crate) struct EnvMapLight {
@@ -371,7 +391,7 @@ impl Light {
     #[inline]
     pub(crate) fn l(&self, at: &LightPoint) -> Vec3A {
         match &self.kind {
-            LightKind::Area(a) => a.tris[at.tri as usize].emission,
+            LightKind::Area(a) => a.tris[at.tri as usize].emission(),
             LightKind::Facade(f) => f.radiance(at.tri, at.b1, at.b2),
             _ => Vec3A::ZERO,
         }
@@ -432,9 +452,9 @@ impl AreaLights {
                 .collect();
             let mut tris: Vec<LightTriangle> = super::memory::vec_on_huge_pages(prims.len());
             tris.extend(prims.iter().enumerate().map(|(k, &prim)| LightTriangle {
-                vertices: geometry.vertices(prim),
-                normal: geometry.info[prim as usize].normal,
-                emission: emission[k],
+                vertices: geometry.vertices(prim).map(|v| v.to_array()),
+                normal: geometry.info[prim as usize].normal.to_array(),
+                emission: emission[k].to_array(),
                 density: 1.0 / area[k],
             }));
             let choice = match scene.light_sampler {
@@ -450,7 +470,7 @@ impl AreaLights {
                     let bounds: Vec<LightBounds> = tris
                         .iter()
                         .zip(&power)
-                        .map(|(t, p)| LightBounds::triangle(t.vertices, t.normal, *p))
+                        .map(|(t, p)| LightBounds::triangle(t.vertices(), t.normal(), *p))
                         .collect();
                     TriangleChoice::Tree(LightTree::build(&bounds).expect("lights exist"))
                 }
@@ -487,7 +507,7 @@ impl AreaLights {
             TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, u[0]),
         };
         let light = &self.tris[k];
-        let [v0, v1, v2] = light.vertices;
+        let [v0, v1, v2] = light.vertices();
         let su = u[1].sqrt();
         let (b0, b1) = (1.0 - su, u[2] * su);
         let q = v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1);
@@ -498,7 +518,7 @@ impl AreaLights {
         }
         let dist = d2.sqrt();
         let wi = d / dist;
-        let cos_light = -wi.dot(light.normal);
+        let cos_light = -wi.dot(light.normal());
         if cos_light <= 0.0 {
             return None;
         }
@@ -506,7 +526,7 @@ impl AreaLights {
         Some(LightLiSample {
             wi,
             dist,
-            li: SampledLi::Known(light.emission),
+            li: SampledLi::Known(light.emission()),
             pdf,
         })
     }
@@ -518,7 +538,7 @@ impl AreaLights {
         let d = q - ctx.p;
         let d2 = d.length_squared();
         let light = &self.tris[k as usize];
-        let cos_light = -(d / d2.sqrt()).dot(light.normal);
+        let cos_light = -(d / d2.sqrt()).dot(light.normal());
         if cos_light <= 0.0 {
             return 0.0;
         }
