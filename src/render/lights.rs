@@ -121,7 +121,7 @@ pub(crate) struct LightLiSample<'a> {
 /// A sky map's texels are read only once the shadow ray has found the direction clear:
 /// in an interior most are blocked, and the texels (prefetched when the direction was
 /// sampled) have had the shadow ray's traversal to arrive. On the living room reading
-/// them at sampling time cost about a fifth of the render, waiting on memory.
+/// them at sampling time cost 15% of the render, waiting on memory.
 #[derive(Clone, Copy)]
 pub(crate) enum SampledLi<'a> {
     Known(Vec3A),
