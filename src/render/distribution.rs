@@ -153,13 +153,6 @@ impl Distribution1D {
     pub(crate) fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
         sample_continuous_in(&self.columns, u)
     }
-
-    /// Density at a point of [0, 1) (the continuous extension).
-    #[inline]
-    pub(crate) fn pdf_continuous(&self, x: f32) -> f32 {
-        let n = self.columns.len();
-        pdf_continuous_in(&self.columns, ((x * n as f32) as usize).min(n - 1))
-    }
 }
 
 /// A piecewise-constant density on [0,1)^2 over a `width` x `height` grid: a marginal
@@ -218,12 +211,16 @@ impl Distribution2D {
         pdf_continuous_in(&self.marginal.columns, y) * pdf_continuous_in(self.row(y), x)
     }
 
+    /// The cell (x, y) that (u, v) in [0,1)^2 falls in.
+    #[inline]
+    pub(crate) fn cell(&self, u: f32, v: f32) -> (usize, usize) {
+        let at = |t: f32, n: usize| ((t * n as f32) as usize).min(n - 1);
+        (at(u, self.width), at(v, self.marginal.columns.len()))
+    }
+
     pub(crate) fn pdf(&self, u: f32, v: f32) -> f32 {
-        let h = self.marginal.columns.len();
-        let row = ((v * h as f32) as usize).min(h - 1);
-        let w = self.width;
-        self.marginal.pdf_continuous(v)
-            * pdf_continuous_in(self.row(row), ((u * w as f32) as usize).min(w - 1))
+        let (x, y) = self.cell(u, v);
+        self.cell_density(x, y)
     }
 }
 

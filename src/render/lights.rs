@@ -641,10 +641,11 @@ impl EnvMapLight {
         let v = local.y.clamp(-1.0, 1.0).acos() / PI;
         let sin_theta = (1.0 - local.y * local.y).max(0.0).sqrt();
         let pdf = if sin_theta > 0.0 {
-            // The cell `dist.pdf(u, v)` would read, clamped as it is.
-            let cell =
-                |t: f32, n: usize| ((t.min(1.0 - f32::EPSILON) * n as f32) as usize).min(n - 1);
-            let density = self.texels[cell(v, self.height) * self.width + cell(u, self.width)].w;
+            // The cell `dist.pdf(u, v)` would read.
+            let (x, y) = self
+                .dist
+                .cell(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON));
+            let density = self.texels[y * self.width + x].w;
             pmf * density / (2.0 * PI * PI * sin_theta)
         } else {
             0.0
