@@ -126,6 +126,114 @@ fn inside_an_emitting_sphere_radiance_is_a_geometric_series() {
     }
 }
 
+/// The mean of `rgb` per channel and its standard error, taking pixels as independent
+/// (each pixel's samples draw from their own random streams).
+fn mean_and_standard_error(rgb: &[[f32; 3]]) -> ([f64; 3], [f64; 3]) {
+    let n = rgb.len() as f64;
+    let mean = mean_rgb(rgb);
+    let mut se = [0f64; 3];
+    for c in 0..3 {
+        let var = rgb
+            .iter()
+            .map(|p| (p[c] as f64 - mean[c]).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        se[c] = (var / n).sqrt();
+    }
+    (mean, se)
+}
+
+/// A closed room in which every surface has albedo a and emits Le (the walls, and a box
+/// and a sphere standing in it: corners, shared edges, occluders) has L = Le / (1 - a)
+/// everywhere, exactly: every ray meets a surface, and L = Le + a L. Each channel has its
+/// own albedo (0.8, 0.5, 0.2), so Russian roulette (on the largest channel) weighs
+/// channels differently. Next-event estimation samples the room's 344 emissive
+/// triangles, with shadow rays, under both light samplers; MIS against the bounce that
+/// finds the same light.
+///
+/// A bias of a few hundredths of a percent (green, blue; 0.15% in red) fails this. It is
+/// one of the checks behind issue 12's answer (every mean a little below Mitsuba's is not
+/// a bias of this renderer; docs/accuracy.md).
+#[test]
+fn closed_emitting_room_renders_its_closed_form() {
+    let dir = temp_dir("furnace_room");
+    let le = [1.0, 2.0, 0.5];
+    let a = [0.8, 0.5, 0.2];
+    let want: [f64; 3] = std::array::from_fn(|c| le[c] / (1.0 - a[c]));
+    // The relative standard error each channel must reach, so that the test can see a
+    // small bias at all: measured 3.3e-4, 5e-5 and 2.5e-5 with power sampling at 1024
+    // spp (the high albedo of red makes its paths long); twice that with the tree at 256.
+    for (sampler, spp, resolvable) in [
+        ("power", 1024, [4e-4, 8e-5, 4e-5]),
+        ("tree", 256, [8e-4, 1.6e-4, 8e-5]),
+    ] {
+        let scene = load_yaml(
+            &format!(
+                "materials:
+  wall: {{ diffuse: {a:?} }}
+light_sampler: {sampler}
+objects:
+  - shape: cube
+    material: wall
+    emission: {le:?}
+    flip_normals: true
+    transform: {{ scale: [4, 2.5, 3] }}
+  - shape: cube
+    material: wall
+    emission: {le:?}
+    transform:
+      scale: [0.7, 1.2, 0.5]
+      rotate: {{ axis: [0, 1, 0], degrees: 30 }}
+      translate: [0.5, -1.3, -1]
+  - shape: sphere
+    subdivisions: 2
+    material: wall
+    emission: {le:?}
+    transform: {{ scale: 0.6, translate: [-1.5, -1.9, -1.5] }}
+cameras:
+  main: {{ position: [0, 0, 2.5], look_at: [0, -1, -1], fov: 70, resolution: [64, 64] }}
+"
+            ),
+            &dir,
+        );
+        let (img, stats) = render_scene(
+            &scene,
+            &RenderSettings {
+                spp: Spp::new(spp).unwrap(),
+                ..Default::default()
+            },
+        );
+        assert_eq!(stats.nonfinite_samples_dropped, 0);
+        let (mean, se) = mean_and_standard_error(&rgb_of(&img));
+        for c in 0..3 {
+            let off = mean[c] - want[c];
+            eprintln!(
+                "{sampler}, {spp} spp, channel {c}: {} against {} ({:+.4}%, {:+.2} standard errors)",
+                mean[c],
+                want[c],
+                100.0 * off / want[c],
+                off / se[c]
+            );
+            // The test must be able to see a small bias at all ...
+            assert!(
+                se[c] / want[c] < resolvable[c],
+                "{sampler}: standard error {:.2e} of the mean is too large to resolve a bias",
+                se[c] / want[c]
+            );
+            // ... and the mean must be the closed form's to noise (4.5 standard errors:
+            // chance alone fails one of these six comparisons once in 25,000 seeds).
+            assert!(
+                off.abs() < 4.5 * se[c],
+                "{sampler}: channel {c} = {} but the closed form gives {} ({:+.4}%, {:.1} standard errors)",
+                mean[c],
+                want[c],
+                100.0 * off / want[c],
+                off / se[c]
+            );
+        }
+    }
+}
+
 /// An emitter seen directly renders exactly its radiance; its back side is black.
 #[test]
 fn emitter_seen_directly_renders_its_radiance() {
