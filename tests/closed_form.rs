@@ -234,6 +234,55 @@ cameras:
     }
 }
 
+/// Inside a sealed room under a bright sky no light arrives: every pixel is black. Rays
+/// escaped in two ways before (docs/accuracy.md): through the edge two triangles share
+/// (Moller-Trumbore's roundings; `traversal::EDGE_SLACK`), and along a direction with a
+/// -0.0 component, which entered no BVH node (a constant sky's light sample straight
+/// up). Three turns of the room; 1 to 3 of 4096 pixels were lit in each.
+#[test]
+fn a_sealed_room_under_a_sky_is_black() {
+    let dir = temp_dir("sealed_room");
+    for turn in [
+        "{ axis: [1, 2, 3], degrees: 37 }",
+        "{ axis: [3, -1, 2], degrees: 61 }",
+        "{ axis: [0, 1, 0], degrees: 45 }",
+    ] {
+        let scene = load_yaml(
+            &format!(
+                "materials:
+  wall: {{ diffuse: [0.8, 0.8, 0.8] }}
+environment:
+  constant: [1.0, 1.0, 1.0]
+objects:
+  - shape: cube
+    material: wall
+    flip_normals: true
+    transform: {{ scale: [4, 2.5, 3], rotate: {turn} }}
+  - shape: cube
+    material: wall
+    transform: {{ scale: 0.5, translate: [0.5, -1.0, -1.0] }}
+cameras:
+  main: {{ position: [0, 0, 2.0], look_at: [0, -1, -1], fov: 70, resolution: [64, 64] }}
+"
+            ),
+            &dir,
+        );
+        let (img, stats) = render_scene(
+            &scene,
+            &RenderSettings {
+                spp: Spp::new(256).unwrap(),
+                ..Default::default()
+            },
+        );
+        assert!(stats.shadow_rays > 1_000_000, "the sky is sampled");
+        let lit: Vec<[f32; 3]> = rgb_of(&img)
+            .into_iter()
+            .filter(|p| p.iter().any(|&c| c != 0.0))
+            .collect();
+        assert!(lit.is_empty(), "turned {turn}: light got in at {lit:?}");
+    }
+}
+
 /// An emitter seen directly renders exactly its radiance; its back side is black.
 #[test]
 fn emitter_seen_directly_renders_its_radiance() {

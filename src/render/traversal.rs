@@ -57,7 +57,8 @@ fn octant_inv4(direction: Vec3A) -> u32 {
         }
         t
     };
-    OCTANT[direction.cmplt(Vec3A::ZERO).bitmask() as usize]
+    // The sign bits, as `Planes::new` reads them (-0.0 counts as negative there).
+    OCTANT[direction.is_negative_bitmask() as usize]
 }
 
 /// Byte offsets in a CwBvhNode of the child planes a ray meets first and last on each
@@ -71,23 +72,29 @@ fn octant_inv4(direction: Vec3A) -> u32 {
 struct Planes([usize; 6]);
 
 impl Planes {
+    /// By the sign bit, not `< 0.0`: [`ray`] gives a zero component the inverse
+    /// `copysign(1 / EPSILON, d)`, so a -0.0 one gets a negative inverse and must read its
+    /// planes as a ray running backwards does. Read by `< 0.0`, such a ray entered no box
+    /// at all and escaped whatever it should have hit: a constant sky's light sample
+    /// straight up is (-0.0, 0.0, 1.0) (r = 0 times a negative cosine), and it saw the
+    /// sky through the ceiling of a sealed room.
     #[inline(always)]
     fn new(d: Vec3A) -> Planes {
         use std::mem::offset_of;
         let pick =
             |negative: bool, lo: usize, hi: usize| if negative { (hi, lo) } else { (lo, hi) };
         let (nx, fx) = pick(
-            d.x < 0.0,
+            d.x.is_sign_negative(),
             offset_of!(CwBvhNode, child_min_x),
             offset_of!(CwBvhNode, child_max_x),
         );
         let (ny, fy) = pick(
-            d.y < 0.0,
+            d.y.is_sign_negative(),
             offset_of!(CwBvhNode, child_min_y),
             offset_of!(CwBvhNode, child_max_y),
         );
         let (nz, fz) = pick(
-            d.z < 0.0,
+            d.z.is_sign_negative(),
             offset_of!(CwBvhNode, child_min_z),
             offset_of!(CwBvhNode, child_max_z),
         );
@@ -401,6 +408,18 @@ fn test_group(
     best
 }
 
+/// How far outside a triangle (in barycentric units) a hit still counts. Moller-Trumbore
+/// is not watertight: the two triangles of an edge compute their barycentrics with
+/// different roundings, and a ray through the edge can come out just outside both and
+/// pass between them. Inside a sealed room under a sky, such rays let light in (2 in 1e6
+/// paths on a rotated cube), and of rays aimed exactly at a box's edges 7% passed. Each
+/// triangle reaching 2^-16 past its edges closes the gap wherever the rounding is
+/// smaller: 2^-20 already closed every one of those, so this leaves 16 times that for
+/// longer and more grazing rays, at the price of triangles larger by 15 micrometres a
+/// metre of edge. A watertight test (Woop, Benthin and Wald 2013) would close it at any
+/// angle; it needs the three vertices stored where the blocks now hold an edge pair.
+const EDGE_SLACK: f32 = 1.0 / 65536.0;
+
 /// The nearest hit in [ray.tmin, tmax] among the slots of `block` whose bits are set in
 /// the 8-bit `lanes`, but not of triangle `skip`.
 #[cfg(all(
@@ -453,6 +472,7 @@ fn test_block(
         let w = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0), u), v);
         let t = _mm256_mul_ps(dot(cx, cy, cz, 9), inv_det);
         let zero = _mm256_setzero_ps();
+        let slack = _mm256_set1_ps(-EDGE_SLACK);
         let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
         let ids = _mm256_loadu_si256(b[IDS].as_ptr() as *const __m256i);
         let selected = _mm256_castsi256_ps(_mm256_andnot_si256(
@@ -461,11 +481,11 @@ fn test_block(
         ));
         let inside = _mm256_and_ps(
             _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(u, zero),
-                _mm256_cmp_ps::<_CMP_GE_OQ>(v, zero),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(u, slack),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(v, slack),
             ),
             _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(w, zero),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(w, slack),
                 _mm256_cmp_ps::<_CMP_NEQ_OQ>(den, zero),
             ),
         );
@@ -537,7 +557,8 @@ fn test_block(
         let w = 1.0 - u - v;
         let t = ng.dot(c) * inv_det;
         let limit = best.map_or(tmax, |b| b.t);
-        if den != 0.0 && u >= 0.0 && v >= 0.0 && w >= 0.0 && t >= ray.tmin && t <= limit {
+        let s = -EDGE_SLACK;
+        if den != 0.0 && u >= s && v >= s && w >= s && t >= ray.tmin && t <= limit {
             if best.is_none_or(|b| t < b.t) {
                 best = Some(TriangleHit {
                     id: tris.blocks[block].0[IDS][lane].to_bits(),
@@ -739,6 +760,118 @@ mod tests {
             "only {hits} rays hit: the test isn't testing much"
         );
         assert!(blocked_checked > 3000);
+    }
+
+    fn bvh_of(soup: &[Triangle]) -> (CwBvh, Triangles) {
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            soup,
+            BvhBuildParams::medium_build(),
+            &mut std::time::Duration::default(),
+        );
+        let tris = Triangles::new(bvh.primitive_indices.iter().map(|&i| {
+            let t = &soup[i as usize];
+            (i, [t.v0, t.v1, t.v2])
+        }));
+        (bvh, tris)
+    }
+
+    /// The six faces of the box [-h, h]^3 seen from inside, two triangles each.
+    fn box_faces(h: f32) -> Vec<Triangle> {
+        let mut soup = Vec::new();
+        for axis in 0..3 {
+            for side in [-h, h] {
+                let corner = |a: f32, b: f32| {
+                    let mut p = [0f32; 3];
+                    p[axis] = side;
+                    p[(axis + 1) % 3] = a;
+                    p[(axis + 2) % 3] = b;
+                    Vec3A::from_array(p)
+                };
+                let (c00, c10, c11, c01) =
+                    (corner(-h, -h), corner(h, -h), corner(h, h), corner(-h, h));
+                soup.push(Triangle {
+                    v0: c00,
+                    v1: c10,
+                    v2: c11,
+                });
+                soup.push(Triangle {
+                    v0: c00,
+                    v1: c11,
+                    v2: c01,
+                });
+            }
+        }
+        soup
+    }
+
+    /// A ray along an axis whose other components are zeros of either sign meets the box
+    /// around it. With a -0.0 component it used to enter no node (its inverse is negative,
+    /// its planes were read as for a positive direction) and escape: the sky seen through
+    /// the ceiling of a sealed room.
+    #[test]
+    fn axis_rays_with_signed_zeros_hit_what_is_ahead() {
+        let (bvh, tris) = bvh_of(&box_faces(5.0));
+        let mut checked = 0;
+        for axis in 0..3 {
+            for forward in [-1.0f32, 1.0] {
+                for zeros in 0..4 {
+                    let mut d = [0f32; 3];
+                    d[axis] = forward;
+                    d[(axis + 1) % 3] = if zeros & 1 == 0 { 0.0 } else { -0.0 };
+                    d[(axis + 2) % 3] = if zeros & 2 == 0 { 0.0 } else { -0.0 };
+                    let d = Vec3A::from_array(d);
+                    for o in [Vec3A::ZERO, Vec3A::new(1.5, -2.5, 0.75)] {
+                        let ray = Ray::new(o, d, 0.0, f32::INFINITY);
+                        let h = closest_hit(&bvh, &tris, &ray, u32::MAX, |_| true);
+                        let want = 5.0 - forward * o[axis];
+                        assert!(
+                            h.is_some_and(|h| (h.t - want).abs() < 1e-4),
+                            "ray from {o} along {d:?}: {h:?}, expected t {want}"
+                        );
+                        assert!(occluded(&bvh, &tris, &ray, u32::MAX, |_| true), "{d:?}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 48);
+    }
+
+    /// Rays aimed at the edges of a closed box (the edges two faces share, and each
+    /// face's diagonal) from inside never pass between the triangles that share them.
+    /// Moller-Trumbore alone let 14,220 of these 200,000 through; with EDGE_SLACK at
+    /// 2^-20 none passed.
+    #[test]
+    fn rays_through_shared_edges_do_not_pass_between_triangles() {
+        let mut rng = Rng::for_sample(2, 7, 1, 8);
+        // Turned and moved off the axes, so that edges are not axis-aligned.
+        let turn = glam::Mat3A::from_axis_angle(glam::Vec3::new(1.0, 2.0, 3.0).normalize(), 0.65);
+        let at = Vec3A::new(3.1, -1.7, 0.4);
+        let soup: Vec<Triangle> = box_faces(2.0)
+            .into_iter()
+            .map(|t| Triangle {
+                v0: turn * t.v0 + at,
+                v1: turn * t.v1 + at,
+                v2: turn * t.v2 + at,
+            })
+            .collect();
+        let (bvh, tris) = bvh_of(&soup);
+        let edges: Vec<(Vec3A, Vec3A)> = soup
+            .iter()
+            .flat_map(|t| [(t.v0, t.v1), (t.v1, t.v2), (t.v2, t.v0)])
+            .collect();
+        let mut escaped = 0;
+        let rays = 200_000;
+        for _ in 0..rays {
+            let (a, b) = edges[(rng.next_u32() as usize) % edges.len()];
+            let target = a + (b - a) * rng.next_f32();
+            let o = at + turn * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let ray = Ray::new(o, (target - o).normalize(), 0.0, f32::INFINITY);
+            if closest_hit(&bvh, &tris, &ray, u32::MAX, |_| true).is_none() {
+                escaped += 1;
+            }
+        }
+        assert_eq!(escaped, 0, "{escaped} of {rays} rays left the closed box");
     }
 
     /// `Triangles::point` against the exact point of the triangle's own vertices (in
