@@ -24,12 +24,21 @@ use obvhs::ray::Ray;
 /// A ray for the queries below; `inv_direction` as obvhs' `Ray::new` makes it (components
 /// within f32::EPSILON of zero get +-1/EPSILON, so boxes never see inf * 0), in one
 /// vector division instead of three scalar ones.
+///
+/// The sign of a tiny component's inverse is that of `d < 0.0`, as every node test
+/// (`Planes::new`, obvhs' own) picks a ray's near and far planes: a -0.0 component gets
+/// +1/EPSILON. With `copysign` (obvhs' `safe_inverse` uses `signum`, which is the same for
+/// -0.0) it got -1/EPSILON, its slabs came out inverted and the ray
+/// entered no box and hit nothing: a constant sky's light sample straight up is
+/// (-0.0, 0.0, 1.0) (r = 0 times a negative cosine), and it saw the sky through the
+/// ceiling of a sealed room.
 #[inline(always)]
 pub(crate) fn ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
     let tiny = direction.abs().cmple(Vec3A::splat(f32::EPSILON));
+    let big = Vec3A::splat(1.0 / f32::EPSILON);
     let inv_direction = Vec3A::select(
         tiny,
-        Vec3A::splat(1.0 / f32::EPSILON).copysign(direction),
+        Vec3A::select(direction.cmplt(Vec3A::ZERO), -big, big),
         Vec3A::ONE / direction,
     );
     Ray {
@@ -57,8 +66,7 @@ fn octant_inv4(direction: Vec3A) -> u32 {
         }
         t
     };
-    // The sign bits, as `Planes::new` reads them (-0.0 counts as negative there).
-    OCTANT[direction.is_negative_bitmask() as usize]
+    OCTANT[direction.cmplt(Vec3A::ZERO).bitmask() as usize]
 }
 
 /// Byte offsets in a CwBvhNode of the child planes a ray meets first and last on each
@@ -72,29 +80,24 @@ fn octant_inv4(direction: Vec3A) -> u32 {
 struct Planes([usize; 6]);
 
 impl Planes {
-    /// By the sign bit, not `< 0.0`: [`ray`] gives a zero component the inverse
-    /// `copysign(1 / EPSILON, d)`, so a -0.0 one gets a negative inverse and must read its
-    /// planes as a ray running backwards does. Read by `< 0.0`, such a ray entered no box
-    /// at all and escaped whatever it should have hit: a constant sky's light sample
-    /// straight up is (-0.0, 0.0, 1.0) (r = 0 times a negative cosine), and it saw the
-    /// sky through the ceiling of a sealed room.
+    /// By `d < 0.0`, as [`ray`] signs the inverse of a zero component.
     #[inline(always)]
     fn new(d: Vec3A) -> Planes {
         use std::mem::offset_of;
         let pick =
             |negative: bool, lo: usize, hi: usize| if negative { (hi, lo) } else { (lo, hi) };
         let (nx, fx) = pick(
-            d.x.is_sign_negative(),
+            d.x < 0.0,
             offset_of!(CwBvhNode, child_min_x),
             offset_of!(CwBvhNode, child_max_x),
         );
         let (ny, fy) = pick(
-            d.y.is_sign_negative(),
+            d.y < 0.0,
             offset_of!(CwBvhNode, child_min_y),
             offset_of!(CwBvhNode, child_max_y),
         );
         let (nz, fz) = pick(
-            d.z.is_sign_negative(),
+            d.z < 0.0,
             offset_of!(CwBvhNode, child_min_z),
             offset_of!(CwBvhNode, child_max_z),
         );
@@ -805,9 +808,9 @@ mod tests {
     }
 
     /// A ray along an axis whose other components are zeros of either sign meets the box
-    /// around it. With a -0.0 component it used to enter no node (its inverse is negative,
-    /// its planes were read as for a positive direction) and escape: the sky seen through
-    /// the ceiling of a sealed room.
+    /// around it. With a -0.0 component it used to enter no node (its inverse was
+    /// negative, its planes read as for a positive direction) and escape: the sky seen
+    /// through the ceiling of a sealed room.
     #[test]
     fn axis_rays_with_signed_zeros_hit_what_is_ahead() {
         let (bvh, tris) = bvh_of(&box_faces(5.0));
@@ -821,7 +824,7 @@ mod tests {
                     d[(axis + 2) % 3] = if zeros & 2 == 0 { 0.0 } else { -0.0 };
                     let d = Vec3A::from_array(d);
                     for o in [Vec3A::ZERO, Vec3A::new(1.5, -2.5, 0.75)] {
-                        let ray = Ray::new(o, d, 0.0, f32::INFINITY);
+                        let ray = ray(o, d, 0.0, f32::INFINITY);
                         let h = closest_hit(&bvh, &tris, &ray, u32::MAX, |_| true);
                         let want = 5.0 - forward * o[axis];
                         assert!(
