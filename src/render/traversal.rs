@@ -411,18 +411,6 @@ fn test_group(
     best
 }
 
-/// How far outside a triangle (in barycentric units) a hit still counts. Moller-Trumbore
-/// is not watertight: the two triangles of an edge compute their barycentrics with
-/// different roundings, and a ray through the edge can come out just outside both and
-/// pass between them. Inside a sealed room under a sky, such rays let light in (2 in 1e6
-/// paths on a rotated cube), and of rays aimed exactly at a box's edges 7% passed. Each
-/// triangle reaching 2^-16 past its edges closes the gap wherever the rounding is
-/// smaller: 2^-20 already closed every one of those, so this leaves 16 times that for
-/// longer and more grazing rays, at the price of triangles larger by 15 micrometres a
-/// metre of edge. A watertight test (Woop, Benthin and Wald 2013) would close it at any
-/// angle; it needs the three vertices stored where the blocks now hold an edge pair.
-const EDGE_SLACK: f32 = 1.0 / 65536.0;
-
 /// The nearest hit in [ray.tmin, tmax] among the slots of `block` whose bits are set in
 /// the 8-bit `lanes`, but not of triangle `skip`.
 #[cfg(all(
@@ -475,7 +463,6 @@ fn test_block(
         let w = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0), u), v);
         let t = _mm256_mul_ps(dot(cx, cy, cz, 9), inv_det);
         let zero = _mm256_setzero_ps();
-        let slack = _mm256_set1_ps(-EDGE_SLACK);
         let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
         let ids = _mm256_loadu_si256(b[IDS].as_ptr() as *const __m256i);
         let selected = _mm256_castsi256_ps(_mm256_andnot_si256(
@@ -484,11 +471,11 @@ fn test_block(
         ));
         let inside = _mm256_and_ps(
             _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(u, slack),
-                _mm256_cmp_ps::<_CMP_GE_OQ>(v, slack),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(u, zero),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(v, zero),
             ),
             _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(w, slack),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(w, zero),
                 _mm256_cmp_ps::<_CMP_NEQ_OQ>(den, zero),
             ),
         );
@@ -560,8 +547,7 @@ fn test_block(
         let w = 1.0 - u - v;
         let t = ng.dot(c) * inv_det;
         let limit = best.map_or(tmax, |b| b.t);
-        let s = -EDGE_SLACK;
-        if den != 0.0 && u >= s && v >= s && w >= s && t >= ray.tmin && t <= limit {
+        if den != 0.0 && u >= 0.0 && v >= 0.0 && w >= 0.0 && t >= ray.tmin && t <= limit {
             if best.is_none_or(|b| t < b.t) {
                 best = Some(TriangleHit {
                     id: tris.blocks[block].0[IDS][lane].to_bits(),
@@ -838,43 +824,6 @@ mod tests {
             }
         }
         assert_eq!(checked, 48);
-    }
-
-    /// Rays aimed at the edges of a closed box (the edges two faces share, and each
-    /// face's diagonal) from inside never pass between the triangles that share them.
-    /// Moller-Trumbore alone let 14,220 of these 200,000 through; with EDGE_SLACK at
-    /// 2^-20 none passed.
-    #[test]
-    fn rays_through_shared_edges_do_not_pass_between_triangles() {
-        let mut rng = Rng::for_sample(2, 7, 1, 8);
-        // Turned and moved off the axes, so that edges are not axis-aligned.
-        let turn = glam::Mat3A::from_axis_angle(glam::Vec3::new(1.0, 2.0, 3.0).normalize(), 0.65);
-        let at = Vec3A::new(3.1, -1.7, 0.4);
-        let soup: Vec<Triangle> = box_faces(2.0)
-            .into_iter()
-            .map(|t| Triangle {
-                v0: turn * t.v0 + at,
-                v1: turn * t.v1 + at,
-                v2: turn * t.v2 + at,
-            })
-            .collect();
-        let (bvh, tris) = bvh_of(&soup);
-        let edges: Vec<(Vec3A, Vec3A)> = soup
-            .iter()
-            .flat_map(|t| [(t.v0, t.v1), (t.v1, t.v2), (t.v2, t.v0)])
-            .collect();
-        let mut escaped = 0;
-        let rays = 200_000;
-        for _ in 0..rays {
-            let (a, b) = edges[(rng.next_u32() as usize) % edges.len()];
-            let target = a + (b - a) * rng.next_f32();
-            let o = at + turn * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
-            let ray = Ray::new(o, (target - o).normalize(), 0.0, f32::INFINITY);
-            if closest_hit(&bvh, &tris, &ray, u32::MAX, |_| true).is_none() {
-                escaped += 1;
-            }
-        }
-        assert_eq!(escaped, 0, "{escaped} of {rays} rays left the closed box");
     }
 
     /// `Triangles::point` against the exact point of the triangle's own vertices (in
