@@ -242,42 +242,37 @@ cameras:
 #[test]
 fn a_sealed_room_under_a_sky_is_black() {
     let dir = temp_dir("sealed_room");
-    {
-        let turn = "{ axis: [0, 1, 0], degrees: 45 }";
-        let scene = load_yaml(
-            &format!(
-                "materials:
-  wall: {{ diffuse: [0.8, 0.8, 0.8] }}
+    let scene = load_yaml(
+        "materials:
+  wall: { diffuse: [0.8, 0.8, 0.8] }
 environment:
   constant: [1.0, 1.0, 1.0]
 objects:
   - shape: cube
     material: wall
     flip_normals: true
-    transform: {{ scale: [4, 2.5, 3], rotate: {turn} }}
+    transform: { scale: [4, 2.5, 3], rotate: { axis: [0, 1, 0], degrees: 45 } }
   - shape: cube
     material: wall
-    transform: {{ scale: 0.5, translate: [0.5, -1.0, -1.0] }}
+    transform: { scale: 0.5, translate: [0.5, -1.0, -1.0] }
 cameras:
-  main: {{ position: [0, 0, 2.0], look_at: [0, -1, -1], fov: 70, resolution: [64, 64] }}
-"
-            ),
-            &dir,
-        );
-        let (img, stats) = render_scene(
-            &scene,
-            &RenderSettings {
-                spp: Spp::new(256).unwrap(),
-                ..Default::default()
-            },
-        );
-        assert!(stats.shadow_rays > 1_000_000, "the sky is sampled");
-        let lit: Vec<[f32; 3]> = rgb_of(&img)
-            .into_iter()
-            .filter(|p| p.iter().any(|&c| c != 0.0))
-            .collect();
-        assert!(lit.is_empty(), "turned {turn}: light got in at {lit:?}");
-    }
+  main: { position: [0, 0, 2.0], look_at: [0, -1, -1], fov: 70, resolution: [64, 64] }
+",
+        &dir,
+    );
+    let (img, stats) = render_scene(
+        &scene,
+        &RenderSettings {
+            spp: Spp::new(256).unwrap(),
+            ..Default::default()
+        },
+    );
+    assert!(stats.shadow_rays > 1_000_000, "the sky is sampled");
+    let lit: Vec<[f32; 3]> = rgb_of(&img)
+        .into_iter()
+        .filter(|p| p.iter().any(|&c| c != 0.0))
+        .collect();
+    assert!(lit.is_empty(), "light got in at {lit:?}");
 }
 
 /// An emitter seen directly renders exactly its radiance; its back side is black.

@@ -27,11 +27,10 @@ use obvhs::ray::Ray;
 ///
 /// The sign of a tiny component's inverse is that of `d < 0.0`, as every node test
 /// (`Planes::new`, obvhs' own) picks a ray's near and far planes: a -0.0 component gets
-/// +1/EPSILON. With `copysign` (obvhs' `safe_inverse` uses `signum`, which is the same for
-/// -0.0) it got -1/EPSILON, its slabs came out inverted and the ray
-/// entered no box and hit nothing: a constant sky's light sample straight up is
-/// (-0.0, 0.0, 1.0) (r = 0 times a negative cosine), and it saw the sky through the
-/// ceiling of a sealed room.
+/// +1/EPSILON. With `copysign` (obvhs' `safe_inverse` uses `signum`, the same for -0.0)
+/// it got -1/EPSILON, its slabs came out inverted and the ray entered no box and hit
+/// nothing: a constant sky's light sample straight up is (-0.0, 0.0, 1.0) (r = 0 times a
+/// negative cosine), and it saw the sky through the ceiling of a sealed room.
 #[inline(always)]
 pub(crate) fn ray(origin: Vec3A, direction: Vec3A, tmin: f32, tmax: f32) -> Ray {
     let tiny = direction.abs().cmple(Vec3A::splat(f32::EPSILON));
@@ -751,6 +750,7 @@ mod tests {
         assert!(blocked_checked > 3000);
     }
 
+    /// A medium-quality BVH over `soup` and its triangle blocks.
     fn bvh_of(soup: &[Triangle]) -> (CwBvh, Triangles) {
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             soup,
@@ -883,15 +883,7 @@ mod tests {
                 });
             }
         }
-        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
-            &cards,
-            BvhBuildParams::medium_build(),
-            &mut std::time::Duration::default(),
-        );
-        let tris = Triangles::new(bvh.primitive_indices.iter().map(|&i| {
-            let t = &cards[i as usize];
-            (i, [t.v0, t.v1, t.v2])
-        }));
+        let (bvh, tris) = bvh_of(&cards);
         let reference: Vec<RtTriangle> = cards.iter().map(RtTriangle::from).collect();
         // Two triangles in three are refused.
         let keep = |h: &TriangleHit| h.id.is_multiple_of(3);
