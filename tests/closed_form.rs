@@ -234,45 +234,52 @@ cameras:
     }
 }
 
-/// Inside a sealed room under a bright sky no light arrives: every pixel is black. A
-/// direction with a -0.0 component used to enter no BVH node and escape (a constant sky's
-/// light sample straight up); this turn of the room let light in that way (docs/accuracy.md).
-/// Other turns still leak, rarely, through the edge two triangles share: Moller-Trumbore
-/// is not watertight (known, not fixed).
+/// Inside a sealed room under a bright sky no light arrives: every pixel is black, for
+/// any turn of the room. Two leaks were found this way (docs/accuracy.md): a direction
+/// with a -0.0 component entered no BVH node and escaped (a constant sky's light sample
+/// straight up; the 45-degree turn), and Moller-Trumbore let rays through the edge two
+/// triangles share (the other turns).
 #[test]
 fn a_sealed_room_under_a_sky_is_black() {
     let dir = temp_dir("sealed_room");
-    let scene = load_yaml(
-        "materials:
-  wall: { diffuse: [0.8, 0.8, 0.8] }
+    for (axis, degrees) in [([0, 1, 0], 45), ([1, 2, 3], 37), ([3, -1, 2], 61)] {
+        let scene = load_yaml(
+            &format!(
+                "materials:
+  wall: {{ diffuse: [0.8, 0.8, 0.8] }}
 environment:
   constant: [1.0, 1.0, 1.0]
 objects:
   - shape: cube
     material: wall
     flip_normals: true
-    transform: { scale: [4, 2.5, 3], rotate: { axis: [0, 1, 0], degrees: 45 } }
+    transform: {{ scale: [4, 2.5, 3], rotate: {{ axis: {axis:?}, degrees: {degrees} }} }}
   - shape: cube
     material: wall
-    transform: { scale: 0.5, translate: [0.5, -1.0, -1.0] }
+    transform: {{ scale: 0.5, translate: [0.5, -1.0, -1.0] }}
 cameras:
-  main: { position: [0, 0, 2.0], look_at: [0, -1, -1], fov: 70, resolution: [64, 64] }
-",
-        &dir,
-    );
-    let (img, stats) = render_scene(
-        &scene,
-        &RenderSettings {
-            spp: Spp::new(256).unwrap(),
-            ..Default::default()
-        },
-    );
-    assert!(stats.shadow_rays > 1_000_000, "the sky is sampled");
-    let lit: Vec<[f32; 3]> = rgb_of(&img)
-        .into_iter()
-        .filter(|p| p.iter().any(|&c| c != 0.0))
-        .collect();
-    assert!(lit.is_empty(), "light got in at {lit:?}");
+  main: {{ position: [0, 0, 2.0], look_at: [0, -1, -1], fov: 70, resolution: [64, 64] }}
+"
+            ),
+            &dir,
+        );
+        let (img, stats) = render_scene(
+            &scene,
+            &RenderSettings {
+                spp: Spp::new(256).unwrap(),
+                ..Default::default()
+            },
+        );
+        assert!(stats.shadow_rays > 1_000_000, "the sky is sampled");
+        let lit: Vec<[f32; 3]> = rgb_of(&img)
+            .into_iter()
+            .filter(|p| p.iter().any(|&c| c != 0.0))
+            .collect();
+        assert!(
+            lit.is_empty(),
+            "{degrees} degrees about {axis:?}: light got in at {lit:?}"
+        );
+    }
 }
 
 /// An emitter seen directly renders exactly its radiance; its back side is black.

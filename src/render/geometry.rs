@@ -366,7 +366,7 @@ impl Geometry {
 
     /// As [`Geometry::intersect`] for a ray leaving triangle `from`
     /// ([`Hit::slot`]; NO_INDEX for none), which it can't hit:
-    /// the offset origin keeps it off the surface, but the Moller-Trumbore test has no
+    /// the offset origin keeps it off the surface, but the triangle test has no
     /// error bound on t, so at grazing angles it could report the triangle itself.
     #[inline]
     pub(crate) fn intersect_from(

@@ -11,10 +11,12 @@
 //! BVH slots) are tested eight at a time from a structure-of-arrays copy, and the stack
 //! is left uninitialised (only pushed entries are read) with the loop state in registers.
 //!
-//! The triangle test is Moller-Trumbore in obvhs' `RtTriangle` form (same edges and
-//! normal, so the same barycentrics); the hit's barycentrics come out of it, so the caller
-//! doesn't recompute them. Without AVX2 (a build for an older CPU) the same arithmetic
-//! runs one lane at a time and nodes go through obvhs' own SSE test.
+//! The triangle test is watertight (Woop, Benthin and Wald 2013, as pbrt-v4's): a ray
+//! through the edge two triangles share hits at least one of them. Moller-Trumbore, which
+//! this replaced, let 7% of rays aimed at a turned box's edges through, and light into a
+//! sealed room. The hit's barycentrics come out of the test, so the caller doesn't
+//! recompute them. Without AVX2 (a build for an older CPU) the same arithmetic runs one
+//! lane at a time and nodes go through obvhs' own SSE test.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
@@ -268,18 +270,21 @@ unsafe fn node_hits_avx2(
     }
 }
 
-/// Triangles by BVH slot, in blocks of eight consecutive slots; a block holds twelve
-/// arrays of eight floats (v0, e1 = v0 - v1, e2 = v2 - v0, ng = e1 x e2; x, y, z of
-/// each) and a thirteenth of the slots' triangle indices (as f32 bits), so every value of
-/// a block is at a constant offset and one pointer reaches them all (a stride kept in a
-/// register made the 8-wide test spill).
+/// Triangles by BVH slot, in blocks of eight consecutive slots; a block holds nine
+/// arrays of eight floats (x, y, z of each slot's three vertices) and a tenth of the
+/// slots' triangle indices (as f32 bits), so every value of a block is at a constant
+/// offset and one pointer reaches them all (a stride kept in a register made the 8-wide
+/// test spill).
+///
+/// Vertices, not edges: the watertight test is watertight because an edge two triangles
+/// share is computed from the same two points in both.
 ///
 /// The indices are what a query skips: with spatial splits one triangle fills several
 /// slots, and a ray leaving it must skip all of them. Comparing eight indices with the
 /// one to skip costs one load and one compare per block.
 ///
-/// A block is 14 rows (the last one padding) aligned to 64 bytes: exactly seven cache
-/// lines, so a test touches no line of a neighbouring block.
+/// A block is 10 rows of 32 bytes aligned to 64 bytes: exactly five cache lines, so a
+/// test touches no line of a neighbouring block.
 #[derive(Default)]
 pub(crate) struct Triangles {
     blocks: Vec<Block>,
@@ -287,22 +292,20 @@ pub(crate) struct Triangles {
 
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct Block([[f32; LANES]; 14]);
+struct Block([[f32; LANES]; 10]);
 
 const LANES: usize = 8;
 /// The row of a block that holds triangle indices.
-const IDS: usize = 12;
+const IDS: usize = 9;
 
 impl Triangles {
     /// `by_slot[i]` = the triangle in BVH slot i: its index and vertices.
     pub(crate) fn new(by_slot: impl ExactSizeIterator<Item = (u32, [Vec3A; 3])>) -> Triangles {
         let len = by_slot.len();
         // Unused lanes of the last block are never tested: no node names their slots.
-        let mut blocks = vec![Block([[0f32; LANES]; 14]); len.div_ceil(LANES)];
-        for (i, (id, [a, b, c])) in by_slot.enumerate() {
-            let (e1, e2) = (a - b, c - a);
-            let ng = e1.cross(e2);
-            for (k, v) in [a, e1, e2, ng].into_iter().enumerate() {
+        let mut blocks = vec![Block([[0f32; LANES]; 10]); len.div_ceil(LANES)];
+        for (i, (id, vertices)) in by_slot.enumerate() {
+            for (k, v) in vertices.into_iter().enumerate() {
                 for axis in 0..3 {
                     blocks[i / LANES].0[k * 3 + axis][i % LANES] = v[axis];
                 }
@@ -316,24 +319,25 @@ impl Triangles {
         self.blocks.len() * std::mem::size_of::<Block>()
     }
 
-    /// The point at barycentrics (b1, b2) of the triangle in `slot`, from the vertex and
-    /// edges its test just read (in cache, where the mesh's own vertex array is a miss:
-    /// 13% of the time of a living-room closest hit went to that one load), and a
-    /// conservative bound on its absolute rounding error, per axis.
+    /// The point at barycentrics (b1, b2) of the triangle in `slot`, from the vertices its
+    /// test just read (in cache, where the mesh's own vertex array is a miss: 13% of the
+    /// time of a living-room closest hit went to that one load), and a conservative bound
+    /// on its absolute rounding error, per axis.
     ///
-    /// p = v0 + (b2 e2 - b1 e1) with the stored edges e1 = fl(v0 - v1), e2 = fl(v2 - v0):
-    /// the edges' rounding, the two products, the difference and the sum are five
-    /// roundings of unit roundoff u, so |p - P| <= gamma(5) (|v0| + |b1 e1| + |b2 e2|) for
-    /// the exact point P of the triangle (v0, v1, v2) at (b1, b2) (pbrt-v4's argument for
-    /// its interpolated hit point; the bound uses gamma(7) as pbrt-v4 does, for margin).
-    /// Any (b1, b2), however inexact, gives a point of the triangle's plane; only its
+    /// p = v0 + (b2 e2 - b1 e1) with the edges e1 = fl(v0 - v1), e2 = fl(v2 - v0): the
+    /// edges' rounding, the two products, the difference and the sum are five roundings of
+    /// unit roundoff u, so |p - P| <= gamma(5) (|v0| + |b1 e1| + |b2 e2|) for the exact
+    /// point P of the triangle (v0, v1, v2) at (b1, b2) (pbrt-v4's argument for its
+    /// interpolated hit point; the bound uses gamma(7) as pbrt-v4 does, for margin). Any
+    /// (b1, b2), however inexact, gives a point of the triangle's plane; only its
     /// evaluation needs the bound.
     #[inline]
     pub(crate) fn point(&self, slot: u32, b1: f32, b2: f32) -> (Vec3A, Vec3A) {
         let (block, lane) = (slot as usize / LANES, slot as usize % LANES);
         let b = &self.blocks[block].0;
         let v3 = |k: usize| Vec3A::new(b[k][lane], b[k + 1][lane], b[k + 2][lane]);
-        let (v0, e1, e2) = (v3(0), v3(3), v3(6));
+        let (v0, v1, v2) = (v3(0), v3(3), v3(6));
+        let (e1, e2) = (v0 - v1, v2 - v0);
         let (d1, d2) = (e1 * b1, e2 * b2);
         let p = v0 + (d2 - d1);
         let error = (v0.abs() + d1.abs() + d2.abs()) * gamma(7);
@@ -346,6 +350,47 @@ impl Triangles {
 const fn gamma(n: i32) -> f32 {
     let e = f32::EPSILON * 0.5;
     (n as f32 * e) / (1.0 - n as f32 * e)
+}
+
+/// A ray as the watertight test sees it (Woop, Benthin and Wald 2013): moved to the
+/// origin, its axes permuted so that its largest direction component is z', and sheared
+/// so that the direction becomes (0, 0, 1). A triangle is then hit where it covers the
+/// point (0, 0) in x' and y', a 2D question answered by the signs of three edge
+/// functions. Made once per ray.
+#[derive(Clone, Copy)]
+struct Shear {
+    /// The block rows of the first vertex's x', y' and z' (the other two vertices' are 3
+    /// and 6 rows on).
+    rows: [usize; 3],
+    /// The ray's origin in that order.
+    origin: [f32; 3],
+    /// x' = x - sx z, y' = y - sy z and t = sz z, for a point (x, y, z) relative to the
+    /// origin in permuted axes.
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+impl Shear {
+    #[inline(always)]
+    fn new(ray: &Ray) -> Shear {
+        let (d, a) = (ray.direction, ray.direction.abs());
+        let kz = if a.x > a.y {
+            if a.x > a.z { 0 } else { 2 }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
+        let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        Shear {
+            rows: [kx, ky, kz],
+            origin: [ray.origin[kx], ray.origin[ky], ray.origin[kz]],
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
+    }
 }
 
 /// A ray's nearest hit among some triangles.
@@ -377,6 +422,7 @@ pub(crate) struct TriangleHit {
 fn test_group(
     tris: &Triangles,
     ray: &Ray,
+    shear: &Shear,
     tmax: f32,
     base: u32,
     mask: u32,
@@ -392,7 +438,7 @@ fn test_group(
     while lanes != 0 {
         let mut in_block = (lanes & 0xff) as u32;
         while in_block != 0
-            && let Some(h) = test_block(tris, ray, limit, block, in_block, skip)
+            && let Some(h) = test_block(tris, ray, shear, limit, block, in_block, skip)
         {
             if keep(&h) {
                 limit = h.t;
@@ -412,6 +458,11 @@ fn test_group(
 
 /// The nearest hit in [ray.tmin, tmax] among the slots of `block` whose bits are set in
 /// the 8-bit `lanes`, but not of triangle `skip`.
+///
+/// The edge functions are products and a difference without FMA, so that an edge two
+/// triangles share gives in one exactly the negative of what it gives in the other: a ray
+/// is then inside one of them or on the edge of both (a zero, which counts as inside).
+/// Nothing is divided until some lane is hit.
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
@@ -421,6 +472,7 @@ fn test_group(
 fn test_block(
     tris: &Triangles,
     ray: &Ray,
+    shear: &Shear,
     tmax: f32,
     block: usize,
     lanes: u32,
@@ -431,58 +483,52 @@ fn test_block(
     // SAFETY: the cfg guarantees AVX2 and FMA; loads read whole arrays of the block.
     unsafe {
         let ld = |k: usize| _mm256_loadu_ps(b[k].as_ptr());
-        let (ox, oy, oz) = (
-            _mm256_set1_ps(ray.origin.x),
-            _mm256_set1_ps(ray.origin.y),
-            _mm256_set1_ps(ray.origin.z),
-        );
-        let (dx, dy, dz) = (
-            _mm256_set1_ps(ray.direction.x),
-            _mm256_set1_ps(ray.direction.y),
-            _mm256_set1_ps(ray.direction.z),
-        );
-        let cx = _mm256_sub_ps(ld(0), ox);
-        let cy = _mm256_sub_ps(ld(1), oy);
-        let cz = _mm256_sub_ps(ld(2), oz);
-        // r = d x c
-        let rx = _mm256_fmsub_ps(dy, cz, _mm256_mul_ps(dz, cy));
-        let ry = _mm256_fmsub_ps(dz, cx, _mm256_mul_ps(dx, cz));
-        let rz = _mm256_fmsub_ps(dx, cy, _mm256_mul_ps(dy, cx));
-        let dot = |ax, ay, az, k: usize| {
-            _mm256_fmadd_ps(
-                ax,
-                ld(k),
-                _mm256_fmadd_ps(ay, ld(k + 1), _mm256_mul_ps(az, ld(k + 2))),
+        let [kx, ky, kz] = shear.rows;
+        let [ox, oy, oz] = shear.origin.map(|o| _mm256_set1_ps(o));
+        let (sx, sy) = (_mm256_set1_ps(shear.sx), _mm256_set1_ps(shear.sy));
+        // A vertex's x' and y', and its z before scaling by sz.
+        let vertex = |first: usize| {
+            let z = _mm256_sub_ps(ld(first + kz), oz);
+            (
+                _mm256_fnmadd_ps(sx, z, _mm256_sub_ps(ld(first + kx), ox)),
+                _mm256_fnmadd_ps(sy, z, _mm256_sub_ps(ld(first + ky), oy)),
+                z,
             )
         };
-        let den = dot(dx, dy, dz, 9);
-        let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), den);
-        let u = _mm256_mul_ps(dot(rx, ry, rz, 6), inv_det);
-        let v = _mm256_mul_ps(dot(rx, ry, rz, 3), inv_det);
-        let w = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0), u), v);
-        let t = _mm256_mul_ps(dot(cx, cy, cz, 9), inv_det);
+        let (ax, ay, az) = vertex(0);
+        let (bx, by, bz) = vertex(3);
+        let (cx, cy, cz) = vertex(6);
+        let edge = |px, py, qx, qy| _mm256_sub_ps(_mm256_mul_ps(px, qy), _mm256_mul_ps(py, qx));
+        // Each the weight of the vertex opposite its edge, times det.
+        let e0 = edge(bx, by, cx, cy);
+        let e1 = edge(cx, cy, ax, ay);
+        let e2 = edge(ax, ay, bx, by);
+        let det = _mm256_add_ps(_mm256_add_ps(e0, e1), e2);
         let zero = _mm256_setzero_ps();
+        let inside = _mm256_and_ps(
+            _mm256_or_ps(
+                _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_min_ps(e0, _mm256_min_ps(e1, e2)), zero),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_max_ps(e0, _mm256_max_ps(e1, e2)), zero),
+            ),
+            _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, zero),
+        );
         let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
         let ids = _mm256_loadu_si256(b[IDS].as_ptr() as *const __m256i);
         let selected = _mm256_castsi256_ps(_mm256_andnot_si256(
             _mm256_cmpeq_epi32(ids, _mm256_set1_epi32(skip as i32)),
             _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(lanes as i32), bit), bit),
         ));
-        let inside = _mm256_and_ps(
-            _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(u, zero),
-                _mm256_cmp_ps::<_CMP_GE_OQ>(v, zero),
-            ),
-            _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(w, zero),
-                _mm256_cmp_ps::<_CMP_NEQ_OQ>(den, zero),
-            ),
-        );
+        let candidates = _mm256_and_ps(selected, inside);
+        if _mm256_movemask_ps(candidates) == 0 {
+            return None;
+        }
+        let z = _mm256_fmadd_ps(e0, az, _mm256_fmadd_ps(e1, bz, _mm256_mul_ps(e2, cz)));
+        let t = _mm256_div_ps(_mm256_mul_ps(z, _mm256_set1_ps(shear.sz)), det);
         let in_range = _mm256_and_ps(
             _mm256_cmp_ps::<_CMP_GE_OQ>(t, _mm256_set1_ps(ray.tmin)),
             _mm256_cmp_ps::<_CMP_LE_OQ>(t, _mm256_set1_ps(tmax)),
         );
-        let valid = _mm256_and_ps(_mm256_and_ps(selected, inside), in_range);
+        let valid = _mm256_and_ps(candidates, in_range);
         let valid_bits = _mm256_movemask_ps(valid) as u32;
         if valid_bits == 0 {
             return None;
@@ -500,18 +546,19 @@ fn test_block(
         };
         let index = _mm256_set1_epi32(lane as i32);
         let pick = |x: __m256| _mm256_cvtss_f32(_mm256_permutevar8x32_ps(x, index));
+        let det = pick(det);
         Some(TriangleHit {
             id: _mm256_cvtsi256_si32(_mm256_permutevar8x32_epi32(ids, index)) as u32,
             lane: lane as u32,
             slot: (block * LANES) as u32 + lane,
             t: pick(t),
-            b1: pick(u),
-            b2: pick(v),
+            b1: pick(e1) / det,
+            b2: pick(e2) / det,
         })
     }
 }
 
-/// One lane at a time, the same arithmetic as the AVX2 version.
+/// One lane at a time, the same test as the AVX2 version (with the shear unfused).
 #[cfg(not(all(
     target_arch = "x86_64",
     target_feature = "avx2",
@@ -521,6 +568,7 @@ fn test_block(
 fn test_block(
     tris: &Triangles,
     ray: &Ray,
+    shear: &Shear,
     tmax: f32,
     block: usize,
     lanes: u32,
@@ -528,35 +576,45 @@ fn test_block(
 ) -> Option<TriangleHit> {
     let mut best: Option<TriangleHit> = None;
     let mut bits = lanes;
+    let [kx, ky, kz] = shear.rows;
+    let [ox, oy, oz] = shear.origin;
     while bits != 0 {
         let lane = bits.trailing_zeros() as usize;
         bits &= bits - 1;
-        if tris.blocks[block].0[IDS][lane].to_bits() == skip {
+        let row = |k: usize| tris.blocks[block].0[k][lane];
+        if row(IDS).to_bits() == skip {
             continue;
         }
-        let l = |k: usize| tris.blocks[block].0[k][lane];
-        let v3 = |k: usize| Vec3A::new(l(k), l(k + 1), l(k + 2));
-        let (v0, e1, e2, ng) = (v3(0), v3(3), v3(6), v3(9));
-        let c = v0 - ray.origin;
-        let r = ray.direction.cross(c);
-        let den = ng.dot(ray.direction);
-        let inv_det = 1.0 / den;
-        let u = r.dot(e2) * inv_det;
-        let v = r.dot(e1) * inv_det;
-        let w = 1.0 - u - v;
-        let t = ng.dot(c) * inv_det;
+        let vertex = |first: usize| {
+            let z = row(first + kz) - oz;
+            (
+                (row(first + kx) - ox) - shear.sx * z,
+                (row(first + ky) - oy) - shear.sy * z,
+                z,
+            )
+        };
+        let (ax, ay, az) = vertex(0);
+        let (bx, by, bz) = vertex(3);
+        let (cx, cy, cz) = vertex(6);
+        let e0 = bx * cy - by * cx;
+        let e1 = cx * ay - cy * ax;
+        let e2 = ax * by - ay * bx;
+        let det = e0 + e1 + e2;
+        let inside = (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0);
+        if !inside || det == 0.0 {
+            continue;
+        }
+        let t = (e0 * az + e1 * bz + e2 * cz) * shear.sz / det;
         let limit = best.map_or(tmax, |b| b.t);
-        if den != 0.0 && u >= 0.0 && v >= 0.0 && w >= 0.0 && t >= ray.tmin && t <= limit {
-            if best.is_none_or(|b| t < b.t) {
-                best = Some(TriangleHit {
-                    id: tris.blocks[block].0[IDS][lane].to_bits(),
-                    lane: lane as u32,
-                    slot: (block * LANES + lane) as u32,
-                    t,
-                    b1: u,
-                    b2: v,
-                });
-            }
+        if t >= ray.tmin && t <= limit && best.is_none_or(|b| t < b.t) {
+            best = Some(TriangleHit {
+                id: row(IDS).to_bits(),
+                lane: lane as u32,
+                slot: (block * LANES + lane) as u32,
+                t,
+                b1: e1 / det,
+                b2: e2 / det,
+            });
         }
     }
     best
@@ -572,9 +630,10 @@ pub(crate) fn closest_hit(
     skip: u32,
     keep: impl Fn(&TriangleHit) -> bool,
 ) -> Option<TriangleHit> {
+    let shear = Shear::new(ray);
     let mut best: Option<TriangleHit> = None;
     traverse(bvh, ray, |base, group, tmax| {
-        match test_group(tris, ray, tmax, base, group, skip, false, &keep) {
+        match test_group(tris, ray, &shear, tmax, base, group, skip, false, &keep) {
             Some(h) => {
                 best = Some(h);
                 Visit::Continue(h.t)
@@ -595,9 +654,10 @@ pub(crate) fn occluded(
     skip: u32,
     keep: impl Fn(&TriangleHit) -> bool,
 ) -> bool {
+    let shear = Shear::new(ray);
     let mut blocked = false;
     traverse(bvh, ray, |base, group, tmax| {
-        if test_group(tris, ray, tmax, base, group, skip, true, &keep).is_some() {
+        if test_group(tris, ray, &shear, tmax, base, group, skip, true, &keep).is_some() {
             blocked = true;
             Visit::Stop
         } else {
@@ -824,6 +884,46 @@ mod tests {
             }
         }
         assert_eq!(checked, 48);
+    }
+
+    /// Rays from inside a turned box aimed at points on its edges (the two triangles of a
+    /// face share a diagonal, two faces share each of the twelve box edges) all hit it:
+    /// the test is watertight. Moller-Trumbore let 7% of these rays through.
+    #[test]
+    fn rays_at_shared_edges_do_not_pass_between_triangles() {
+        let mut rng = Rng::for_sample(2, 7, 1, 8);
+        let mut r = || rng.next_f32();
+        for (axis, degrees) in [
+            (Vec3A::Y, 45f32),
+            (Vec3A::new(1.0, 2.0, 3.0), 37.0),
+            (Vec3A::new(3.0, -1.0, 2.0), 61.0),
+        ] {
+            let turn = glam::Quat::from_axis_angle(axis.normalize().into(), degrees.to_radians());
+            let mut soup = box_faces(2.5);
+            for t in &mut soup {
+                for v in [&mut t.v0, &mut t.v1, &mut t.v2] {
+                    *v = Vec3A::from(turn * glam::Vec3::from(*v));
+                }
+            }
+            let (bvh, tris) = bvh_of(&soup);
+            let mut escaped = 0;
+            for i in 0..20_000 {
+                let t = &soup[i % soup.len()];
+                let (p, q) = match i / soup.len() % 3 {
+                    0 => (t.v0, t.v1),
+                    1 => (t.v1, t.v2),
+                    _ => (t.v2, t.v0),
+                };
+                let at = p + (q - p) * r();
+                let o = Vec3A::from(turn * glam::Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5));
+                let ray = ray(o, at - o, 0.0, f32::INFINITY);
+                let hit = closest_hit(&bvh, &tris, &ray, u32::MAX, |_| true);
+                if hit.is_none() || !occluded(&bvh, &tris, &ray, u32::MAX, |_| true) {
+                    escaped += 1;
+                }
+            }
+            assert_eq!(escaped, 0, "{degrees} degrees about {axis}: rays escaped");
+        }
     }
 
     /// `Triangles::point` against the exact point of the triangle's own vertices (in
