@@ -166,11 +166,14 @@ pub(crate) const RAYS_PER_CORNER: u64 = 9;
 ///
 /// A corner ray that runs exactly along an edge of the set (a cube-face border along a
 /// room's wall-to-wall edge, a quad's diagonal) meets two triangles exactly at their
-/// shared edge, where the renderer's (non-watertight) test may report neither: one-ulp
-/// rounding decides, and the ray leaks to the sky or to whatever is behind. At the scales
-/// where the set's coordinates are powers of two the ties happen to resolve as hits; at
-/// any other scale they don't (the Cornell box at scale 3 lost 37 of its +X face's corners
-/// to the sky against 16 at scale 1, and gained 1,600 triangles). So a corner also traces
+/// shared edge, where one-ulp rounding decides what it reports. Before the renderer's
+/// triangle test was watertight it could report neither, and the ray leaked to the sky or
+/// to whatever is behind: at the scales where the set's coordinates are powers of two the
+/// ties happened to resolve as hits, at any other scale they didn't (the Cornell box at
+/// scale 3 lost 37 of its +X face's corners to the sky against 16 at scale 1, and gained
+/// 1,600 triangles). Watertight, it still differs by scale without the leaning rays below
+/// (7,738 triangles at scale 3 against 7,468 at scale 1; not traced further, likely rays
+/// that graze a wall's plane). So a corner also traces
 /// eight rays leaning by `LEAN` toward the eight octants, of which some land inside the
 /// triangles met at the edge (at a room's corner, where three walls meet, only a lean off
 /// all three axes does: hence octants, not axes), and, if the nearest of them is nearer
