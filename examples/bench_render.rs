@@ -1,7 +1,7 @@
 //! Renderer benchmark: prints medians of repeated runs.
 //!
 //!     cargo run --release --example bench_render -- [--runs N] [--spp N] [--only SETS]
-//!         [--living-room SCENE.yaml] [--build-triangles N]
+//!         [--living-room SCENE.yaml] [--build-triangles N] [--threads N]
 //!
 //! SETS is a comma-separated list of (default: all but `build`):
 //! - `cornell`: the Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s,
@@ -16,6 +16,9 @@
 //!   `--build-triangles` triangles (default 1e7).
 //!
 //! `--spp` overrides every set's spp (fewer for instruction counts under callgrind).
+//! `--threads` sets the render threads (default: all cores). On a noisy shared machine,
+//! two builds compared each with `--threads 1`, run side by side at once and then
+//! swapped, see the same interference.
 use facade::render::{self, Prepared, RenderSettings, RenderStats};
 use facade::scene;
 use facade::settings::{MaxDepth, Spp};
@@ -106,6 +109,7 @@ fn bench_set(name: &str, scene: &scene::Scene, spp: u32, runs: usize, traversal:
     let settings = RenderSettings {
         spp: Spp::new(spp).unwrap(),
         max_depth: MaxDepth::Unbounded,
+        threads: arg("--threads").unwrap_or(0),
         ..Default::default()
     };
     let _warm = render::render(

@@ -503,33 +503,30 @@ fn test_block(
         let e0 = edge(bx, by, cx, cy);
         let e1 = edge(cx, cy, ax, ay);
         let e2 = edge(ax, ay, bx, by);
-        let det = _mm256_add_ps(_mm256_add_ps(e0, e1), e2);
         let zero = _mm256_setzero_ps();
-        let inside = _mm256_and_ps(
-            _mm256_or_ps(
-                _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_min_ps(e0, _mm256_min_ps(e1, e2)), zero),
-                _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_max_ps(e0, _mm256_max_ps(e1, e2)), zero),
-            ),
-            _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, zero),
+        // Zero counts as either sign. A ray in the triangle's plane has all three zero
+        // (det = 0): its t is NaN and out of range.
+        let inside = _mm256_or_ps(
+            _mm256_cmp_ps::<_CMP_GE_OQ>(_mm256_min_ps(e0, _mm256_min_ps(e1, e2)), zero),
+            _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_max_ps(e0, _mm256_max_ps(e1, e2)), zero),
         );
-        let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
-        let ids = _mm256_loadu_si256(b[IDS].as_ptr() as *const __m256i);
-        let selected = _mm256_castsi256_ps(_mm256_andnot_si256(
-            _mm256_cmpeq_epi32(ids, _mm256_set1_epi32(skip as i32)),
-            _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(lanes as i32), bit), bit),
-        ));
-        let candidates = _mm256_and_ps(selected, inside);
-        if _mm256_movemask_ps(candidates) == 0 {
+        let candidates = _mm256_movemask_ps(inside) as u32 & lanes;
+        if candidates == 0 {
             return None;
         }
+        let ids = _mm256_loadu_si256(b[IDS].as_ptr() as *const __m256i);
+        let skipped = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(
+            ids,
+            _mm256_set1_epi32(skip as i32),
+        ))) as u32;
+        let det = _mm256_add_ps(_mm256_add_ps(e0, e1), e2);
         let z = _mm256_fmadd_ps(e0, az, _mm256_fmadd_ps(e1, bz, _mm256_mul_ps(e2, cz)));
         let t = _mm256_div_ps(_mm256_mul_ps(z, _mm256_set1_ps(shear.sz)), det);
         let in_range = _mm256_and_ps(
             _mm256_cmp_ps::<_CMP_GE_OQ>(t, _mm256_set1_ps(ray.tmin)),
             _mm256_cmp_ps::<_CMP_LE_OQ>(t, _mm256_set1_ps(tmax)),
         );
-        let valid = _mm256_and_ps(candidates, in_range);
-        let valid_bits = _mm256_movemask_ps(valid) as u32;
+        let valid_bits = _mm256_movemask_ps(in_range) as u32 & candidates & !skipped;
         if valid_bits == 0 {
             return None;
         }
@@ -537,7 +534,12 @@ fn test_block(
         let lane = if valid_bits & (valid_bits - 1) == 0 {
             valid_bits.trailing_zeros()
         } else {
-            let tv = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, valid);
+            let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            let valid = _mm256_cmpeq_epi32(
+                _mm256_and_si256(_mm256_set1_epi32(valid_bits as i32), bit),
+                bit,
+            );
+            let tv = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, _mm256_castsi256_ps(valid));
             let m = _mm256_min_ps(tv, _mm256_permute2f128_ps::<1>(tv, tv));
             let m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
             let m = _mm256_min_ps(m, _mm256_permute_ps::<0b10_11_00_01>(m));
