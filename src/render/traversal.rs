@@ -15,8 +15,8 @@
 //! through the edge two triangles share hits at least one of them. Moller-Trumbore, which
 //! this replaced, let 7% of rays aimed at a turned box's edges through, and light into a
 //! sealed room. The hit's barycentrics come out of the test, so the caller doesn't
-//! recompute them. Without AVX2 (a build for an older CPU) the same arithmetic runs one
-//! lane at a time and nodes go through obvhs' own SSE test.
+//! recompute them. Without AVX2 (a build for an older CPU) the same test (its shear
+//! without FMA) runs one lane at a time and nodes go through obvhs' own SSE test.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
