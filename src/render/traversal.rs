@@ -462,7 +462,7 @@ fn test_group(
 /// The edge functions are products and a difference without FMA, so that an edge two
 /// triangles share gives in one exactly the negative of what it gives in the other: a ray
 /// is then inside one of them or on the edge of both (a zero, which counts as inside).
-/// Nothing is divided until some lane is hit.
+/// Nothing is divided until the edge functions of some lane agree in sign.
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
@@ -603,7 +603,8 @@ fn test_block(
         let e2 = ax * by - ay * bx;
         let det = e0 + e1 + e2;
         let inside = (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0);
-        if !inside || det == 0.0 {
+        // As in the AVX2 test, det = 0 (a ray in the plane) gives t = NaN, out of range.
+        if !inside {
             continue;
         }
         let t = (e0 * az + e1 * bz + e2 * cz) * shear.sz / det;
