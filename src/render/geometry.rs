@@ -39,7 +39,7 @@ pub struct Geometry {
     /// relative 1e-10 whatever the set's own units (a 2 mm set would otherwise lose its
     /// corners). Distances along local rays are world distances times `scale`.
     pub scale: f64,
-    bvh: CwBvh,
+    bvh: super::traversal::Nodes,
     /// Triangles by BVH slot (`bvh.primitive_indices` applied), so traversal reads them
     /// sequentially.
     tris: super::traversal::Triangles,
@@ -317,6 +317,7 @@ impl Geometry {
             let t = &tris[i as usize];
             (i, [t.v0, t.v1, t.v2])
         }));
+        let bvh = super::traversal::Nodes::new(&bvh);
         let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
         for p in info.iter_mut() {
@@ -345,8 +346,7 @@ impl Geometry {
     /// Bytes held by the acceleration structure and per-triangle data.
     pub fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
-        self.bvh.nodes.len() * size_of::<obvhs::cwbvh::node::CwBvhNode>()
-            + self.bvh.primitive_indices.len() * 4
+        self.bvh.memory_bytes()
             + self.tris.memory_bytes()
             + self.verts.len() * size_of::<[Vec3A; 3]>()
             + self.info.len() * size_of::<PrimInfo>()

@@ -1,7 +1,12 @@
 //! Ray queries over an obvhs CWBVH: closest hit, and an early-exit occlusion test (the
-//! semantics of obvhs' `ray_traverse` and `ray_traverse_miss`). The BVH, its node
-//! layout and child order are obvhs'; the traversal loop is obvhs' `traverse!` loop
-//! (Ylitie et al. 2017's ordered traversal) written out here with our kernels in it.
+//! semantics of obvhs' `ray_traverse` and `ray_traverse_miss`). The BVH and its child
+//! order are obvhs'; the traversal loop is obvhs' `traverse!` loop (Ylitie et al. 2017's
+//! ordered traversal) written out here with our kernels in it.
+//!
+//! Nodes are obvhs' with their child boxes decoded ([`Nodes`]): 224 bytes a node instead of
+//! 80, for a node test that is six loads and six FMAs where the quantised one also
+//! converted 48 bytes to floats and rescaled its ray per node. On the living room that
+//! was 6% more samples/s (the figures are in [`Nodes`]).
 //!
 //! Why not call obvhs' functions: profiling the Cornell box put half the render time in
 //! them: per-byte decoding of each node's child boxes four at a time, a bit-by-bit loop
@@ -15,13 +20,86 @@
 //! through the edge two triangles share hits at least one of them. Moller-Trumbore, which
 //! this replaced, let 7% of rays aimed at a turned box's edges through, and light into a
 //! sealed room. The hit's barycentrics come out of the test, so the caller doesn't
-//! recompute them. Without AVX2 (a build for an older CPU) the same test (its shear
-//! without FMA) runs one lane at a time and nodes go through obvhs' own SSE test.
+//! recompute them. Without AVX2 (a build for an older CPU) the same tests run one lane
+//! and one child at a time, without FMA.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::node::CwBvhNode;
 use obvhs::ray::Ray;
+
+/// The BVH's nodes as traversal reads them: obvhs' CWBVH nodes with the eight child boxes
+/// decoded to f32 planes, rounded outwards so that each decoded box contains the
+/// quantised one (which contains the child).
+///
+/// Why decoded: a quantised node (80 bytes) costs its test 12 conversions of bytes to
+/// floats and a per-node rescaling of the ray; on the living room that was a fifth of a
+/// closest hit's instructions. Decoded nodes are 2.8x larger (1.1 -> 3.0 MiB there, 10 ->
+/// 29 MiB on the 1.3M-triangle street), and still faster where the set's nodes no longer
+/// fit the caches: side by side, one thread each, both orders (`bench_render --only
+/// living-room --runs 3 --threads 1`), the living room ran about 6% faster, the street and
+/// the Cornell box no slower.
+#[derive(Default)]
+pub(crate) struct Nodes(Vec<Node>);
+
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+struct Node {
+    child_base_idx: u32,
+    primitive_base_idx: u32,
+    /// obvhs' per-child meta bytes: 0 for an empty slot; for an inner child
+    /// 0b001_11xxx (24 + its slot); for a leaf its triangle count in unary above bit 5
+    /// and its first triangle's offset below.
+    child_meta: [u8; 8],
+    imask: u8,
+    _pad: [u8; 15],
+    /// min x, max x, min y, max y, min z, max z of the eight children.
+    planes: [[f32; 8]; 6],
+}
+
+impl Nodes {
+    pub(crate) fn new(bvh: &CwBvh) -> Nodes {
+        Nodes(bvh.nodes.iter().map(Node::decode).collect())
+    }
+
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.0.len() * size_of::<Node>()
+    }
+}
+
+impl Node {
+    fn decode(n: &CwBvhNode) -> Node {
+        let e = n.compute_extent();
+        // p + q e in f64 is exact (q < 256, e a power of two); its f32 rounding is moved
+        // outwards when it went inwards.
+        let plane = |p: f32, q: u8, e: f32, max: bool| {
+            let exact = p as f64 + q as f64 * e as f64;
+            let f = exact as f32;
+            match (max, (f as f64).partial_cmp(&exact)) {
+                (true, Some(std::cmp::Ordering::Less)) => f.next_up(),
+                (false, Some(std::cmp::Ordering::Greater)) => f.next_down(),
+                _ => f,
+            }
+        };
+        let rows = [
+            (n.p.x, &n.child_min_x, e.x, false),
+            (n.p.x, &n.child_max_x, e.x, true),
+            (n.p.y, &n.child_min_y, e.y, false),
+            (n.p.y, &n.child_max_y, e.y, true),
+            (n.p.z, &n.child_min_z, e.z, false),
+            (n.p.z, &n.child_max_z, e.z, true),
+        ];
+        let planes = rows.map(|(p, q, e, max)| q.map(|q| plane(p, q, e, max)));
+        Node {
+            child_base_idx: n.child_base_idx,
+            primitive_base_idx: n.primitive_base_idx,
+            child_meta: n.child_meta,
+            imask: n.imask,
+            _pad: [0; 15],
+            planes,
+        }
+    }
+}
 
 /// A ray for the queries below; `inv_direction` as obvhs' `Ray::new` makes it (components
 /// within f32::EPSILON of zero get +-1/EPSILON, so boxes never see inf * 0), in one
@@ -70,38 +148,20 @@ fn octant_inv4(direction: Vec3A) -> u32 {
     OCTANT[direction.cmplt(Vec3A::ZERO).bitmask() as usize]
 }
 
-/// Byte offsets in a CwBvhNode of the child planes a ray meets first and last on each
-/// axis (x near, x far, y near, ...): the min planes unless the ray runs backwards. Chosen
-/// once per ray, so the node test has no branch on the direction.
-// Without AVX2 the node test is obvhs' own, which picks planes itself.
-#[cfg_attr(
-    not(all(target_feature = "avx2", target_feature = "fma")),
-    allow(dead_code)
-)]
+/// Rows of `Node::planes` a ray meets first and last on each axis (x near, x far, y near,
+/// ...): the min planes unless the ray runs backwards. Chosen once per ray, so the node
+/// test has no branch on the direction.
 struct Planes([usize; 6]);
 
 impl Planes {
     /// By `d < 0.0`, as [`ray`] signs the inverse of a zero component.
     #[inline(always)]
     fn new(d: Vec3A) -> Planes {
-        use std::mem::offset_of;
         let pick =
             |negative: bool, lo: usize, hi: usize| if negative { (hi, lo) } else { (lo, hi) };
-        let (nx, fx) = pick(
-            d.x < 0.0,
-            offset_of!(CwBvhNode, child_min_x),
-            offset_of!(CwBvhNode, child_max_x),
-        );
-        let (ny, fy) = pick(
-            d.y < 0.0,
-            offset_of!(CwBvhNode, child_min_y),
-            offset_of!(CwBvhNode, child_max_y),
-        );
-        let (nz, fz) = pick(
-            d.z < 0.0,
-            offset_of!(CwBvhNode, child_min_z),
-            offset_of!(CwBvhNode, child_max_z),
-        );
+        let (nx, fx) = pick(d.x < 0.0, 0, 1);
+        let (ny, fy) = pick(d.y < 0.0, 2, 3);
+        let (nz, fz) = pick(d.z < 0.0, 4, 5);
         Planes([nx, fx, ny, fy, nz, fz])
     }
 }
@@ -121,13 +181,16 @@ enum Visit {
 /// in bits 24..32 (by priority) over the node's inner-child mask in bits 0..8; for
 /// triangles, the first slot and one bit per triangle.
 #[inline(always)]
-fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> Visit) {
+fn traverse(bvh: &Nodes, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> Visit) {
     const STACK: usize = 32;
-    if bvh.nodes.is_empty() {
+    if bvh.0.is_empty() {
         return;
     }
     let oct_inv4 = octant_inv4(ray.direction);
     let planes = Planes::new(ray.direction);
+    // A plane x is met at t = (x - origin) / d = x inv + (-origin inv): one FMA.
+    let inv = ray.inv_direction;
+    let origin_inv = -(ray.origin * inv);
     let mut tmax = ray.tmax;
     // Only entries below `depth` are ever read, and each was written by a push first.
     let mut stack = [std::mem::MaybeUninit::<(u32, u32)>::uninit(); STACK];
@@ -147,8 +210,8 @@ fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
             }
             let slot = (child_bit - 24) ^ (oct_inv4 & 0xff);
             let inner_before = (hits & !(u32::MAX << slot)).count_ones();
-            let node = &bvh.nodes[(nodes.0 + inner_before) as usize];
-            let hitmask = node_hits(node, ray, &planes, tmax, oct_inv4);
+            let node = &bvh.0[(nodes.0 + inner_before) as usize];
+            let hitmask = node_hits(node, (inv, origin_inv), ray.tmin, tmax, &planes, oct_inv4);
             nodes = (
                 node.child_base_idx,
                 (hitmask & 0xff00_0000) | node.imask as u32,
@@ -172,11 +235,18 @@ fn traverse(bvh: &CwBvh, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
     }
 }
 
-/// Which children of `node` the ray segment [ray.tmin, tmax] enters, as obvhs' traversal
+/// Which children of `node` the ray segment [tmin, tmax] enters, as obvhs' traversal
 /// wants them: bits 24..32 for inner children (by traversal priority), the leaves'
-/// triangles in bits 0..24.
+/// triangles in bits 0..24. `ray` is (1 / direction, -origin / direction).
 #[inline(always)]
-fn node_hits(node: &CwBvhNode, ray: &Ray, planes: &Planes, tmax: f32, oct_inv4: u32) -> u32 {
+fn node_hits(
+    node: &Node,
+    ray: (Vec3A, Vec3A),
+    tmin: f32,
+    tmax: f32,
+    planes: &Planes,
+    oct_inv4: u32,
+) -> u32 {
     #[cfg(all(
         target_arch = "x86_64",
         target_feature = "avx2",
@@ -184,8 +254,8 @@ fn node_hits(node: &CwBvhNode, ray: &Ray, planes: &Planes, tmax: f32, oct_inv4: 
     ))]
     {
         // SAFETY: the cfg guarantees the instructions exist; loads read the node's own
-        // 8-byte arrays.
-        unsafe { node_hits_avx2(node, ray, planes, tmax, oct_inv4) }
+        // 32-byte aligned rows and 8-byte meta array.
+        unsafe { node_hits_avx2(node, ray, tmin, tmax, planes, oct_inv4) }
     }
     #[cfg(not(all(
         target_arch = "x86_64",
@@ -193,10 +263,45 @@ fn node_hits(node: &CwBvhNode, ray: &Ray, planes: &Planes, tmax: f32, oct_inv4: 
         target_feature = "fma"
     )))]
     {
-        let _ = planes;
-        let clipped = Ray { tmax, ..*ray };
-        node.intersect_ray(&clipped, oct_inv4)
+        let (inv, origin_inv) = ray;
+        let [near_x, far_x, near_y, far_y, near_z, far_z] = planes.0;
+        // Unfused: without the FMA feature mul_add is a library call.
+        let t = |row: usize, i: usize, s: f32, o: f32| node.planes[row][i] * s + o;
+        let mut hits = 0u32;
+        for i in 0..8 {
+            let meta = node.child_meta[i] as u32;
+            let enter = t(near_x, i, inv.x, origin_inv.x)
+                .max(t(near_y, i, inv.y, origin_inv.y))
+                .max(t(near_z, i, inv.z, origin_inv.z).max(tmin));
+            let leave = t(far_x, i, inv.x, origin_inv.x)
+                .min(t(far_y, i, inv.y, origin_inv.y))
+                .min(t(far_z, i, inv.z, origin_inv.z).min(tmax));
+            if enter <= leave {
+                hits |= child_bits(meta, oct_inv4);
+            }
+        }
+        hits
     }
+}
+
+/// A child's bits in `node_hits`' mask, from its meta byte as obvhs'
+/// CwBvhNode::get_child_and_index_bits decodes it: an inner child (meta 24..32) puts one
+/// bit at 24 + its slot mirrored by the ray octant, a leaf its unary triangle count at its
+/// triangle offset, an empty slot (meta 0) nothing.
+#[cfg(not(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+)))]
+#[inline(always)]
+fn child_bits(meta: u32, oct_inv4: u32) -> u32 {
+    let inner = meta & 0b11000 == 0b11000;
+    let index = if inner {
+        meta ^ (oct_inv4 & 0xff)
+    } else {
+        meta
+    } & 0b11111;
+    ((meta >> 5) & 0b111) << index
 }
 
 #[cfg(all(
@@ -206,38 +311,30 @@ fn node_hits(node: &CwBvhNode, ray: &Ray, planes: &Planes, tmax: f32, oct_inv4: 
 ))]
 #[inline(always)]
 unsafe fn node_hits_avx2(
-    node: &CwBvhNode,
-    ray: &Ray,
-    planes: &Planes,
+    node: &Node,
+    (inv, origin_inv): (Vec3A, Vec3A),
+    tmin: f32,
     tmax: f32,
+    planes: &Planes,
     oct_inv4: u32,
 ) -> u32 {
     use std::arch::x86_64::*;
-    // Children's boxes are 8-bit offsets on a grid of power-of-two spacing from node.p:
-    // transform the ray into grid units once instead of decoding every box.
-    let scale = node.compute_extent() * ray.inv_direction;
-    let offset = (Vec3A::from(node.p) - ray.origin) * ray.inv_direction;
     unsafe {
-        let bytes = node as *const CwBvhNode as *const u8;
-        let load = |at: usize| {
-            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
-                bytes.add(at) as *const __m128i
-            )))
-        };
+        let row = |r: usize| _mm256_load_ps(node.planes[r].as_ptr());
         let slab = |near: usize, far: usize, s: f32, o: f32| {
             let (s, o) = (_mm256_set1_ps(s), _mm256_set1_ps(o));
             (
-                _mm256_fmadd_ps(load(near), s, o),
-                _mm256_fmadd_ps(load(far), s, o),
+                _mm256_fmadd_ps(row(near), s, o),
+                _mm256_fmadd_ps(row(far), s, o),
             )
         };
         let [near_x, far_x, near_y, far_y, near_z, far_z] = planes.0;
-        let (nx, fx) = slab(near_x, far_x, scale.x, offset.x);
-        let (ny, fy) = slab(near_y, far_y, scale.y, offset.y);
-        let (nz, fz) = slab(near_z, far_z, scale.z, offset.z);
+        let (nx, fx) = slab(near_x, far_x, inv.x, origin_inv.x);
+        let (ny, fy) = slab(near_y, far_y, inv.y, origin_inv.y);
+        let (nz, fz) = slab(near_z, far_z, inv.z, origin_inv.z);
         let t_enter = _mm256_max_ps(
             _mm256_max_ps(nx, ny),
-            _mm256_max_ps(nz, _mm256_set1_ps(ray.tmin)),
+            _mm256_max_ps(nz, _mm256_set1_ps(tmin)),
         );
         let t_leave = _mm256_min_ps(
             _mm256_min_ps(fx, fy),
@@ -627,7 +724,7 @@ fn test_block(
 /// skipping triangle `skip` (its index, in every slot it fills).
 #[inline]
 pub(crate) fn closest_hit(
-    bvh: &CwBvh,
+    bvh: &Nodes,
     tris: &Triangles,
     ray: &Ray,
     skip: u32,
@@ -651,7 +748,7 @@ pub(crate) fn closest_hit(
 /// [ray.tmin, ray.tmax], among those `keep` accepts. Stops at the first blocker found.
 #[inline]
 pub(crate) fn occluded(
-    bvh: &CwBvh,
+    bvh: &Nodes,
     tris: &Triangles,
     ray: &Ray,
     skip: u32,
@@ -730,6 +827,7 @@ mod tests {
                 .zip(&by_slot)
                 .map(|(&id, t)| (id, [t.v0, t.v1, t.v2])),
         );
+        let nodes = Nodes::new(&bvh);
         let reference: Vec<RtTriangle> = by_slot.iter().map(RtTriangle::from).collect();
         let (mut hits, mut blocked_checked) = (0, 0);
         for i in 0..4000 {
@@ -752,7 +850,7 @@ mod tests {
                 _ => u32::MAX,
             };
             let brute = nearest(skip);
-            let ours = closest_hit(&bvh, &tris, &ray, skip, |_| true);
+            let ours = closest_hit(&nodes, &tris, &ray, skip, |_| true);
             if let Some(h) = ours {
                 assert_ne!(h.id, skip, "ray {i}");
             }
@@ -800,7 +898,7 @@ mod tests {
             if brute.is_none_or(|(_, t)| (t - tmax).abs() > 1e-3) {
                 blocked_checked += 1;
                 assert_eq!(
-                    occluded(&bvh, &tris, &ray, skip, |_| true),
+                    occluded(&nodes, &tris, &ray, skip, |_| true),
                     brute_blocked,
                     "ray {i}"
                 );
@@ -814,7 +912,7 @@ mod tests {
     }
 
     /// A medium-quality BVH over `soup` and its triangle blocks.
-    fn bvh_of(soup: &[Triangle]) -> (CwBvh, Triangles) {
+    fn bvh_of(soup: &[Triangle]) -> (Nodes, Triangles) {
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             soup,
             BvhBuildParams::medium_build(),
@@ -824,7 +922,7 @@ mod tests {
             let t = &soup[i as usize];
             (i, [t.v0, t.v1, t.v2])
         }));
-        (bvh, tris)
+        (Nodes::new(&bvh), tris)
     }
 
     /// The six faces of the box [-h, h]^3 seen from inside, two triangles each.
