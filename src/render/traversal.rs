@@ -5,8 +5,8 @@
 //!
 //! Nodes are obvhs' with their child boxes decoded ([`Nodes`]): 224 bytes a node instead of
 //! 80, for a node test that is six loads and six FMAs where the quantised one also
-//! converted 48 bytes to floats and rescaled its ray per node. On the living room that
-//! was 6% more samples/s (the figures are in [`Nodes`]).
+//! converted 48 bytes to floats and rescaled its ray per node. On the living room and
+//! the street that was about 10% more samples/s (the figures are in [`Nodes`]).
 //!
 //! Why not call obvhs' functions: profiling the Cornell box put half the render time in
 //! them: per-byte decoding of each node's child boxes four at a time, a bit-by-bit loop
@@ -33,12 +33,14 @@ use obvhs::ray::Ray;
 /// quantised one (which contains the child).
 ///
 /// Why decoded: a quantised node (80 bytes) costs its test 12 conversions of bytes to
-/// floats and a per-node rescaling of the ray; on the living room that was a fifth of a
-/// closest hit's instructions. Decoded nodes are 2.8x larger (1.1 -> 3.0 MiB there, 10 ->
-/// 29 MiB on the 1.3M-triangle street), and still faster where the set's nodes no longer
-/// fit the caches: side by side, one thread each, both orders (`bench_render --only
-/// living-room --runs 3 --threads 1`), the living room ran about 6% faster, the street and
-/// the Cornell box no slower.
+/// floats and a per-node rescaling of the ray. Decoded nodes are 2.8x larger (the living
+/// room's 13,470 nodes: 1.1 -> 3.0 MiB; the 1.31M-triangle sphere field's BVH and
+/// triangle data: 165 -> 179 MiB) and still faster: the two builds side by side, one
+/// thread each, in both start orders (`bench_render --only living-room --runs 3 --threads
+/// 1`, AMD EPYC VM, 2026-12-22), the living room ran about 10% faster (six rounds, ratios
+/// 1.03 to 1.11), and the street as much (four rounds, 1.08 to 1.13). Obvhs' quantised
+/// layout saves bandwidth, which GPUs are short of; on these CPUs the test's
+/// instructions cost more than the larger nodes' loads.
 #[derive(Default)]
 pub(crate) struct Nodes(Vec<Node>);
 
