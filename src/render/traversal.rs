@@ -34,7 +34,7 @@ use obvhs::ray::Ray;
 ///
 /// Why decoded: a quantised node (80 bytes) costs its test 12 conversions of bytes to
 /// floats and a per-node rescaling of the ray. Decoded nodes are 2.8x larger (the living
-/// room's 13,470 nodes: 1.1 -> 3.0 MiB; the 1.31M-triangle sphere field's BVH and
+/// room's 13,470 nodes: 1.0 -> 2.9 MiB; the 1.31M-triangle sphere field's BVH and
 /// triangle data: 165 -> 179 MiB) and still faster: the two builds side by side, one
 /// thread each, in both start orders (`bench_render --only living-room --runs 3 --threads
 /// 1`, AMD EPYC VM, 2026-12-22), the living room ran about 10% faster (six rounds, ratios
