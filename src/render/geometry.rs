@@ -40,7 +40,7 @@ pub struct Geometry {
     /// corners). Distances along local rays are world distances times `scale`.
     pub scale: f64,
     bvh: super::traversal::Nodes,
-    /// Triangles by BVH slot (`bvh.primitive_indices` applied), so traversal reads them
+    /// Triangles by BVH slot (obvhs' `primitive_indices` applied), so traversal reads them
     /// sequentially.
     tris: super::traversal::Triangles,
     verts: Vec<[Vec3A; 3]>,

@@ -41,7 +41,6 @@ use obvhs::ray::Ray;
 /// 1.03 to 1.11), and the street as much (four rounds, 1.08 to 1.13). Obvhs' quantised
 /// layout saves bandwidth, which GPUs are short of; on these CPUs the test's
 /// instructions cost more than the larger nodes' loads.
-#[derive(Default)]
 pub(crate) struct Nodes(Vec<Node>);
 
 #[derive(Clone, Copy)]
