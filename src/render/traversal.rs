@@ -22,6 +22,22 @@
 //! sealed room. The hit's barycentrics come out of the test, so the caller doesn't
 //! recompute them. Without AVX2 (a build for an older CPU) the same tests run one lane
 //! and one child at a time, without FMA.
+//!
+//! Tried here and not kept, each built side by side with this code and run one thread
+//! each, alternating (`bench_render --only living-room --runs 3 --threads 1`, four
+//! rounds, AMD EPYC Zen 1 VM, 2026-12-22); the figure is the median ratio of samples/s:
+//! - The shadow ray of each bounce traversed together with the ray to the next surface,
+//!   the two walks taking turns a node at a time (with the next node prefetched) so that
+//!   their waits on memory overlap: 0.98x. Node loads are only about a tenth of the
+//!   traversal's time; the rest is instructions and branches, which interleaving does not
+//!   remove and whose prediction it disturbs.
+//! - Push and pop as selects instead of branches (cachegrind's branch simulation put a
+//!   fifth of the traversal's mispredictions on them): 0.97x to 0.98x; 20% more
+//!   instructions for 22% fewer simulated mispredictions, and the real predictor misses
+//!   fewer than the simulated one.
+//! - Per-child leaf bits decoded into the node and a table for the inner children's
+//!   priority order, in place of decoding meta bytes per test: 1.00x.
+//! - Fat LTO with one codegen unit: 1.00x.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
