@@ -33,6 +33,7 @@ struct Column {
 fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
     let n = weights.len();
     assert!(n > 0, "a distribution needs at least one bin");
+    assert!(u32::try_from(n).is_ok(), "alias indices are u32");
     let total: f64 = weights.iter().sum();
     debug_assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
     let pmf: Vec<f64> = if total > 0.0 {
@@ -75,7 +76,14 @@ fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
 fn column_of(n: usize, u: f32) -> (usize, f32) {
     // In f64: u's 24 bits split into column and fraction without rounding.
     let x = u as f64 * n as f64;
-    let i = (x as usize).min(n - 1);
+    // Clamped first (NaN to n - 1: both comparisons fail), so that the conversion needs
+    // none of a saturating cast's fix-ups; as comparisons, not `min`/`max`, for the same
+    // reason.
+    let last = (n - 1) as f64;
+    let below = if x < last { x } else { last };
+    let clamped = if below > 0.0 { below } else { 0.0 };
+    // SAFETY: `clamped` is finite and in [0, n - 1], and alias tables index with u32.
+    let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
     (i, (x - i as f64) as f32)
 }
 

@@ -658,15 +658,19 @@ impl EnvMapLight {
     /// wraps.
     #[inline(always)]
     fn footprint(&self, u: f32, v: f32) -> ([usize; 4], f32, f32) {
-        let (w, h) = (self.width as i64, self.height as i64);
+        let (w, h) = (self.width as i32, self.height as i32);
         let x = u * w as f32 - 0.5;
         let y = v * h as f32 - 0.5;
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
-        let xi = |i: i64| i.rem_euclid(w) as usize;
-        let yi = |j: i64| j.clamp(0, h - 1) as usize * self.width;
-        let (x0, y0) = (x0 as i64, y0 as i64);
-        let (left, right) = (xi(x0), xi(x0 + 1));
+        // u in [0, 1] puts the left column in [-1, w - 1], so u wraps by selects: the
+        // `rem_euclid` this replaced was two integer divisions a lookup, and a lookup
+        // runs up to three times a bounce. The clamp keeps any other u in the map.
+        let left = (x0 as i32).clamp(-1, w - 1);
+        let right = if left + 1 == w { 0 } else { left + 1 } as usize;
+        let left = if left < 0 { w - 1 } else { left } as usize;
+        let yi = |j: i32| j.clamp(0, h - 1) as usize * self.width;
+        let y0 = y0 as i32;
         let (top, bottom) = (yi(y0), yi(y0 + 1));
         (
             [top + left, top + right, bottom + left, bottom + right],

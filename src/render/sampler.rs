@@ -79,7 +79,10 @@ pub(crate) fn sin_cos_turns(u: f32) -> (f32, f32) {
     // Rotate by the quarter turn without branching on it (it is random, and a match
     // compiled to a jump table mispredicted three times in four): quarters 1 and 3 swap
     // sin and cos, sin is negative in quarters 2 and 3, cos in 1 and 2.
-    let q = quarter as i32 as u32 & 3;
+    // quarter mod 4 from the float's bits: adding 1.5 * 2^23 puts an integer of
+    // magnitude below 2^22 in the low mantissa bits, two's complement. `as i32` took
+    // five instructions more to saturate, on every sampled direction.
+    let q = (quarter + 12_582_912.0).to_bits() & 3;
     let swap = 0u32.wrapping_sub(q & 1);
     let (sb, cb) = (s.to_bits(), c.to_bits());
     let sin = (sb & !swap) | (cb & swap);
