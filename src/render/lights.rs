@@ -750,6 +750,34 @@ mod tests {
         EnvMapLight::build(&m).expect("the map has light")
     }
 
+    /// A bilinear lookup's texels wrap around in u and clamp in v as the definition
+    /// says (column (floor(u w - 1/2) + k) mod w, row clamped), on a grid of u and v that
+    /// includes both edges, 0 and 1, and the texel centres and boundaries.
+    #[test]
+    fn bilinear_footprint_wraps_u_and_clamps_v() {
+        let map = test_map();
+        let (w, h) = (map.width as i64, map.height as i64);
+        let steps = 4 * w;
+        for i in 0..=steps {
+            let u = i as f32 / steps as f32;
+            for j in 0..=2 * h {
+                let v = j as f32 / (2 * h) as f32;
+                let (texels, fx, fy) = map.footprint(u, v);
+                let x0 = (u * w as f32 - 0.5).floor() as i64;
+                let y0 = (v * h as f32 - 0.5).floor() as i64;
+                let at = |x: i64, y: i64| (y.clamp(0, h - 1) * w + x.rem_euclid(w)) as usize;
+                let expected = [
+                    at(x0, y0),
+                    at(x0 + 1, y0),
+                    at(x0, y0 + 1),
+                    at(x0 + 1, y0 + 1),
+                ];
+                assert_eq!(texels, expected, "u {u}, v {v}");
+                assert!((0.0..1.0).contains(&fx) && (0.0..1.0).contains(&fy));
+            }
+        }
+    }
+
     /// The escaped ray's pdf, read from the texel's padding lane, is the distribution's
     /// own pdf to the bit; it integrates to one over the sphere; and a sampled direction
     /// finds again, through `le`, the pdf and radiance `sample_li` gave it.
