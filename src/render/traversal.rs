@@ -31,8 +31,8 @@
 //!   their waits on memory overlap: 0.98x. Node loads are only about a tenth of the
 //!   traversal's time; the rest is instructions and branches, which interleaving does not
 //!   remove and whose prediction it disturbs.
-//! - Push and pop as selects instead of branches (cachegrind's branch simulation put a
-//!   fifth of the traversal's mispredictions on them): 0.97x to 0.98x; 20% more
+//! - Push and pop as selects instead of branches (cachegrind's branch simulation put
+//!   about half of the traversal's mispredictions on them): 0.97x to 0.98x; 20% more
 //!   instructions for 22% fewer simulated mispredictions, and the real predictor misses
 //!   fewer than the simulated one.
 //! - Per-child leaf bits decoded into the node and a table for the inner children's
