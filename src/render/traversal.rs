@@ -24,8 +24,9 @@
 //! and one child at a time, without FMA.
 //!
 //! Tried here and not kept, each built side by side with this code and run one thread
-//! each, alternating (`bench_render --only living-room --runs 3 --threads 1`, four
-//! rounds, AMD EPYC Zen 1 VM, 2026-12-22); the figure is the median ratio of samples/s:
+//! each, alternating (`python3 tests/tools/bench_pair.py builds A B`: `bench_render
+//! --only living-room --runs 3 --threads 1`, four rounds, AMD EPYC Zen 1 VM,
+//! 2026-12-22); the figure is the median ratio of samples/s:
 //! - The shadow ray of each bounce traversed together with the ray to the next surface,
 //!   the two walks taking turns a node at a time (with the next node prefetched) so that
 //!   their waits on memory overlap: 0.98x. Node loads are only about a tenth of the
