@@ -302,10 +302,9 @@ fn node_hits(
     }
 }
 
-/// A child's bits in `node_hits`' mask, from its meta byte as obvhs'
-/// CwBvhNode::get_child_and_index_bits decodes it: an inner child (meta 24..32) puts one
-/// bit at 24 + its slot mirrored by the ray octant, a leaf its unary triangle count at its
-/// triangle offset, an empty slot (meta 0) nothing.
+/// A child's bits in `node_hits`' mask from its meta byte ([`Node`]'s `child_meta`), as
+/// obvhs' CwBvhNode::get_child_and_index_bits decodes it: an inner child's slot is
+/// mirrored by the ray octant, a leaf's triangle bits stand at its offset.
 #[cfg(not(all(
     target_arch = "x86_64",
     target_feature = "avx2",
@@ -360,10 +359,8 @@ unsafe fn node_hits_avx2(
         );
         let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_leave));
 
-        // Each child contributes child_bits << bit_index, decoded from its meta byte as
-        // obvhs' CwBvhNode::get_child_and_index_bits does: inner children (meta 24..32)
-        // put one bit at 24 + their slot mirrored by the ray octant, leaves their
-        // unary triangle count at their triangle offset; empty slots (meta 0) nothing.
+        // Each child contributes its bits shifted to their index, decoded from its meta
+        // byte (`Node::child_meta`) as the scalar `child_bits` does, eight at once.
         let meta =
             _mm256_cvtepu8_epi32(_mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i));
         let inner_bits = _mm256_set1_epi32(0b11000);
