@@ -174,6 +174,15 @@ pub(crate) struct Distribution2D {
     marginal: Distribution1D,
 }
 
+/// A row of a [`Distribution2D`] as its marginal drew it: v in [0, 1), its density, and
+/// the row.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RowDraw {
+    v: f32,
+    pdf_v: f32,
+    row: usize,
+}
+
 impl Distribution2D {
     pub(crate) fn new(weights: &[f64], width: usize, height: usize) -> Self {
         assert_eq!(weights.len(), width * height);
@@ -200,17 +209,31 @@ impl Distribution2D {
 
     /// (u, v) in [0,1)^2 and the density there.
     pub(crate) fn sample(&self, u0: f32, u1: f32) -> ([f32; 2], f32) {
-        let (v, pdf_v, row) = self.marginal.sample_continuous(u1);
-        let (u, pdf_u, _) = sample_continuous_in(self.row(row), u0);
-        ([u, v], pdf_u * pdf_v)
+        self.sample_in_row(self.draw_row(u1), u0)
     }
 
-    /// Starts loading what `sample(u0, u1)` will read from its row's alias table (the
-    /// marginal, small, is read now).
+    /// The first half of `sample(_, u1)`: the row its marginal picks. Drawn apart so
+    /// that the row's column can be loaded ([`Distribution2D::prefetch_in_row`]) while
+    /// other work goes on, and the marginal not sampled twice.
     #[inline]
-    pub(crate) fn prefetch_sample(&self, u0: f32, u1: f32) {
-        let (_, _, row) = self.marginal.sample_continuous(u1);
-        super::memory::prefetch(&self.conditional[row * self.width + column_of(self.width, u0).0]);
+    pub(crate) fn draw_row(&self, u1: f32) -> RowDraw {
+        let (v, pdf_v, row) = self.marginal.sample_continuous(u1);
+        RowDraw { v, pdf_v, row }
+    }
+
+    /// Starts loading the column `sample_in_row(row, u0)` will read (the marginal is
+    /// small and in cache; a sky map's rows are 32 MiB, read at random).
+    #[inline]
+    pub(crate) fn prefetch_in_row(&self, row: RowDraw, u0: f32) {
+        super::memory::prefetch(
+            &self.conditional[row.row * self.width + column_of(self.width, u0).0],
+        );
+    }
+
+    /// The second half of `sample(u0, _)`, in the row drawn.
+    pub(crate) fn sample_in_row(&self, row: RowDraw, u0: f32) -> ([f32; 2], f32) {
+        let (u, pdf_u, _) = sample_continuous_in(self.row(row.row), u0);
+        ([u, row.v], pdf_u * row.pdf_v)
     }
 
     /// The density `pdf` gives anywhere in cell (`x`, `y`), as `pdf` computes it (the

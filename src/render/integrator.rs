@@ -235,8 +235,7 @@ pub(crate) fn trace(
         let draw = view.mask_draw(rng);
         // The uniforms of next-event estimation at the surface this ray finds, drawn
         // before it is traced so that what they will read can load meanwhile.
-        let nee_u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-        lights.prefetch_sample_li(nee_u);
+        let nee = lights.draw([rng.next_f32(), rng.next_f32(), rng.next_f32()]);
         let found = view.intersect(origin, dir, tmin, tmax, leaving, draw);
         if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
             let limit = found.map_or(tmax, |h| h.t);
@@ -323,7 +322,7 @@ pub(crate) fn trace(
             n: ns,
             facade: view.facade,
         };
-        if let Some(ls) = lights.sample_li(ctx, nee_u) {
+        if let Some(ls) = lights.sample_li(ctx, nee) {
             let cos = ls.wi.dot(ns);
             if cos > 0.0 && ls.pdf > 0.0 {
                 let t_max = if ls.dist.is_finite() {

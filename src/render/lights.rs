@@ -44,7 +44,7 @@
 //! integrator intersects), so operations take it through [`LightContext`] rather than the
 //! light owning a copy.
 
-use super::distribution::{Distribution1D, Distribution2D};
+use super::distribution::{Distribution1D, Distribution2D, RowDraw};
 use super::facade_light::FacadeLight;
 use super::geometry::{Geometry, NO_INDEX};
 use super::light_tree::{LightBounds, LightTree};
@@ -119,9 +119,10 @@ pub(crate) struct LightLiSample<'a> {
 /// The radiance a light sample brings, or where to read it.
 ///
 /// A sky map's texels are read only once the shadow ray has found the direction clear:
-/// in an interior most are blocked, and the texels (prefetched when the direction was
-/// sampled) have had the shadow ray's traversal to arrive. On the living room reading
-/// them at sampling time cost 15% of the render, waiting on memory.
+/// in an interior most are blocked. On the living room reading them at sampling time
+/// cost 15% of the render, waiting on memory. Nor are they prefetched at sampling: the
+/// four prefetches, wasted on every blocked ray, made the render 3% slower than none
+/// (`bench_pair.py builds`, four rounds, 1.023 to 1.039).
 #[derive(Clone, Copy)]
 pub(crate) enum SampledLi<'a> {
     Known(Vec3A),
@@ -197,6 +198,16 @@ pub(crate) struct EnvMapLight {
     to_world: Mat3A,
     to_local: Mat3A,
     dist: Distribution2D,
+}
+
+/// What [`Lights::draw`] drew for [`Lights::sample_li`] to go on from.
+#[derive(Clone, Copy)]
+pub(crate) struct LightDraw {
+    /// The light chosen and `u[0]` rescaled; None without lights.
+    choice: Option<(usize, f32)>,
+    u: [f32; 3],
+    /// A sky map's row, when the light chosen is one.
+    row: Option<RowDraw>,
 }
 
 pub(crate) struct SunLight {
@@ -324,29 +335,47 @@ impl Lights {
         }
     }
 
-    /// SampleLi with a light chosen uniformly: `u[0]` picks the light and, rescaled,
-    /// serves it again (an area light's triangle, a Facade face); `u[1]` and `u[2]` choose
-    /// the point or direction.
+    /// The part of SampleLi that needs no shading point, done with `u` before the ray
+    /// that finds the point is traced, so that what the rest will read can load
+    /// meanwhile: the light chosen (uniformly: `u[0]` picks it and, rescaled, serves it
+    /// again, an area light's triangle, a Facade face), a sky map's row (its marginal
+    /// sampled with `u[2]`) and the start of loading its column (the map's alias table is
+    /// 32 MiB, read at random), or power sampling's column among the emissive triangles
+    /// and the triangle it names unless its alias is taken (the demo street's 1.3M lamp
+    /// triangles are 21 MiB of columns and 100 MiB of triangles).
     #[inline]
-    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample<'_>> {
-        let (k, u_rest) = self.choose(u[0])?;
-        self.lights[k].sample_li(ctx, [u_rest, u[1], u[2]])
+    pub(crate) fn draw(&self, u: [f32; 3]) -> LightDraw {
+        let choice = self.choose(u[0]);
+        let mut row = None;
+        if let Some((k, u_rest)) = choice {
+            match &self.lights[k].kind {
+                LightKind::EnvironmentMap(m) => {
+                    let r = m.dist.draw_row(u[2]);
+                    m.dist.prefetch_in_row(r, u[1]);
+                    row = Some(r);
+                }
+                LightKind::Area(a) => a.prefetch_sample(u_rest),
+                _ => {}
+            }
+        }
+        LightDraw { choice, u, row }
     }
 
-    /// Starts loading what `sample_li(_, u)` will read from memory, where that is known
-    /// before the shading point is: the sky map's alias-table column, or power sampling's
-    /// column among the emissive triangles and the triangle it names unless its alias is
-    /// taken (the demo street's 1.3M lamp triangles are 21 MiB of columns and 100 MiB of
-    /// triangles).
+    /// SampleLi: a direction towards a light from `ctx.p`, going on from `draw`
+    /// ([`Lights::draw`]); `u[1]` and `u[2]` choose the point or direction.
     #[inline]
-    pub(crate) fn prefetch_sample_li(&self, u: [f32; 3]) {
-        let Some((k, u_rest)) = self.choose(u[0]) else {
-            return;
-        };
-        match &self.lights[k].kind {
-            LightKind::EnvironmentMap(m) => m.dist.prefetch_sample(u[1], u[2]),
-            LightKind::Area(a) => a.prefetch_sample(u_rest),
-            _ => {}
+    pub(crate) fn sample_li(
+        &self,
+        ctx: LightContext,
+        draw: LightDraw,
+    ) -> Option<LightLiSample<'_>> {
+        let (k, u_rest) = draw.choice?;
+        let light = &self.lights[k];
+        match (&light.kind, draw.row) {
+            (LightKind::EnvironmentMap(m), Some(row)) => {
+                m.sample_li_in_row(light.pmf, row, draw.u[1])
+            }
+            _ => light.sample_li(ctx, [u_rest, draw.u[1], draw.u[2]]),
         }
     }
 
@@ -354,8 +383,12 @@ impl Lights {
     #[inline(always)]
     fn choose(&self, u: f32) -> Option<(usize, f32)> {
         let n = self.lights.len();
-        if n == 0 {
-            return None;
+        match n {
+            0 => return None,
+            // The usual case (one sky, or one kind of emitter): the same result without
+            // a saturating conversion, twice a bounce.
+            1 => return Some((0, u.min(1.0 - f32::EPSILON))),
+            _ => {}
         }
         let scaled = u * n as f32;
         // In usize, so that `k < n` is evident and the index needs no bounds check.
@@ -611,15 +644,18 @@ impl EnvMapLight {
     }
 
     fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> Option<LightLiSample<'_>> {
-        let ([u, v], pdf_uv) = self.dist.sample(u1, u2);
+        self.sample_li_in_row(pmf, self.dist.draw_row(u2), u1)
+    }
+
+    /// `sample_li(pmf, u1, _)` in the row its `u2` drew.
+    #[inline]
+    fn sample_li_in_row(&self, pmf: f32, row: RowDraw, u1: f32) -> Option<LightLiSample<'_>> {
+        let ([u, v], pdf_uv) = self.dist.sample_in_row(row, u1);
         // theta = v pi and phi = u 2 pi, in turns: no libm call (sinf was 2% of the
         // living room's render).
         let (sin_theta, cos_theta) = sin_cos_turns(v * 0.5);
         if pdf_uv <= 0.0 || sin_theta <= 0.0 {
             return None;
-        }
-        for i in self.footprint(u, v).0 {
-            super::memory::prefetch(&self.texels[i]);
         }
         let (sin_phi, cos_phi) = sin_cos_turns(u);
         let local = Vec3A::new(sin_theta * sin_phi, cos_theta, -sin_theta * cos_phi);

@@ -3,9 +3,11 @@
 //! The renderer is scalar: a load that misses every cache stalls its path for the whole
 //! trip to memory, where a wavefront renderer (Mitsuba 3's LLVM variants) has other lanes'
 //! loads in flight. Where the address of a later read is known early (the sky map's
-//! sampling column before a bounce ray is traced, its texels before a shadow ray is), a
-//! prefetch lets that ray's traversal hide the trip. And a read at random over tens of
-//! MiB misses the TLB as well as the caches unless the memory is on 2 MiB pages.
+//! sampling column before a bounce ray is traced), a prefetch lets that ray's traversal
+//! hide the trip. Only where the read is sure to follow: a prefetch that misses costs
+//! time of its own on these machines (the sky texels of a shadow ray, read only if it is
+//! unblocked, are not prefetched: `lights::SampledLi`). And a read at random over tens
+//! of MiB misses the TLB as well as the caches unless the memory is on 2 MiB pages.
 
 /// Starts loading the cache line holding `value` into every cache level. Never faults and
 /// changes nothing a program can observe but its timing.

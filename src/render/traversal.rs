@@ -77,7 +77,17 @@ struct Node {
 
 impl Nodes {
     pub(crate) fn new(bvh: &CwBvh) -> Nodes {
-        Nodes(bvh.nodes.iter().map(Node::decode).collect())
+        let nodes: Vec<Node> = bvh.nodes.iter().map(Node::decode).collect();
+        // Checked once here so that traversal can index without a check per node: a
+        // node's inner children are the `imask.count_ones()` nodes from its child base.
+        for n in &nodes {
+            let end = n.child_base_idx as usize + n.imask.count_ones() as usize;
+            assert!(
+                n.imask == 0 || end <= nodes.len(),
+                "BVH child index out of range"
+            );
+        }
+        Nodes(nodes)
     }
 
     pub(crate) fn memory_bytes(&self) -> usize {
@@ -228,7 +238,12 @@ fn traverse(bvh: &Nodes, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
             }
             let slot = (child_bit - 24) ^ (oct_inv4 & 0xff);
             let inner_before = (hits & !(u32::MAX << slot)).count_ones();
-            let node = &bvh.0[(nodes.0 + inner_before) as usize];
+            // SAFETY: below bit 24 `hits` holds the parent's `imask`, so `inner_before`
+            // counts its inner children in slots below this inner child's: less than
+            // `imask.count_ones()`, and `Nodes::new` checked that the child base plus
+            // that count is in range. (The root's group is (0, bit 31): index 0, and
+            // the BVH is not empty.)
+            let node = unsafe { bvh.0.get_unchecked((nodes.0 + inner_before) as usize) };
             let hitmask = node_hits(node, (inv, origin_inv), ray.tmin, tmax, &planes, oct_inv4);
             nodes = (
                 node.child_base_idx,
@@ -494,7 +509,8 @@ impl Shear {
         } else {
             2
         };
-        let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
+        // (kz + 1) % 3 and (kz + 2) % 3, without two multiply-and-shift remainders.
+        let (kx, ky) = ([1, 2, 0][kz], [2, 0, 1][kz]);
         Shear {
             rows: [kx, ky, kz],
             origin: [ray.origin[kx], ray.origin[ky], ray.origin[kz]],
