@@ -198,7 +198,11 @@ fn drop_duplicates(
 /// (`traversal::Triangles`), so splits cost the self-intersection rule nothing. On the
 /// living room (131,807 triangles, architectural: walls, long mouldings) they took
 /// render instructions from 2.196e9 to 2.164e9 (callgrind, 1+2 spp); the preset itself
-/// mattered less (very_slow_build: 2.193e9 without splits, 2.167e9 with).
+/// mattered less (very_slow_build: 2.193e9 without splits, 2.167e9 with). The preset
+/// splits few (131,807 triangles -> 132,619 boxes); splitting more (obvhs'
+/// `split_aabbs_precise` from 1x the mean box area, factors 1.4 and 1.3: 144,203 boxes)
+/// traced 2% slower, and PLOC's wider searches (`High`, `VeryHigh`) were within 1% of
+/// `Medium` in instructions (2026-12-22).
 fn build_params(triangles: usize) -> BvhBuildParams {
     let preset = if triangles < 1_000_000 {
         BvhBuildParams::very_slow_build()

@@ -39,6 +39,13 @@
 //! - Per-child leaf bits decoded into the node and a table for the inner children's
 //!   priority order, in place of decoding meta bytes per test: 1.00x.
 //! - Fat LTO with one codegen unit: 1.00x.
+//! - One traversal per ray octant (`traverse::<SIGNS>`, eight copies, near and far
+//!   planes and the octant code as constants instead of six row offsets the loop spills):
+//!   0.945x, with 2.5% more instructions (callgrind) and eight times the code.
+//! - Prefetching the next node (its first line, or all four) before a node's triangle
+//!   tests, so that its load overlaps them: 0.99x and 1.00x.
+//! - Test groups out of line (`#[inline(never)]`, so that the node loop keeps its ray
+//!   in registers): 0.98x.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
