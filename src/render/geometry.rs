@@ -317,11 +317,10 @@ impl Geometry {
         };
         // Traversal reads triangles by BVH slot; with spatial splits a triangle fills
         // several slots, so everything else stays indexed by triangle.
-        let rt = super::traversal::Triangles::new(bvh.primitive_indices.iter().map(|&i| {
+        let (bvh, rt) = super::traversal::layout(&bvh, |i| {
             let t = &tris[i as usize];
-            (i, [t.v0, t.v1, t.v2])
-        }));
-        let bvh = super::traversal::Nodes::new(&bvh);
+            [t.v0, t.v1, t.v2]
+        });
         let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
         for p in info.iter_mut() {

@@ -100,6 +100,55 @@ impl Nodes {
     pub(crate) fn memory_bytes(&self) -> usize {
         self.0.len() * size_of::<Node>()
     }
+
+    /// Moves each node's leaf triangles (consecutive slots from its primitive base) so
+    /// that a run of at most eight lies in one block of eight slots, and a longer one
+    /// starts a block; returns, by new slot, the old slot it holds (None: padding, never
+    /// tested). Short runs fill the fullest block that still has room at its end.
+    pub(crate) fn align_leaf_runs(&mut self) -> Vec<Option<u32>> {
+        let mut order: Vec<Option<u32>> = Vec::new();
+        // open[f]: blocks whose last f lanes are free.
+        let mut open: [Vec<usize>; LANES] = Default::default();
+        for n in &mut self.0 {
+            let run = (0..8)
+                .filter(|&i| n.imask & (1 << i) == 0 && n.child_meta[i] != 0)
+                .map(|i| {
+                    let m = n.child_meta[i] as u32;
+                    (m & 0b11111) + (m >> 5).count_ones()
+                })
+                .max()
+                .unwrap_or(0) as usize;
+            if run == 0 {
+                continue;
+            }
+            let old = n.primitive_base_idx;
+            let fit = (run..LANES).find(|&f| !open[f].is_empty());
+            let start = match fit {
+                Some(f) if run < LANES => {
+                    let b = open[f].pop().unwrap();
+                    if f > run {
+                        open[f - run].push(b);
+                    }
+                    b * LANES + (LANES - f)
+                }
+                _ => {
+                    let start = order.len();
+                    let blocks = run.div_ceil(LANES);
+                    order.resize(start + blocks * LANES, None);
+                    let free = blocks * LANES - run;
+                    if free > 0 {
+                        open[free].push(start / LANES + blocks - 1);
+                    }
+                    start
+                }
+            };
+            n.primitive_base_idx = start as u32;
+            for k in 0..run {
+                order[start + k] = Some(old + k as u32);
+            }
+        }
+        order
+    }
 }
 
 impl Node {
@@ -526,6 +575,30 @@ impl Shear {
             sz: 1.0 / d[kz],
         }
     }
+}
+
+/// The nodes and triangle blocks traversal reads for obvhs' `bvh`, whose primitive `i`
+/// has the vertices `vertices(i)`. Each node's leaf triangles are moved to slots where a
+/// run of up to eight lies in one block ([`Nodes::align_leaf_runs`]). As obvhs lays them
+/// out, a run may cross a block boundary and cost a second block test (on the living
+/// room 1.66 runs a ray took 1.98 block tests). Aligned, the living room traces 1% fewer
+/// instructions (callgrind) and ran about 2% faster (`bench_pair.py builds`, one thread,
+/// three sets of four rounds against the unaligned layout: medians 1.020, 1.059 and
+/// 1.018, rounds 0.95 to 1.08) for 10% more slots (132,619 -> 145,952); the sphere
+/// field's BVH and triangle data 179 -> 186 MiB, the 1e7-triangle build's 1,433 -> 1,479
+/// MiB.
+pub(crate) fn layout(bvh: &CwBvh, vertices: impl Fn(u32) -> [Vec3A; 3]) -> (Nodes, Triangles) {
+    let mut nodes = Nodes::new(bvh);
+    let order = nodes.align_leaf_runs();
+    let tris = Triangles::new(order.into_iter().map(|old| match old {
+        Some(slot) => {
+            let i = bvh.primitive_indices[slot as usize];
+            (i, vertices(i))
+        }
+        // Never tested: no node's run covers it.
+        None => (u32::MAX, [Vec3A::ZERO; 3]),
+    }));
+    (nodes, tris)
 }
 
 /// A ray's nearest hit among some triangles.
@@ -956,11 +1029,10 @@ mod tests {
             BvhBuildParams::medium_build(),
             &mut std::time::Duration::default(),
         );
-        let tris = Triangles::new(bvh.primitive_indices.iter().map(|&i| {
+        layout(&bvh, |i| {
             let t = &soup[i as usize];
-            (i, [t.v0, t.v1, t.v2])
-        }));
-        (Nodes::new(&bvh), tris)
+            [t.v0, t.v1, t.v2]
+        })
     }
 
     /// The six faces of the box [-h, h]^3 seen from inside, two triangles each.
