@@ -938,7 +938,14 @@ mod tests {
                 .zip(&by_slot)
                 .map(|(&id, t)| (id, [t.v0, t.v1, t.v2])),
         );
-        let nodes = Nodes::new(&bvh);
+        // obvhs' slot order, and the one `layout` moves leaf runs to.
+        let builds = [
+            (Nodes::new(&bvh), tris),
+            layout(&bvh, |i| {
+                let t = &soup[i as usize];
+                [t.v0, t.v1, t.v2]
+            }),
+        ];
         let reference: Vec<RtTriangle> = by_slot.iter().map(RtTriangle::from).collect();
         let (mut hits, mut blocked_checked) = (0, 0);
         for i in 0..4000 {
@@ -961,65 +968,67 @@ mod tests {
                 _ => u32::MAX,
             };
             let brute = nearest(skip);
-            let ours = closest_hit(&nodes, &tris, &ray, skip, |_| true);
-            if let Some(h) = ours {
-                assert_ne!(h.id, skip, "ray {i}");
-            }
-            match (ours, brute) {
-                (None, None) => {}
-                (Some(h), Some((slot, t))) => {
-                    hits += 1;
-                    assert!(
-                        (h.t - t).abs() <= 1e-4 * t.max(1.0),
-                        "ray {i}: t {} vs {t}",
-                        h.t
-                    );
-                    if h.id != bvh.primitive_indices[slot as usize] {
-                        let other = RtTriangle::from(&soup[h.id as usize]).intersect(&ray);
-                        assert!((other - t).abs() <= 1e-4 * t.max(1.0), "ray {i}: slot");
+            for (nodes, tris) in &builds {
+                let ours = closest_hit(nodes, tris, &ray, skip, |_| true);
+                if let Some(h) = ours {
+                    assert_ne!(h.id, skip, "ray {i}");
+                }
+                match (ours, brute) {
+                    (None, None) => {}
+                    (Some(h), Some((slot, t))) => {
+                        hits += 1;
+                        assert!(
+                            (h.t - t).abs() <= 1e-4 * t.max(1.0),
+                            "ray {i}: t {} vs {t}",
+                            h.t
+                        );
+                        if h.id != bvh.primitive_indices[slot as usize] {
+                            let other = RtTriangle::from(&soup[h.id as usize]).intersect(&ray);
+                            assert!((other - t).abs() <= 1e-4 * t.max(1.0), "ray {i}: slot");
+                        }
+                        let p = o + d * h.t;
+                        let [a, b, c] = [0, 1, 2].map(|k| match k {
+                            0 => soup[h.id as usize].v0,
+                            1 => soup[h.id as usize].v1,
+                            _ => soup[h.id as usize].v2,
+                        });
+                        let q = a * (1.0 - h.b1 - h.b2) + b * h.b1 + c * h.b2;
+                        assert!((p - q).length() < 1e-3, "ray {i}: barycentrics");
                     }
-                    let p = o + d * h.t;
-                    let [a, b, c] = [0, 1, 2].map(|k| match k {
-                        0 => soup[h.id as usize].v0,
-                        1 => soup[h.id as usize].v1,
-                        _ => soup[h.id as usize].v2,
-                    });
-                    let q = a * (1.0 - h.b1 - h.b2) + b * h.b1 + c * h.b2;
-                    assert!((p - q).length() < 1e-3, "ray {i}: barycentrics");
+                    (a, b) => {
+                        // Only a grazing hit at the edge of a triangle may differ.
+                        let t = a.map(|h| h.t).or(b.map(|b| b.1)).unwrap();
+                        let id = a
+                            .map(|h| h.id)
+                            .or(b.map(|b| bvh.primitive_indices[b.0 as usize]))
+                            .unwrap();
+                        let tri = &soup[id as usize];
+                        let rt = RtTriangle::from(tri);
+                        let uv = rt.compute_barycentric(&ray);
+                        let edge = uv.x.min(uv.y).min(1.0 - uv.x - uv.y).abs();
+                        assert!(
+                            edge < 1e-4,
+                            "ray {i}: one found a hit at t {t}, the other none"
+                        );
+                    }
                 }
-                (a, b) => {
-                    // Only a grazing hit at the edge of a triangle may differ.
-                    let t = a.map(|h| h.t).or(b.map(|b| b.1)).unwrap();
-                    let id = a
-                        .map(|h| h.id)
-                        .or(b.map(|b| bvh.primitive_indices[b.0 as usize]))
-                        .unwrap();
-                    let tri = &soup[id as usize];
-                    let rt = RtTriangle::from(tri);
-                    let uv = rt.compute_barycentric(&ray);
-                    let edge = uv.x.min(uv.y).min(1.0 - uv.x - uv.y).abs();
-                    assert!(
-                        edge < 1e-4,
-                        "ray {i}: one found a hit at t {t}, the other none"
+                // Occlusion: compare away from the ends of the segment.
+                let brute_blocked = brute.is_some_and(|(_, t)| t < tmax);
+                if brute.is_none_or(|(_, t)| (t - tmax).abs() > 1e-3) {
+                    blocked_checked += 1;
+                    assert_eq!(
+                        occluded(nodes, tris, &ray, skip, |_| true),
+                        brute_blocked,
+                        "ray {i}"
                     );
                 }
-            }
-            // Occlusion: compare away from the ends of the segment.
-            let brute_blocked = brute.is_some_and(|(_, t)| t < tmax);
-            if brute.is_none_or(|(_, t)| (t - tmax).abs() > 1e-3) {
-                blocked_checked += 1;
-                assert_eq!(
-                    occluded(&nodes, &tris, &ray, skip, |_| true),
-                    brute_blocked,
-                    "ray {i}"
-                );
             }
         }
         assert!(
-            hits > 1000,
+            hits > 2000,
             "only {hits} rays hit: the test isn't testing much"
         );
-        assert!(blocked_checked > 3000);
+        assert!(blocked_checked > 6000);
     }
 
     /// A medium-quality BVH over `soup` and its triangle blocks.
