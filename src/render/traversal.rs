@@ -105,11 +105,13 @@ impl Nodes {
     /// that a run of at most eight lies in one block of eight slots, and a longer one
     /// starts a block; returns, by new slot, the old slot it holds (None: padding, never
     /// tested). Short runs fill the fullest block that still has room at its end.
-    pub(crate) fn align_leaf_runs(&mut self) -> Vec<Option<u32>> {
+    fn align_leaf_runs(&mut self) -> Vec<Option<u32>> {
         let mut order: Vec<Option<u32>> = Vec::new();
         // open[f]: blocks whose last f lanes are free.
         let mut open: [Vec<usize>; LANES] = Default::default();
         for n in &mut self.0 {
+            // The run's end: the furthest leaf child's offset plus its count, read from
+            // the meta bytes as `Node::child_meta` describes them.
             let run = (0..8)
                 .filter(|&i| n.imask & (1 << i) == 0 && n.child_meta[i] != 0)
                 .map(|i| {
