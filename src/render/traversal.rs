@@ -46,6 +46,30 @@
 //!   tests, so that its load overlaps them: 0.99x and 1.00x.
 //! - Test groups out of line (`#[inline(never)]`, so that the node loop keeps its ray
 //!   in registers): 0.98x.
+//!
+//! Tried on 2026-12-22 (second session), the same way, with callgrind's count
+//! (`--toggle-collect='*FnMut*call_mut*' bench_render --only living-room --runs 1 --spp 1
+//! --threads 1`: 1.340e9 instructions for this code) and cachegrind's simulated
+//! mispredictions (`--branch-sim=yes`, whole process: 35.8M here). Each cut
+//! instructions and none ran faster: this loop is bound by its chain of dependent loads
+//! and its mispredictions, not its instruction count.
+//! - Embree's order: nodes with plain child indices (256 bytes), a node's entered inner
+//!   children sorted by entry distance (one entered without the stack, two compared,
+//!   more pushed and insertion-sorted), each stack entry with its distance so that one
+//!   behind a hit found meanwhile is dropped unloaded: 7.5% fewer instructions
+//!   (1.240e9), 6% fewer node visits, 3M more mispredictions (the branches on how many
+//!   children were entered); 0.955x (ten rounds).
+//! - The same with the order of this code (obvhs' octant rule) and no branch on the
+//!   count: all entered inner children pushed at once (a 256-entry table of lane
+//!   indices, two permutes, two 32-byte stores), the top popped: 1.225e9 instructions,
+//!   0.955x; with the nearest taken from the register instead of popped, 0.968x. The
+//!   permutes and the store-to-load trip lengthen the chain from one node to the next.
+//! - Collapsing nodes: an inner child whose children are leaves of at most eight
+//!   triangles together becomes one leaf of its parent (one block test instead of a node
+//!   test and then a block test; per-child leaf bits in the node, leaves placed so that
+//!   none crosses a block): 30% fewer nodes on the living room but only 4% fewer node
+//!   visits (such nodes are rarely reached), 2% fewer instructions (1.314e9); 1.011x,
+//!   0.958x and 0.995x (eighteen rounds), the street 1.012x.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
