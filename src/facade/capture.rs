@@ -64,6 +64,18 @@ pub struct Rig<'s> {
 impl<'s> Rig<'s> {
     /// Checks `settings` and builds the set's BVH once for every tile and face.
     pub fn new(set: &'s Scene, settings: CaptureSettings) -> Result<Self> {
+        Self::with_geometry(set, settings, |set, at| {
+            std::sync::Arc::new(Geometry::build(set, at))
+        })
+    }
+
+    /// `new`, with the set's geometry from `geometry(set, settings.at)`, which must give
+    /// `Geometry::build(set, settings.at)` (or a copy of it built before).
+    pub(crate) fn with_geometry(
+        set: &'s Scene,
+        settings: CaptureSettings,
+        geometry: impl FnOnce(&Scene, DVec3) -> std::sync::Arc<Geometry>,
+    ) -> Result<Self> {
         settings.check()?;
         let camera = camera(
             Face::PX,
@@ -73,7 +85,7 @@ impl<'s> Rig<'s> {
             f64::INFINITY,
         );
         Ok(Rig {
-            prepared: Prepared::at(set, camera),
+            prepared: Prepared::with_geometry(set, camera, geometry(set, settings.at)),
             settings,
         })
     }

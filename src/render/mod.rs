@@ -125,7 +125,9 @@ pub struct Prepared<'s> {
     /// The camera rendered. Another camera at the same position may replace it (the six
     /// faces of a capture rig share one BVH this way).
     pub camera: crate::scene::Camera,
-    pub geometry: Geometry,
+    /// Shared: renders of one scene from one position may reuse one build
+    /// ([`Prepared::with_geometry`]).
+    pub geometry: std::sync::Arc<Geometry>,
     /// The scene's Facade, if it has one, in the same local frame as `geometry`.
     pub facade: Option<Geometry>,
     pub lights: Lights,
@@ -150,7 +152,25 @@ impl<'s> Prepared<'s> {
     /// Prepares `scene` for an explicit camera (not necessarily one of the scene's).
     pub(crate) fn at(scene: &'s Scene, camera: crate::scene::Camera) -> Self {
         // Re-centre on the camera: its rays start at the origin, where f32 is densest.
-        let geometry = Geometry::build(scene, camera.position);
+        let geometry = std::sync::Arc::new(Geometry::build(scene, camera.position));
+        Self::with_geometry(scene, camera, geometry)
+    }
+
+    /// `at`, with `scene`'s geometry already built at the camera's position
+    /// (`Geometry::build(scene, camera.position)`, which is a function of the two alone):
+    /// the tiles of a capture render one set from one point and can share one build.
+    ///
+    /// # Panics
+    /// If `geometry` was built for another position.
+    pub(crate) fn with_geometry(
+        scene: &'s Scene,
+        camera: crate::scene::Camera,
+        geometry: std::sync::Arc<Geometry>,
+    ) -> Self {
+        assert_eq!(
+            geometry.origin, camera.position,
+            "geometry built for another position"
+        );
         let facade = scene
             .facade
             .as_ref()

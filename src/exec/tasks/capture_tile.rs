@@ -9,7 +9,10 @@ pub(super) fn run(t: &TaskInput) -> Result<Outcome> {
     let p = t.params.capture_tile()?;
     let res = p.capture.resolution;
     let set = t.scene(crate::plan::InputRole::Set)?;
-    let mut rig = Rig::new(&set, p.capture)?;
+    // One build for the tiles of this capture (`GeometryMemo`).
+    let capture = format!("{:?}", p.capture);
+    let geometry = t.shared_geometry(crate::plan::InputRole::Set, &capture)?;
+    let mut rig = Rig::with_geometry(&set, p.capture, geometry)?;
     let (tile, stats) = rig.capture_tile(p.face, p.tx, p.ty, t.threads)?;
     let r = tile.rect;
     write_rgbaz(

@@ -26,7 +26,9 @@ use crate::facade::FacadeError;
 use crate::hash::ContentHash;
 use crate::plan::{InputRole, TaskKind, TaskParams};
 use crate::render::RenderError;
+use crate::render::geometry::Geometry;
 use crate::scene::Scene;
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -43,6 +45,61 @@ pub(crate) struct Upstream {
 #[derive(Default)]
 pub(crate) struct Scenes {
     memo: std::sync::Mutex<std::collections::HashMap<ContentHash, Arc<Scene>>>,
+    geometry: GeometryMemo,
+}
+
+/// The last few geometries built, by scene, origin and sharing group, so that the tasks
+/// of one process that render one scene from one point for one purpose build its BVH
+/// once: the tiles of one capture (the demo street's BVH took 1.8 s to build for a tile's
+/// 0.16 s render; the main job's 96 tiles spent 85% of its time building it).
+///
+/// The group keeps costs honest: a Facade's build cost is its tasks' CPU time, so the
+/// tiles of one capture share a build (which one of them pays it does not change their
+/// sum), but two captures of one set from one point (a sweep's variants) do not, or
+/// whichever ran first would be charged for both.
+///
+/// Bounded because a production set's geometry is hundreds of MiB; a process runs tasks
+/// roughly in plan order, so the tiles of one capture come together. An entry evicted
+/// early is built again: slower, never wrong.
+#[derive(Default)]
+struct GeometryMemo {
+    /// Most recently used last. A slot is filled once; a second task asking for it while
+    /// the first builds waits for that build.
+    entries: std::sync::Mutex<Vec<(GeometryKey, GeometrySlot)>>,
+}
+
+/// A memo entry: empty until its first task has built it.
+type GeometrySlot = Arc<std::sync::OnceLock<Arc<Geometry>>>;
+
+/// A scene's content hash, the origin's bits, and the sharing group.
+type GeometryKey = (ContentHash, [u64; 3], String);
+
+/// Geometries the memo keeps (each at most one scene's, and a task holds its own while
+/// it renders).
+const GEOMETRY_MEMO_ENTRIES: usize = 2;
+
+impl GeometryMemo {
+    fn get(&self, hash: &ContentHash, group: &str, scene: &Scene, origin: DVec3) -> Arc<Geometry> {
+        let key = (
+            *hash,
+            origin.to_array().map(f64::to_bits),
+            group.to_string(),
+        );
+        let slot = {
+            let mut entries = self.entries.lock().unwrap_or_else(|p| p.into_inner());
+            let slot = match entries.iter().position(|(k, _)| *k == key) {
+                Some(i) => entries.remove(i).1,
+                None => Arc::default(),
+            };
+            entries.push((key, slot.clone()));
+            if entries.len() > GEOMETRY_MEMO_ENTRIES {
+                entries.remove(0);
+            }
+            slot
+        };
+        slot.get_or_init(|| Arc::new(Geometry::build(scene, origin)))
+            .clone()
+    }
 }
 
 impl Scenes {
@@ -50,6 +107,7 @@ impl Scenes {
     pub(crate) fn seeded(scenes: impl IntoIterator<Item = (ContentHash, Arc<Scene>)>) -> Scenes {
         Scenes {
             memo: std::sync::Mutex::new(scenes.into_iter().collect()),
+            geometry: GeometryMemo::default(),
         }
     }
 
@@ -87,6 +145,21 @@ impl TaskInput<'_> {
             .get(&role)
             .ok_or_else(|| TaskError::Plan(format!("the task reads no {role} scene")))?;
         Ok(self.scenes.get(self.cache, hash)?)
+    }
+
+    /// For the scene the task reads in `role`: its geometry built at an origin
+    /// (`Geometry::build(scene, origin)`), shared with the process's other tasks of the
+    /// same `group` that ask for the same ([`GeometryMemo`]).
+    fn shared_geometry<'t>(
+        &'t self,
+        role: InputRole,
+        group: &'t str,
+    ) -> Result<impl Fn(&Scene, DVec3) -> Arc<Geometry> + 't> {
+        let hash = *self
+            .inputs
+            .get(&role)
+            .ok_or_else(|| TaskError::Plan(format!("the task reads no {role} scene")))?;
+        Ok(move |scene: &Scene, origin| self.scenes.geometry.get(&hash, group, scene, origin))
     }
 }
 
@@ -317,4 +390,43 @@ fn six_faces(t: &TaskInput, resolution: u32) -> Result<Vec<FaceCapture>> {
 struct MeshSummary {
     sky_distance: f64,
     face: FaceSummary,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One build per (scene, origin, group): asked again, the memo gives the same
+    /// geometry; another group, origin or scene gets its own build; the oldest of more
+    /// than it keeps is built again.
+    #[test]
+    fn geometry_memo_shares_one_build_per_scene_origin_and_group() {
+        let scene = crate::scene::load_file(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/examples/cornell-box/scene.yaml"
+        )))
+        .unwrap();
+        let memo = GeometryMemo::default();
+        let hash = |s: &str| {
+            let mut h = crate::hash::Canonical::default();
+            h.tag(s);
+            h.finish()
+        };
+        let (h1, h2) = (hash("one"), hash("two"));
+        let at = DVec3::new(0.0, 1.0, 3.0);
+        let first = memo.get(&h1, "a", &scene, at);
+        assert!(Arc::ptr_eq(&first, &memo.get(&h1, "a", &scene, at)));
+        assert_eq!(first.origin, at);
+        let others = [
+            memo.get(&h1, "b", &scene, at),
+            memo.get(&h2, "a", &scene, at),
+            memo.get(&h1, "a", &scene, at + DVec3::X),
+        ];
+        for o in &others {
+            assert!(!Arc::ptr_eq(&first, o));
+        }
+        // Three other keys since: the first was evicted and is built anew.
+        assert!(!Arc::ptr_eq(&first, &memo.get(&h1, "a", &scene, at)));
+        assert_eq!(first.triangle_count(), others[0].triangle_count());
+    }
 }
