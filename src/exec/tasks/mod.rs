@@ -58,9 +58,11 @@ pub(crate) struct Scenes {
 /// sum), but two captures of one set from one point (a sweep's variants) do not, or
 /// whichever ran first would be charged for both.
 ///
-/// Bounded because a production set's geometry is hundreds of MiB; a process runs tasks
-/// roughly in plan order, so the tiles of one capture come together. An entry evicted
-/// early is built again: slower, never wrong.
+/// Bounded, in entries and in bytes, because it holds what it keeps for the rest of the
+/// process: a production set's geometry is hundreds of MiB to GiB, and one larger than
+/// the budget is not kept at all (each tile builds its own, as before). A process runs
+/// tasks roughly in plan order, so the tiles of one capture come together. An entry
+/// evicted early is built again: slower, never wrong.
 #[derive(Default)]
 struct GeometryMemo {
     /// Most recently used last. A slot is filled once; a second task asking for it while
@@ -74,9 +76,10 @@ type GeometrySlot = Arc<std::sync::OnceLock<Arc<Geometry>>>;
 /// A scene's content hash, the origin's bits, and the sharing group.
 type GeometryKey = (ContentHash, [u64; 3], String);
 
-/// Geometries the memo keeps (each at most one scene's, and a task holds its own while
-/// it renders).
+/// Geometries the memo keeps (a task holds its own while it renders), and their bytes at
+/// most (the demo street's is 187 MiB; a 1e7-triangle city's 1.5 GiB is not kept).
 const GEOMETRY_MEMO_ENTRIES: usize = 2;
+const GEOMETRY_MEMO_BYTES: usize = 1 << 30;
 
 impl GeometryMemo {
     fn get(&self, hash: &ContentHash, group: &str, scene: &Scene, origin: DVec3) -> Arc<Geometry> {
@@ -97,8 +100,15 @@ impl GeometryMemo {
             }
             slot
         };
-        slot.get_or_init(|| Arc::new(Geometry::build(scene, origin)))
-            .clone()
+        let geometry = slot
+            .get_or_init(|| Arc::new(Geometry::build(scene, origin)))
+            .clone();
+        let mut entries = self.entries.lock().unwrap_or_else(|p| p.into_inner());
+        let bytes = |s: &GeometrySlot| s.get().map_or(0, |g| g.memory_bytes());
+        while entries.iter().map(|(_, s)| bytes(s)).sum::<usize>() > GEOMETRY_MEMO_BYTES {
+            entries.remove(0);
+        }
+        geometry
     }
 }
 
