@@ -150,11 +150,14 @@ pub(crate) struct TaskInput<'a> {
 impl TaskInput<'_> {
     /// The scene the task reads in `role` (its key holds the scene's content hash).
     fn scene(&self, role: InputRole) -> Result<Arc<Scene>> {
-        let hash = self
-            .inputs
+        Ok(self.scenes.get(self.cache, self.scene_hash(role)?)?)
+    }
+
+    /// The content hash of the scene the task reads in `role`.
+    fn scene_hash(&self, role: InputRole) -> Result<&ContentHash> {
+        self.inputs
             .get(&role)
-            .ok_or_else(|| TaskError::Plan(format!("the task reads no {role} scene")))?;
-        Ok(self.scenes.get(self.cache, hash)?)
+            .ok_or_else(|| TaskError::Plan(format!("the task reads no {role} scene")))
     }
 
     /// For the scene the task reads in `role`: its geometry built at an origin
@@ -165,10 +168,7 @@ impl TaskInput<'_> {
         role: InputRole,
         group: &'t str,
     ) -> Result<impl Fn(&Scene, DVec3) -> Arc<Geometry> + 't> {
-        let hash = *self
-            .inputs
-            .get(&role)
-            .ok_or_else(|| TaskError::Plan(format!("the task reads no {role} scene")))?;
+        let hash = *self.scene_hash(role)?;
         Ok(move |scene: &Scene, origin| self.scenes.geometry.get(&hash, group, scene, origin))
     }
 }
