@@ -1,11 +1,11 @@
 //! Renderer benchmark: prints medians of repeated runs.
 //!
 //!     cargo run --release --example bench_render -- [--runs N] [--spp N] [--only SETS]
-//!         [--living-room SCENE.yaml] [--build-triangles N] [--threads N]
+//!         [--living-room SCENE.yaml] [--build-triangles N] [--threads N] [--traversal]
 //!
 //! SETS is a comma-separated list of (default: all but `build`):
 //! - `cornell`: the Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s,
-//!   then traversal alone on random rays (compare with `tests/tools/bench_mitsuba.py`).
+//!   then traversal alone on random rays (as `--traversal` does for every set).
 //! - `living-room`: a real interior, 131,807 triangles and a sky map, at its own
 //!   resolution (320x180 from `tests/tools/living_room_flat.py`, whose output
 //!   /tmp/living-room-flat/scene.yaml is the default), 16 spp.
@@ -19,6 +19,12 @@
 //! `--threads` sets the render threads (default: all cores). On a noisy shared machine,
 //! two builds compared each with `--threads 1`, run side by side at once and then
 //! swapped, see the same interference.
+//!
+//! `--traversal`: after each set's render, closest-hit and shadow queries alone on 2^20
+//! segments between random points of the set's bounding box, on the render's threads:
+//! the BVH's cost without shading. `tests/tools/bench_mitsuba.py --traversal` times the
+//! same queries in Mitsuba 3 (Embree), so the two traversals can be compared apart from
+//! the rest of the renderers.
 use facade::render::{self, Prepared, RenderSettings, RenderStats};
 use facade::scene;
 use facade::settings::{MaxDepth, Spp};
@@ -143,8 +149,8 @@ fn bench_set(name: &str, scene: &scene::Scene, spp: u32, runs: usize, traversal:
         rps / 1e6,
         s.total_rays() as f64 / s.samples as f64
     );
-    if traversal {
-        traversal_only(&prepared.geometry, runs);
+    if traversal || std::env::args().any(|a| a == "--traversal") {
+        traversal_only(&prepared.geometry, runs, s.threads);
     }
 }
 
@@ -222,12 +228,14 @@ fn sphere_field(runs: usize) {
     );
 }
 
-/// Closest-hit and shadow queries alone, on rays between random points of the set's
+/// Closest-hit and shadow queries alone, on segments between random points of the set's
 /// bounding box (so the renderer's shading cost is left out): what the BVH traversal and
-/// triangle tests cost per ray, on one thread.
-fn traversal_only(g: &facade::render::geometry::Geometry, runs: usize) {
+/// triangle tests cost per ray, on `threads` threads. Shadow rays end at the segment's
+/// far point.
+fn traversal_only(g: &facade::render::geometry::Geometry, runs: usize, threads: usize) {
     use facade::render::sampler::Rng;
     use glam::Vec3A;
+    use rayon::prelude::*;
     let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
     for i in 0..g.triangle_count() as u32 {
         for v in g.vertices(i) {
@@ -245,28 +253,35 @@ fn traversal_only(g: &facade::render::geometry::Geometry, runs: usize) {
             (a, d.normalize(), d.length())
         })
         .collect();
-    let mut closest = Vec::new();
-    let mut shadow = Vec::new();
-    let mut hits = 0usize;
-    for _ in 0..runs {
-        let t = std::time::Instant::now();
-        hits = rays
-            .iter()
-            .filter(|(o, d, _)| g.intersect(*o, *d, 0.0, f32::INFINITY).is_some())
-            .count();
-        closest.push(n as f64 / t.elapsed().as_secs_f64());
-        let t = std::time::Instant::now();
-        let blocked = rays
-            .iter()
-            .filter(|(o, d, len)| g.occluded_from(*o, *d, *len, u32::MAX))
-            .count();
-        std::hint::black_box(blocked);
-        shadow.push(n as f64 / t.elapsed().as_secs_f64());
-    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let (mut closest, mut shadow) = (Vec::new(), Vec::new());
+    let (mut hits, mut blocked) = (0usize, 0usize);
+    pool.install(|| {
+        for _ in 0..runs {
+            let t = std::time::Instant::now();
+            hits = rays
+                .par_iter()
+                .with_min_len(4096)
+                .filter(|(o, d, _)| g.intersect(*o, *d, 0.0, f32::INFINITY).is_some())
+                .count();
+            closest.push(n as f64 / t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            blocked = rays
+                .par_iter()
+                .with_min_len(4096)
+                .filter(|(o, d, len)| g.occluded_from(*o, *d, *len, u32::MAX))
+                .count();
+            shadow.push(n as f64 / t.elapsed().as_secs_f64());
+        }
+    });
     println!(
-        "  traversal only, 1 thread, {n} random rays in the box ({:.0}% hit): closest hit {:.2} M rays/s, shadow {:.2} M rays/s",
-        100.0 * hits as f64 / n as f64,
+        "  traversal only, {threads} threads, {n} segments between random points of the box: closest hit {:.2} M rays/s ({:.1}% hit), shadow {:.2} M rays/s ({:.1}% blocked)",
         median(closest) / 1e6,
-        median(shadow) / 1e6
+        100.0 * hits as f64 / n as f64,
+        median(shadow) / 1e6,
+        100.0 * blocked as f64 / n as f64,
     );
 }

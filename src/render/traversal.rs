@@ -70,6 +70,23 @@
 //!   none crosses a block): 30% fewer nodes on the living room but only 4% fewer node
 //!   visits (such nodes are rarely reached), 2% fewer instructions (1.314e9); 1.011x,
 //!   0.958x and 0.995x (eighteen rounds), the street 1.012x.
+//!
+//! Tried on 2026-12-24 on an AMD Zen 5 VM (AVX-512), with `bench_render --traversal`
+//! (2^20 random segments in the set's box) as the judge:
+//! - Two rays' walks in one loop, a node of each in turn (the loop body as a `Walk`
+//!   state's step), so that one ray's node load and mispredictions overlap the other's
+//!   work: 7.33 against 7.45 M closest hits/s on the living room, one thread; no gain on
+//!   this wider core either.
+//! - The build for `-C target-cpu=native` (AVX-512 and its 32 vector registers: this loop
+//!   spills its broadcast ray to the stack under AVX2's 16): 1.006x the whole render.
+//! - The inner children's hit bits taken off the OR-reduction (the entered lanes permuted
+//!   by the octant and one `movemask`), to shorten the chain from one node to the next:
+//!   0.96x closest hits, 0.93x shadow rays.
+//!
+//! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
+//! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
+//! traversal is at 0.83x on closest hits and 0.67x on shadow rays on the living room,
+//! 0.79x and 0.77x on the street, 1.30x and 0.98x on the Cornell box.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;

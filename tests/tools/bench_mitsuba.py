@@ -3,7 +3,7 @@ the same sets, resolution, filter, depth and spp, render time only.
 
     pip install mitsuba==3.9.1 && apt-get install libllvm19   # llvm_* variants need it
     export DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so
-    python3 tests/tools/bench_mitsuba.py [--variant V] [--spp N] [--runs N] [SET ...]
+    python3 tests/tools/bench_mitsuba.py [--variant V] [--spp N] [--runs N] [--traversal] [SET ...]
 
 SET is `cornell` (Mitsuba's own `cornell_box()` at 256x256, 64 spp: the scene of
 ../shared/reference/cornell-box), or a Mitsuba XML file whose film and spp are used
@@ -18,6 +18,13 @@ later renders with another seed reuse it), then each of `runs` renders (default 
 timed from `mi.render` to the image evaluated and the device synchronised; the median
 is printed. Not part of the test suite: a benchmark compares speeds on one machine at
 one time.
+
+`--traversal`: after each render, closest-hit (`ray_intersect_preliminary`) and shadow
+(`ray_test`) queries alone on 2^20 segments between uniform random points of the scene's
+bounding box, shadow rays ending at the far point, on all of Dr.Jit's threads: what
+`bench_render --traversal` times for facade (the same distribution of rays, another
+draw of it; the hit and blocked fractions printed by both should agree to about 0.1%).
+Mitsuba's queries run in Embree.
 """
 
 import argparse
@@ -32,6 +39,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--variant", default="llvm_ad_rgb")
 ap.add_argument("--spp", type=int)
 ap.add_argument("--runs", type=int, default=5)
+ap.add_argument("--traversal", action="store_true")
 ap.add_argument("sets", nargs="*")
 args = ap.parse_args()
 sets = args.sets or [
@@ -56,6 +64,52 @@ def load(name):
     return label, scene, args.spp or scene.sensors()[0].sampler().sample_count()
 
 
+def traversal_only(scene, runs):
+    n = 1 << 20
+    bbox = scene.bbox()
+    rng = mi.PCG32(size=n, initstate=dr.arange(mi.UInt64, n))
+    extent = bbox.max - bbox.min
+
+    def point():
+        u = mi.Vector3f(rng.next_float32(), rng.next_float32(), rng.next_float32())
+        return bbox.min + extent * u
+
+    a, b = point(), point()
+    d = b - a
+    length = dr.norm(d)
+    origin, direction = a, d / length
+    dr.eval(origin, direction, length)
+
+    def timed(query):
+        seconds, count = [], 0
+        for _ in range(runs + 1):
+            start = time.perf_counter()
+            found = query()
+            dr.eval(found)
+            dr.sync_thread()
+            seconds.append(time.perf_counter() - start)
+            count = dr.count(found)[0]
+        # The first run traces and compiles the kernel.
+        return n / statistics.median(seconds[1:]) / 1e6, 100.0 * count / n
+
+    closest, hit = timed(
+        lambda: scene.ray_intersect_preliminary(mi.Ray3f(origin, direction)).is_valid()
+    )
+
+    def shadow_query():
+        ray = mi.Ray3f(origin, direction)
+        ray.maxt = length
+        return scene.ray_test(ray)
+
+    shadow, blocked = timed(shadow_query)
+    print(
+        f"  traversal only, {dr.thread_count()} threads, {n} segments between random points "
+        f"of the box: closest hit {closest:.2f} M rays/s ({hit:.1f}% hit), shadow "
+        f"{shadow:.2f} M rays/s ({blocked:.1f}% blocked)",
+        flush=True,
+    )
+
+
 for name in sets:
     label, scene, spp = load(name)
     w, h = scene.sensors()[0].film().size()
@@ -74,3 +128,5 @@ for name in sets:
         f"median of {args.runs}: wall {median:.3f} s, {w * h * spp / median / 1e6:.3f} M samples/s",
         flush=True,
     )
+    if args.traversal:
+        traversal_only(scene, args.runs)
