@@ -203,6 +203,16 @@ fn drop_duplicates(
 /// `split_aabbs_precise` from 1x the mean box area, factors 1.4 and 1.3: 144,203 boxes)
 /// traced 2% slower, and PLOC's wider searches (`High`, `VeryHigh`) were within 1% of
 /// `Medium` in instructions (2026-12-22).
+///
+/// Tried on 2026-12-24 and not kept: a binned SAH BVH2 with spatial splits inside the
+/// build (Stich et al. 2009's SBVH: 32 bins, splits tried where the object split's
+/// children overlap, reference unsplitting; what Embree builds at high quality), fed to
+/// the same CWBVH conversion. On the living room's 2^20 random segments
+/// (`bench_render --traversal`, node visits counted) it gave 7.5 node visits a
+/// closest-hit ray without splits and 7.6 to 7.7 with them (151,578 to 178,295
+/// references), against this preset's 6.5; a shadow ray 4.4 to 4.8 against 3.8. With
+/// obvhs' reinsertion after it, 6.7 and 3.8 at best. Splitting more with obvhs' own pre-splits was no faster either (README,
+/// Performance).
 fn build_params(triangles: usize) -> BvhBuildParams {
     let preset = if triangles < 1_000_000 {
         BvhBuildParams::very_slow_build()

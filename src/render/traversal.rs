@@ -1,7 +1,9 @@
 //! Ray queries over an obvhs CWBVH: closest hit, and an early-exit occlusion test (the
 //! semantics of obvhs' `ray_traverse` and `ray_traverse_miss`). The BVH and its child
-//! order are obvhs'; the traversal loop is obvhs' `traverse!` loop (Ylitie et al. 2017's
-//! ordered traversal) written out here with our kernels in it.
+//! order are obvhs'. Occlusion walks it in obvhs' `traverse!` loop (Ylitie et al. 2017's
+//! order by the ray's octant) written out here with our kernels in it ([`traverse`]);
+//! closest hits walk it nearest entry first, as Embree does, dropping what lies behind
+//! the nearest hit found ([`traverse_nearest_first`], which says why the two differ).
 //!
 //! Nodes are obvhs' with their child boxes decoded ([`Nodes`]): 224 bytes a node instead of
 //! 80, for a node test that is six loads and six FMAs where the quantised one also
@@ -82,10 +84,17 @@
 //! - The inner children's hit bits taken off the OR-reduction (the entered lanes permuted
 //!   by the octant and one `movemask`), to shorten the chain from one node to the next:
 //!   0.96x closest hits, 0.93x shadow rays.
+//! - obvhs' quantised 80-byte nodes in place of the decoded ones (the whole living room's
+//!   nodes, 1.0 MiB, then fit a Zen 5 core's 1 MiB L2): closest hits 0.95x, shadow rays
+//!   0.93x on the living room, 0.93x and 0.90x on the street. The same rays each traced
+//!   eight times in a row (every node and triangle in cache) ran 1.5x to 1.7x faster:
+//!   memory is about a third of this loop's time, and the decode costs more than a
+//!   smaller tree saves.
+//! - Embree's nearest-first order for closest hits only (kept: [`traverse_nearest_first`]).
 //!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
-//! traversal is at 0.83x on closest hits and 0.67x on shadow rays on the living room,
+//! traversal (before the nearest-first order) is at 0.83x on closest hits and 0.67x on shadow rays on the living room,
 //! 0.79x and 0.77x on the street, 1.30x and 0.98x on the Cornell box.
 
 use glam::Vec3A;
@@ -367,6 +376,160 @@ fn traverse(bvh: &Nodes, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
     }
 }
 
+/// [`traverse`] in Embree's order, for closest hits: a node's entered inner children are
+/// visited nearest entry first (one entered: taken at once; more: pushed with their entry
+/// distances, sorted, the nearest popped), and a stack entry whose box begins behind the
+/// nearest hit found meanwhile is dropped without loading its node.
+///
+/// Why two orders: [`traverse`]'s fixed order by the ray's octant costs no sorting, and
+/// a shadow ray, which stops at any blocker and on an unblocked path must visit every
+/// node its segment crosses, gains nothing from distances. A closest-hit ray does: it
+/// finds its hit sooner and drops more of the tree behind it. On an AMD Zen 5 VM
+/// (2026-12-24; `bench_render --traversal`, two threads, against the octant order):
+/// closest hits 0.98x to 1.05x on the living room and 1.07x to 1.09x on the street, shadow
+/// rays 0.92x and 0.83x (so they keep the octant order). The render with it for closest
+/// hits only, side by side with the build before, one thread each (`bench_pair.py
+/// builds`, four rounds): living room 1.028x, street 1.018x. On the Zen 1 VM this order
+/// for both kinds of ray measured 0.955x the render (the tried-list at the top).
+///
+/// On a tree so deep that the stack would overflow, the walk starts again in
+/// [`traverse`]'s order with the nearest hit found so far, whose own stack keeps one entry
+/// per level.
+#[inline(always)]
+fn traverse_nearest_first<const STACK: usize>(
+    bvh: &Nodes,
+    ray: &Ray,
+    mut triangles: impl FnMut(u32, u32, f32) -> Visit,
+) {
+    if bvh.0.is_empty() {
+        return;
+    }
+    let planes = Planes::new(ray.direction);
+    let inv = ray.inv_direction;
+    let origin_inv = -(ray.origin * inv);
+    let mut tmax = ray.tmax;
+    // Only entries below `depth` are ever read, and each was written first.
+    let mut stack = [std::mem::MaybeUninit::<(u32, f32)>::uninit(); STACK];
+    let mut depth = 0usize;
+    let mut current = 0u32;
+    let mut t_enter = [0f32; 8];
+    loop {
+        // SAFETY: the root (the BVH is not empty), or a child index: a node's inner
+        // children are the `imask.count_ones()` nodes from its child base, and
+        // `Nodes::new` checked that they are in range.
+        let node = unsafe { bvh.0.get_unchecked(current as usize) };
+        let (tris, entered) = node_entries(
+            node,
+            (inv, origin_inv),
+            ray.tmin,
+            tmax,
+            &planes,
+            &mut t_enter,
+        );
+        if tris != 0 {
+            match triangles(node.primitive_base_idx, tris, tmax) {
+                Visit::Continue(t) => tmax = t,
+                Visit::Stop => return,
+            }
+        }
+        let imask = node.imask as u32;
+        let mut inner = entered & imask;
+        let child = |slot: u32| node.child_base_idx + (imask & ((1u32 << slot) - 1)).count_ones();
+        if inner != 0 && inner & (inner - 1) == 0 {
+            current = child(inner.trailing_zeros());
+            continue;
+        }
+        if depth + 8 > STACK {
+            return restart(bvh, &Ray { tmax, ..*ray }, triangles);
+        }
+        // Pushed in order of decreasing entry distance, so that the nearest is on top.
+        let first = depth;
+        while inner != 0 {
+            let slot = inner.trailing_zeros();
+            inner &= inner - 1;
+            let entry = (child(slot), t_enter[slot as usize]);
+            let mut k = depth;
+            while k > first {
+                // SAFETY: k - 1 is in [first, depth): written in this loop.
+                let below = unsafe { stack[k - 1].assume_init() };
+                if below.1 >= entry.1 {
+                    break;
+                }
+                stack[k].write(below);
+                k -= 1;
+            }
+            stack[k].write(entry);
+            depth += 1;
+        }
+        loop {
+            if depth == 0 {
+                return;
+            }
+            depth -= 1;
+            // SAFETY: entries below the old depth were written above.
+            let (index, t) = unsafe { stack[depth].assume_init() };
+            if t <= tmax {
+                current = index;
+                break;
+            }
+        }
+    }
+}
+
+/// [`traverse`] out of line: the rare restart of a walk whose stack would overflow,
+/// kept out of the loop's code.
+#[cold]
+#[inline(never)]
+fn restart(bvh: &Nodes, ray: &Ray, triangles: impl FnMut(u32, u32, f32) -> Visit) {
+    traverse(bvh, ray, triangles)
+}
+
+/// For [`traverse_nearest_first`]: the node's hit leaves' triangle bits (as in
+/// [`node_hits`]), the entered children by slot (bit i for slot i), and each slot's
+/// entry distance in `t_enter`.
+#[inline(always)]
+fn node_entries(
+    node: &Node,
+    ray: (Vec3A, Vec3A),
+    tmin: f32,
+    tmax: f32,
+    planes: &Planes,
+    t_enter: &mut [f32; 8],
+) -> (u32, u32) {
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
+    // SAFETY: the cfg guarantees the instructions exist; loads read the node's own
+    // 32-byte aligned rows and 8-byte meta array, the store `t_enter`'s 8 floats.
+    unsafe {
+        use std::arch::x86_64::*;
+        let (enter, entered) = slabs_avx2(node, ray, tmin, tmax, planes);
+        _mm256_storeu_ps(t_enter.as_mut_ptr(), enter);
+        // With octant 0 inner children's bits stay in 24..32, masked off here.
+        let tris = child_bits_avx2(node, entered, 0) & 0x00ff_ffff;
+        (tris, _mm256_movemask_ps(entered) as u32)
+    }
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )))]
+    {
+        let (mut tris, mut entered) = (0u32, 0u32);
+        for i in 0..8 {
+            let (enter, leave) = child_span(node, ray, tmin, tmax, planes, i);
+            t_enter[i] = enter;
+            if enter <= leave {
+                entered |= 1 << i;
+                tris |= child_bits(node.child_meta[i] as u32, 0) & 0x00ff_ffff;
+            }
+        }
+        (tris, entered)
+    }
+}
+
 /// Which children of `node` the ray segment [tmin, tmax] enters, as obvhs' traversal
 /// wants them: bits 24..32 for inner children (by traversal priority), the leaves'
 /// triangles in bits 0..24. `ray` is (1 / direction, -origin / direction).
@@ -395,25 +558,43 @@ fn node_hits(
         target_feature = "fma"
     )))]
     {
-        let (inv, origin_inv) = ray;
-        let [near_x, far_x, near_y, far_y, near_z, far_z] = planes.0;
-        // Unfused: without the FMA feature mul_add is a library call.
-        let t = |row: usize, i: usize, s: f32, o: f32| node.planes[row][i] * s + o;
         let mut hits = 0u32;
         for i in 0..8 {
-            let meta = node.child_meta[i] as u32;
-            let enter = t(near_x, i, inv.x, origin_inv.x)
-                .max(t(near_y, i, inv.y, origin_inv.y))
-                .max(t(near_z, i, inv.z, origin_inv.z).max(tmin));
-            let leave = t(far_x, i, inv.x, origin_inv.x)
-                .min(t(far_y, i, inv.y, origin_inv.y))
-                .min(t(far_z, i, inv.z, origin_inv.z).min(tmax));
+            let (enter, leave) = child_span(node, ray, tmin, tmax, planes, i);
             if enter <= leave {
-                hits |= child_bits(meta, oct_inv4);
+                hits |= child_bits(node.child_meta[i] as u32, oct_inv4);
             }
         }
         hits
     }
+}
+
+/// Where the ray segment [tmin, tmax] enters and leaves child `i`'s box (it enters the
+/// box if the first is not past the second), one child at a time.
+#[cfg(not(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+)))]
+#[inline(always)]
+fn child_span(
+    node: &Node,
+    (inv, origin_inv): (Vec3A, Vec3A),
+    tmin: f32,
+    tmax: f32,
+    planes: &Planes,
+    i: usize,
+) -> (f32, f32) {
+    let [near_x, far_x, near_y, far_y, near_z, far_z] = planes.0;
+    // Unfused: without the FMA feature mul_add is a library call.
+    let t = |row: usize, s: f32, o: f32| node.planes[row][i] * s + o;
+    let enter = t(near_x, inv.x, origin_inv.x)
+        .max(t(near_y, inv.y, origin_inv.y))
+        .max(t(near_z, inv.z, origin_inv.z).max(tmin));
+    let leave = t(far_x, inv.x, origin_inv.x)
+        .min(t(far_y, inv.y, origin_inv.y))
+        .min(t(far_z, inv.z, origin_inv.z).min(tmax));
+    (enter, leave)
 }
 
 /// A child's bits in `node_hits`' mask from its meta byte ([`Node`]'s `child_meta`), as
@@ -443,12 +624,33 @@ fn child_bits(meta: u32, oct_inv4: u32) -> u32 {
 #[inline(always)]
 unsafe fn node_hits_avx2(
     node: &Node,
-    (inv, origin_inv): (Vec3A, Vec3A),
+    ray: (Vec3A, Vec3A),
     tmin: f32,
     tmax: f32,
     planes: &Planes,
     oct_inv4: u32,
 ) -> u32 {
+    unsafe {
+        let (_, entered) = slabs_avx2(node, ray, tmin, tmax, planes);
+        child_bits_avx2(node, entered, oct_inv4)
+    }
+}
+
+/// The eight children's entry distances, and which of them the ray segment [tmin, tmax]
+/// enters (all bits of a lane set).
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+#[inline(always)]
+unsafe fn slabs_avx2(
+    node: &Node,
+    (inv, origin_inv): (Vec3A, Vec3A),
+    tmin: f32,
+    tmax: f32,
+    planes: &Planes,
+) -> (std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
     use std::arch::x86_64::*;
     unsafe {
         let row = |r: usize| _mm256_load_ps(node.planes[r].as_ptr());
@@ -471,10 +673,21 @@ unsafe fn node_hits_avx2(
             _mm256_min_ps(fx, fy),
             _mm256_min_ps(fz, _mm256_set1_ps(tmax)),
         );
-        let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_leave));
+        (t_enter, _mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_leave))
+    }
+}
 
-        // Each child contributes its bits shifted to their index, decoded from its meta
-        // byte (`Node::child_meta`) as the scalar `child_bits` does, eight at once.
+/// The entered children's bits as [`node_hits`] wants them, decoded from their meta
+/// bytes (`Node::child_meta`) as the scalar `child_bits` does, eight at once.
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+#[inline(always)]
+unsafe fn child_bits_avx2(node: &Node, entered: std::arch::x86_64::__m256, oct_inv4: u32) -> u32 {
+    use std::arch::x86_64::*;
+    unsafe {
         let meta =
             _mm256_cvtepu8_epi32(_mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i));
         let inner_bits = _mm256_set1_epi32(0b11000);
@@ -485,7 +698,7 @@ unsafe fn node_hits_avx2(
             _mm256_set1_epi32(0b11111),
         );
         let bits = _mm256_and_si256(_mm256_srli_epi32::<5>(meta), _mm256_set1_epi32(0b111));
-        let mask = _mm256_and_si256(_mm256_sllv_epi32(bits, index), entered);
+        let mask = _mm256_and_si256(_mm256_sllv_epi32(bits, index), _mm256_castps_si256(entered));
         let m = _mm_or_si128(
             _mm256_castsi256_si128(mask),
             _mm256_extracti128_si256::<1>(mask),
@@ -884,9 +1097,22 @@ pub(crate) fn closest_hit(
     skip: u32,
     keep: impl Fn(&TriangleHit) -> bool,
 ) -> Option<TriangleHit> {
+    closest_hit_with_stack::<64>(bvh, tris, ray, skip, keep)
+}
+
+/// [`closest_hit`] with a stack of `STACK` entries (tests force the restart with a small
+/// one).
+#[inline(always)]
+fn closest_hit_with_stack<const STACK: usize>(
+    bvh: &Nodes,
+    tris: &Triangles,
+    ray: &Ray,
+    skip: u32,
+    keep: impl Fn(&TriangleHit) -> bool,
+) -> Option<TriangleHit> {
     let shear = Shear::new(ray);
     let mut best: Option<TriangleHit> = None;
-    traverse(bvh, ray, |base, group, tmax| {
+    traverse_nearest_first::<STACK>(bvh, ray, |base, group, tmax| {
         match test_group(tris, ray, &shear, tmax, base, group, skip, false, &keep) {
             Some(h) => {
                 best = Some(h);
@@ -1012,7 +1238,15 @@ mod tests {
             };
             let brute = nearest(skip);
             for (nodes, tris) in &builds {
+                // A 10-entry stack overflows on most rays here, so its answers are the
+                // restart's ([`restart`]).
+                let small = closest_hit_with_stack::<10>(nodes, tris, &ray, skip, |_| true);
                 let ours = closest_hit(nodes, tris, &ray, skip, |_| true);
+                assert_eq!(
+                    small.map(|h| (h.id, h.t.to_bits())),
+                    ours.map(|h| (h.id, h.t.to_bits())),
+                    "ray {i}: restarted walk"
+                );
                 if let Some(h) = ours {
                     assert_ne!(h.id, skip, "ray {i}");
                 }
