@@ -90,7 +90,10 @@
 //!   eight times in a row (every node and triangle in cache) ran 1.5x to 1.7x faster:
 //!   memory is about a third of this loop's time, and the decode costs more than a
 //!   smaller tree saves.
-//! - Embree's nearest-first order for closest hits only (kept: [`traverse_nearest_first`]).
+//! - Embree's nearest-first order for closest hits only (kept: [`traverse_nearest_first`]);
+//!   in it, two entered children compared directly (the far one pushed, the near one
+//!   taken without the stack): within noise (closest hits 1.00x and 1.00x, 1.01x and
+//!   0.96x on the living room and the street).
 //!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
@@ -386,7 +389,7 @@ fn traverse(bvh: &Nodes, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
 /// node its segment crosses, gains nothing from distances. A closest-hit ray does: it
 /// finds its hit sooner and drops more of the tree behind it. On an AMD Zen 5 VM
 /// (2026-12-24; `bench_render --traversal`, two threads, against the octant order):
-/// closest hits 0.98x to 1.05x on the living room and 1.07x to 1.09x on the street, shadow
+/// closest hits 0.96x to 1.05x on the living room and 1.07x to 1.09x on the street, shadow
 /// rays 0.92x and 0.83x (so they keep the octant order). The render with it for closest
 /// hits only, side by side with the build before, one thread each (`bench_pair.py
 /// builds`, four rounds): living room 1.028x, street 1.018x. On the Zen 1 VM this order
