@@ -94,6 +94,10 @@
 //!   in it, two entered children compared directly (the far one pushed, the near one
 //!   taken without the stack): within noise (closest hits 1.00x and 1.00x, 1.01x and
 //!   0.96x on the living room and the street).
+//! - A last-blocker cache for shadow rays (each pixel's samples first test the triangle
+//!   that last blocked one of them, deterministic since a pixel's samples run in order on
+//!   one thread): it answered 0.85% of the living room's shadow rays, 1.4% of the
+//!   street's and 5.6% of the Cornell box's, too few to pay for itself.
 //!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
