@@ -211,8 +211,8 @@ fn drop_duplicates(
 /// (`bench_render --traversal`, node visits counted) it gave 7.5 node visits a
 /// closest-hit ray without splits and 7.6 to 7.7 with them (151,578 to 178,295
 /// references), against this preset's 6.5; a shadow ray 4.4 to 4.8 against 3.8. With
-/// obvhs' reinsertion after it, 6.7 and 3.8 at best. Splitting more with obvhs' own pre-splits was no faster either (README,
-/// Performance).
+/// obvhs' reinsertion after it, 6.7 and 3.8 at best. Splitting more with obvhs' own
+/// pre-splits was no faster either (README, Performance).
 fn build_params(triangles: usize) -> BvhBuildParams {
     let preset = if triangles < 1_000_000 {
         BvhBuildParams::very_slow_build()

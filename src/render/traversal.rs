@@ -77,8 +77,8 @@
 //! (2^20 random segments in the set's box) as the judge:
 //! - Two rays' walks in one loop, a node of each in turn (the loop body as a `Walk`
 //!   state's step), so that one ray's node load and mispredictions overlap the other's
-//!   work: 7.33 against 7.45 M closest hits/s on the living room, one thread; no gain on
-//!   this wider core either.
+//!   work: 7.33 against 7.45 M closest hits/s on the living room, one thread (another
+//!   build of it 8.05 against 7.75); no gain on this wider core either.
 //! - The build for `-C target-cpu=native` (AVX-512 and its 32 vector registers: this loop
 //!   spills its broadcast ray to the stack under AVX2's 16): 1.006x the whole render.
 //! - The inner children's hit bits taken off the OR-reduction (the entered lanes permuted
@@ -101,8 +101,9 @@
 //!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
-//! traversal (before the nearest-first order) is at 0.83x on closest hits and 0.67x on shadow rays on the living room,
-//! 0.79x and 0.77x on the street, 1.30x and 0.98x on the Cornell box.
+//! traversal (before the nearest-first order) is at 0.83x on closest hits and 0.67x on
+//! shadow rays on the living room, 0.79x and 0.77x on the street, 1.30x and 0.98x on the
+//! Cornell box.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
@@ -396,7 +397,8 @@ fn traverse(bvh: &Nodes, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> 
 /// closest hits 0.96x to 1.05x on the living room and 1.07x to 1.09x on the street, shadow
 /// rays 0.92x and 0.83x (so they keep the octant order). The render with it for closest
 /// hits only, side by side with the build before, one thread each (`bench_pair.py
-/// builds`, four rounds): living room 1.028x, street 1.018x. On the Zen 1 VM this order
+/// builds`, two sets of four to six rounds): living room 1.028x and 1.0075x, street
+/// 1.018x and 1.035x. On the Zen 1 VM this order
 /// for both kinds of ray measured 0.955x the render (the tried-list at the top).
 ///
 /// On a tree so deep that the stack would overflow, the walk starts again in
@@ -557,7 +559,10 @@ fn node_hits(
     {
         // SAFETY: the cfg guarantees the instructions exist; loads read the node's own
         // 32-byte aligned rows and 8-byte meta array.
-        unsafe { node_hits_avx2(node, ray, tmin, tmax, planes, oct_inv4) }
+        unsafe {
+            let (_, entered) = slabs_avx2(node, ray, tmin, tmax, planes);
+            child_bits_avx2(node, entered, oct_inv4)
+        }
     }
     #[cfg(not(all(
         target_arch = "x86_64",
@@ -621,26 +626,6 @@ fn child_bits(meta: u32, oct_inv4: u32) -> u32 {
         meta
     } & 0b11111;
     ((meta >> 5) & 0b111) << index
-}
-
-#[cfg(all(
-    target_arch = "x86_64",
-    target_feature = "avx2",
-    target_feature = "fma"
-))]
-#[inline(always)]
-unsafe fn node_hits_avx2(
-    node: &Node,
-    ray: (Vec3A, Vec3A),
-    tmin: f32,
-    tmax: f32,
-    planes: &Planes,
-    oct_inv4: u32,
-) -> u32 {
-    unsafe {
-        let (_, entered) = slabs_avx2(node, ray, tmin, tmax, planes);
-        child_bits_avx2(node, entered, oct_inv4)
-    }
 }
 
 /// The eight children's entry distances, and which of them the ray segment [tmin, tmax]
