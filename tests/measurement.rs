@@ -1175,10 +1175,12 @@ fn candidate_metrics(dir: &Path, run: &Value, shot: &str, variant: &str) -> (f64
 }
 
 /// Check 8: The selection takes the coarsest (cheapest by construction) candidate that
-/// passes, and says which coarser one failed. With a budget of 0.005 on this shot (a Facade captured at the camera, 0.9
+/// passes, and says which coarser one failed. With a budget of 0.0035 on this shot (a Facade captured at the camera, 0.9
 /// from the sphere it lights, at 40x30 and one production frame of 1 spp, so that the
-/// build dominates the costs) the coarsest candidate's bias interval reaches about 9e-3
-/// (not `within`) and the next, about 3e-3, passes. Asserted from the candidates' own
+/// build dominates the costs) the coarsest candidate's bias interval reaches about 5e-3
+/// to 9e-3 (not `within`) and the next, about 2.4e-3 to 3e-3, passes: the figures of two
+/// renderer builds whose random streams differ (the budget was 0.005 until light sampling
+/// took 53-bit uniforms, when the coarsest's bound came out at 4.97e-3). Asserted from the candidates' own
 /// metrics: the chosen settings are the coarsest `within` candidate's, a coarser one
 /// failed, `next_cheaper_failed` is the candidate just coarser than the chosen one, with
 /// its cost and bias as measured and its bias over the budget; and the shot itself is
@@ -1186,7 +1188,7 @@ fn candidate_metrics(dir: &Path, run: &Value, shot: &str, variant: &str) -> (f64
 #[test]
 fn selection_takes_the_coarsest_passing_candidate_and_names_the_coarser_failure() {
     let t = Instant::now();
-    let budget = 0.005;
+    let budget = 0.0035;
     let (res, _, spp, mesh, discontinuity, _) = preset_facade("preview");
     let shots = shot(
         "sh010",

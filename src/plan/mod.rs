@@ -71,9 +71,14 @@ impl TaskKind {
     /// downstream) changes with it.
     pub(crate) fn version(self) -> u32 {
         match self {
-            // 2: renders converge to a noise target and write their mask; metrics give
-            // the bias with an interval, a verdict and production costs.
-            TaskKind::ValidationRender | TaskKind::ShotMetrics | TaskKind::Report => 2,
+            // 3: light sampling draws from 53-bit uniforms (its discrete choices were off
+            // their pmf in large tables: docs/accuracy.md, section 5). 2: renders converge
+            // to a noise target and write their mask.
+            TaskKind::ValidationRender => 3,
+            // 2, for the same change.
+            TaskKind::CaptureTile | TaskKind::FrameChunk => 2,
+            // 2: metrics give the bias with an interval, a verdict and production costs.
+            TaskKind::ShotMetrics | TaskKind::Report => 2,
             _ => 1,
         }
     }

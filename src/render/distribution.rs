@@ -72,10 +72,17 @@ fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
 }
 
 /// The column `u` reads in a table of `n`, and the fraction of it `u` falls at.
+///
+/// Why `u` is an f64 (53 random bits, [`super::sampler::Rng::next_f64`]): the fraction
+/// decides between a column's bin and its alias, and it has the bits of `u` that the
+/// column did not take. An f32's 24 left 13 for a sky map's 2048 columns and 2 for the
+/// demo street's 1.3M lamp triangles (after the light's choice took one or two), so a bin
+/// was drawn with a probability off its pmf by up to 10% and 76x respectively for the dim
+/// ones (every 24-bit u enumerated, weights 0.05 to 100): next-event estimation divided by
+/// a pmf that was not the one sampled.
 #[inline(always)]
-fn column_of(n: usize, u: f32) -> (usize, f32) {
-    // In f64: u's 24 bits split into column and fraction without rounding.
-    let x = u as f64 * n as f64;
+fn column_of(n: usize, u: f64) -> (usize, f32) {
+    let x = u * n as f64;
     // Clamped first (NaN to n - 1: both comparisons fail), so that the conversion needs
     // none of a saturating cast's fix-ups; as comparisons, not `min`/`max`, for the same
     // reason.
@@ -90,7 +97,7 @@ fn column_of(n: usize, u: f32) -> (usize, f32) {
 /// A bin of the table `columns` chosen with `u`, its probability, and `u` remapped to
 /// [0, 1) inside the bin.
 #[inline(always)]
-fn sample_discrete_in(columns: &[Column], u: f32) -> (usize, f32, f32) {
+fn sample_discrete_in(columns: &[Column], u: f64) -> (usize, f32, f32) {
     let (i, f) = column_of(columns.len(), u);
     let c = &columns[i];
     let (bin, pmf, remapped) = if f < c.keep {
@@ -104,7 +111,7 @@ fn sample_discrete_in(columns: &[Column], u: f32) -> (usize, f32, f32) {
 /// A point in [0, 1) with density proportional to the table's weights, its density, and
 /// bin.
 #[inline(always)]
-fn sample_continuous_in(columns: &[Column], u: f32) -> (f32, f32, usize) {
+fn sample_continuous_in(columns: &[Column], u: f64) -> (f32, f32, usize) {
     let (i, pmf, du) = sample_discrete_in(columns, u);
     let n = columns.len() as f32;
     let x = ((i as f32 + du) / n).min(1.0 - f32::EPSILON);
@@ -143,14 +150,14 @@ impl Distribution1D {
     /// A bin chosen in proportion to its weight, its probability, and `u` remapped to
     /// [0, 1) inside the bin (so it can be reused).
     #[inline]
-    pub(crate) fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
+    pub(crate) fn sample_discrete(&self, u: f64) -> (usize, f32, f32) {
         sample_discrete_in(&self.columns, u)
     }
 
     /// Starts loading the column `sample_discrete(u)` will read; returns its index (the
     /// bin chosen unless the column's alias is).
     #[inline]
-    pub(crate) fn prefetch_sample(&self, u: f32) -> usize {
+    pub(crate) fn prefetch_sample(&self, u: f64) -> usize {
         let (i, _) = column_of(self.columns.len(), u);
         super::memory::prefetch(&self.columns[i]);
         i
@@ -158,7 +165,7 @@ impl Distribution1D {
 
     /// A point in [0, 1) with density proportional to the weights, its density, and bin.
     #[inline]
-    pub(crate) fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
+    pub(crate) fn sample_continuous(&self, u: f64) -> (f32, f32, usize) {
         sample_continuous_in(&self.columns, u)
     }
 }
@@ -208,7 +215,7 @@ impl Distribution2D {
     }
 
     /// (u, v) in [0,1)^2 and the density there.
-    pub(crate) fn sample(&self, u0: f32, u1: f32) -> ([f32; 2], f32) {
+    pub(crate) fn sample(&self, u0: f64, u1: f64) -> ([f32; 2], f32) {
         self.sample_in_row(self.draw_row(u1), u0)
     }
 
@@ -216,7 +223,7 @@ impl Distribution2D {
     /// that the row's column can be loaded ([`Distribution2D::prefetch_in_row`]) while
     /// other work goes on, and the marginal not sampled twice.
     #[inline]
-    pub(crate) fn draw_row(&self, u1: f32) -> RowDraw {
+    pub(crate) fn draw_row(&self, u1: f64) -> RowDraw {
         let (v, pdf_v, row) = self.marginal.sample_continuous(u1);
         RowDraw { v, pdf_v, row }
     }
@@ -224,14 +231,14 @@ impl Distribution2D {
     /// Starts loading the column `sample_in_row(row, u0)` will read (the marginal is
     /// small and in cache; a sky map's rows are 32 MiB, read at random).
     #[inline]
-    pub(crate) fn prefetch_in_row(&self, row: RowDraw, u0: f32) {
+    pub(crate) fn prefetch_in_row(&self, row: RowDraw, u0: f64) {
         super::memory::prefetch(
             &self.conditional[row.row * self.width + column_of(self.width, u0).0],
         );
     }
 
     /// The second half of `sample(u0, _)`, in the row drawn.
-    pub(crate) fn sample_in_row(&self, row: RowDraw, u0: f32) -> ([f32; 2], f32) {
+    pub(crate) fn sample_in_row(&self, row: RowDraw, u0: f64) -> ([f32; 2], f32) {
         let (u, pdf_u, _) = sample_continuous_in(self.row(row.row), u0);
         ([u, row.v], pdf_u * row.pdf_v)
     }
@@ -258,6 +265,29 @@ impl Distribution2D {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::sampler::Rng;
+
+    /// The fraction that chooses between a column's bin and its alias keeps its
+    /// precision in a table of millions: with an f32 u (24 bits) a table of 1.3M left it
+    /// about 4 values (every 24-bit u enumerated: bins drawn up to 76x their pmf).
+    #[test]
+    fn the_alias_fraction_is_exact_in_large_tables() {
+        let mut rng = Rng::for_sample(5, 6, 7, 8);
+        for n in [2048usize, 1_300_000, 1 << 24] {
+            for _ in 0..10_000 {
+                let i = (rng.next_f64() * n as f64) as usize;
+                let f0 = rng.next_f32();
+                let (column, f) = column_of(n, (i as f64 + f0 as f64) / n as f64);
+                assert_eq!(column, i, "n {n}");
+                assert!((f - f0).abs() <= 1e-6, "n {n}, column {i}: {f} for {f0}");
+            }
+        }
+        // And the stream's f64 has its 53 bits: below 1, and low bits that vary.
+        let us: Vec<f64> = (0..1000).map(|_| rng.next_f64()).collect();
+        assert!(us.iter().all(|u| (0.0..1.0).contains(u)));
+        let low = |u: f64| ((u * (1u64 << 53) as f64) as u64) & 0x7ff;
+        assert!(us.iter().filter(|&&u| low(u) != 0).count() > 990);
+    }
 
     #[test]
     fn discrete_sampling_follows_weights_and_skips_empty_bins() {
@@ -265,7 +295,7 @@ mod tests {
         let mut counts = [0usize; 3];
         let n = 40_000;
         for k in 0..n {
-            let u = (k as f32 + 0.5) / n as f32;
+            let u = (k as f64 + 0.5) / n as f64;
             counts[d.sample_discrete(u).0] += 1;
         }
         assert_eq!(counts[1], 0);
@@ -301,7 +331,7 @@ mod tests {
         let mut counts = vec![0usize; w.len()];
         let mut remapped_sum = vec![0f64; w.len()];
         for k in 0..n {
-            let u = (k as f32 + 0.5) / n as f32;
+            let u = (k as f64 + 0.5) / n as f64;
             let (i, pmf, r) = d.sample_discrete(u);
             assert!(w[i] > 0.0, "empty bin {i} chosen");
             assert_eq!(pmf, (w[i] / total) as f32);

@@ -163,7 +163,7 @@ impl FacadeLight {
 
     /// A point of the Facade, found through a direction from the capture point.
     #[inline]
-    pub(crate) fn sample(&self, g: &Geometry, u0: f32, u1: f32, u2: f32) -> Option<FacadePoint> {
+    pub(crate) fn sample(&self, g: &Geometry, u0: f64, u1: f64, u2: f64) -> Option<FacadePoint> {
         let (face, _, _) = self.faces.sample_discrete(u0);
         let ([x, y], _) = self.texels[face].sample(u1, u2);
         let (f, u, r) = self.frames[face];
@@ -186,7 +186,7 @@ impl FacadeLight {
         g: &Geometry,
         pmf: f32,
         p: Vec3A,
-        u: [f32; 3],
+        u: [f64; 3],
     ) -> Option<super::lights::LightLiSample<'static>> {
         let q = self.sample(g, u[0], u[1], u[2])?;
         let d = q.p - p;

@@ -235,7 +235,7 @@ pub(crate) fn trace(
         let draw = view.mask_draw(rng);
         // The uniforms of next-event estimation at the surface this ray finds, drawn
         // before it is traced so that what they will read can load meanwhile.
-        let nee = lights.draw([rng.next_f32(), rng.next_f32(), rng.next_f32()]);
+        let nee = lights.draw([rng.next_f64(), rng.next_f64(), rng.next_f64()]);
         let found = view.intersect(origin, dir, tmin, tmax, leaving, draw);
         if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
             let limit = found.map_or(tmax, |h| h.t);

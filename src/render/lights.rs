@@ -48,7 +48,7 @@ use super::distribution::{Distribution1D, Distribution2D, RowDraw};
 use super::facade_light::FacadeLight;
 use super::geometry::{Geometry, NO_INDEX};
 use super::light_tree::{LightBounds, LightTree};
-use super::sampler::sin_cos_turns;
+use super::sampler::{sin_cos_turns, unit_f32};
 use crate::scene::{Environment, LightSampler, Scene};
 use glam::{Mat3A, Vec3, Vec3A, Vec4};
 use std::f32::consts::PI;
@@ -204,8 +204,8 @@ pub(crate) struct EnvMapLight {
 #[derive(Clone, Copy)]
 pub(crate) struct LightDraw {
     /// The light chosen and `u[0]` rescaled; None without lights.
-    choice: Option<(usize, f32)>,
-    u: [f32; 3],
+    choice: Option<(usize, f64)>,
+    u: [f64; 3],
     /// A sky map's row, when the light chosen is one.
     row: Option<RowDraw>,
 }
@@ -342,9 +342,11 @@ impl Lights {
     /// sampled with `u[2]`) and the start of loading its column (the map's alias table is
     /// 32 MiB, read at random), or power sampling's column among the emissive triangles
     /// and the triangle it names unless its alias is taken (the demo street's 1.3M lamp
-    /// triangles are 21 MiB of columns and 100 MiB of triangles).
+    /// triangles are 21 MiB of columns and 100 MiB of triangles). The uniforms are f64
+    /// with 53 random bits ([`super::sampler::Rng::next_f64`]): an f32's 24 run out in
+    /// large tables (`distribution::column_of`).
     #[inline]
-    pub(crate) fn draw(&self, u: [f32; 3]) -> LightDraw {
+    pub(crate) fn draw(&self, u: [f64; 3]) -> LightDraw {
         let choice = self.choose(u[0]);
         let mut row = None;
         if let Some((k, u_rest)) = choice {
@@ -381,19 +383,19 @@ impl Lights {
 
     /// The light `u` picks, uniformly, and `u` rescaled to serve again.
     #[inline(always)]
-    fn choose(&self, u: f32) -> Option<(usize, f32)> {
+    fn choose(&self, u: f64) -> Option<(usize, f64)> {
         let n = self.lights.len();
         match n {
             0 => return None,
             // The usual case (one sky, or one kind of emitter): the same result without
             // a saturating conversion, twice a bounce.
-            1 => return Some((0, u.min(1.0 - f32::EPSILON))),
+            1 => return Some((0, u.min(1.0 - f64::EPSILON))),
             _ => {}
         }
-        let scaled = u * n as f32;
+        let scaled = u * n as f64;
         // In usize, so that `k < n` is evident and the index needs no bounds check.
         let k = (scaled as u32 as usize).min(n - 1);
-        Some((k, (scaled - k as f32).min(1.0 - f32::EPSILON)))
+        Some((k, (scaled - k as f64).min(1.0 - f64::EPSILON)))
     }
 }
 
@@ -445,14 +447,17 @@ impl Light {
 
     /// SampleLi: a direction towards the light from `ctx.p`, with three uniforms.
     #[inline]
-    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample<'_>> {
+    pub(crate) fn sample_li(&self, ctx: LightContext, u: [f64; 3]) -> Option<LightLiSample<'_>> {
         match &self.kind {
             LightKind::Area(a) => a.sample_li(self.pmf, ctx, u),
-            LightKind::ConstantEnvironment(c) => {
-                Some(sample_constant_environment(*c, self.pmf, u[1], u[2]))
-            }
+            LightKind::ConstantEnvironment(c) => Some(sample_constant_environment(
+                *c,
+                self.pmf,
+                unit_f32(u[1]),
+                unit_f32(u[2]),
+            )),
             LightKind::EnvironmentMap(m) => m.sample_li(self.pmf, u[1], u[2]),
-            LightKind::Sun(s) => Some(s.sample_li(self.pmf, u[1], u[2])),
+            LightKind::Sun(s) => Some(s.sample_li(self.pmf, unit_f32(u[1]), unit_f32(u[2]))),
             LightKind::Facade(f) => f.sample_li(ctx.facade?, self.pmf, ctx.p, u),
         }
     }
@@ -521,7 +526,7 @@ impl AreaLights {
 
     /// See [`Lights::prefetch_sample_li`]: `u` is the one `sample_li` will be given first.
     #[inline]
-    fn prefetch_sample(&self, u: f32) {
+    fn prefetch_sample(&self, u: f64) {
         // A few thousand triangles stay in cache: the prefetch would be instructions spent.
         if let TriangleChoice::Power(dist) = &self.choice
             && self.tris.len() > 1 << 14
@@ -532,17 +537,17 @@ impl AreaLights {
     }
 
     #[inline]
-    fn sample_li(&self, pmf: f32, ctx: LightContext, u: [f32; 3]) -> Option<LightLiSample<'_>> {
+    fn sample_li(&self, pmf: f32, ctx: LightContext, u: [f64; 3]) -> Option<LightLiSample<'_>> {
         let p = ctx.p;
         // Power sampling's probability is in `density` already: times 1 is exact.
         let (k, choose) = match &self.choice {
             TriangleChoice::Power(dist) => (dist.sample_discrete(u[0]).0, 1.0),
-            TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, u[0]),
+            TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, unit_f32(u[0])),
         };
         let light = &self.tris[k];
         let [v0, v1, v2] = light.vertices();
-        let su = u[1].sqrt();
-        let (b0, b1) = (1.0 - su, u[2] * su);
+        let su = unit_f32(u[1]).sqrt();
+        let (b0, b1) = (1.0 - su, unit_f32(u[2]) * su);
         let q = v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1);
         let d = q - p;
         let d2 = d.length_squared();
@@ -643,13 +648,13 @@ impl EnvMapLight {
         })
     }
 
-    fn sample_li(&self, pmf: f32, u1: f32, u2: f32) -> Option<LightLiSample<'_>> {
+    fn sample_li(&self, pmf: f32, u1: f64, u2: f64) -> Option<LightLiSample<'_>> {
         self.sample_li_in_row(pmf, self.dist.draw_row(u2), u1)
     }
 
     /// `sample_li(pmf, u1, _)` in the row its `u2` drew.
     #[inline]
-    fn sample_li_in_row(&self, pmf: f32, row: RowDraw, u1: f32) -> Option<LightLiSample<'_>> {
+    fn sample_li_in_row(&self, pmf: f32, row: RowDraw, u1: f64) -> Option<LightLiSample<'_>> {
         let ([u, v], pdf_uv) = self.dist.sample_in_row(row, u1);
         // theta = v pi and phi = u 2 pi, in turns: no libm call (sinf was 2% of the
         // living room's render).
@@ -862,7 +867,7 @@ mod tests {
 
         let mut mismatched = 0;
         for _ in 0..20_000 {
-            let Some(s) = map.sample_li(pmf, rng.next_f32(), rng.next_f32()) else {
+            let Some(s) = map.sample_li(pmf, rng.next_f64(), rng.next_f64()) else {
                 continue;
             };
             let (le, pdf) = map.le(pmf, s.wi);

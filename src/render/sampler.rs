@@ -50,11 +50,27 @@ impl Rng {
         xorshifted.rotate_right(rot)
     }
 
+    /// Uniform in [0, 1) with 53 random bits (two numbers of the stream), for discrete
+    /// choices among many bins, where an f32's 24 bits run out
+    /// (`distribution::column_of` says by how much).
+    #[inline]
+    pub(crate) fn next_f64(&mut self) -> f64 {
+        let hi = (self.next_u32() as u64) << 21;
+        let lo = (self.next_u32() >> 11) as u64;
+        (hi | lo) as f64 * (1.0 / 9_007_199_254_740_992.0)
+    }
+
     /// Uniform in [0, 1): 24 random mantissa bits, so 1.0 is never returned.
     #[inline]
     pub fn next_f32(&mut self) -> f32 {
         (self.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
     }
+}
+
+/// `u` in [0, 1) as an f32, still below 1 (rounding to nearest could reach it).
+#[inline]
+pub(crate) fn unit_f32(u: f64) -> f32 {
+    (u as f32).min(1.0 - f32::EPSILON / 2.0)
 }
 
 /// (sin, cos) of the angle 2 pi u, for u in [0, 1): the azimuth of a sampled direction.
