@@ -212,7 +212,12 @@ fn drop_duplicates(
 /// closest-hit ray without splits and 7.6 to 7.7 with them (151,578 to 178,295
 /// references), against this preset's 6.5; a shadow ray 4.4 to 4.8 against 3.8. With
 /// obvhs' reinsertion after it, 6.7 and 3.8 at best. Splitting more with obvhs' own
-/// pre-splits was no faster either (README, Performance).
+/// pre-splits was no faster either (README, Performance). Nor does obvhs' CWBVH
+/// conversion's leaf cost (`PRIM_COST`, 0.3 against a node's 1; our leaves' triangles are
+/// tested eight at once, so a per-triangle cost overstates them) matter: set from 0.1 to
+/// 1.0 in a patched obvhs, closest hits on the living room's segments visited 5.57 to
+/// 5.62 nodes and 1.25 to 1.27 triangle blocks, the street's not a hundredth different.
+/// The format's leaves of at most three triangles bound what it can change.
 fn build_params(triangles: usize) -> BvhBuildParams {
     let preset = if triangles < 1_000_000 {
         BvhBuildParams::very_slow_build()

@@ -345,6 +345,23 @@ impl Lights {
     /// triangles are 21 MiB of columns and 100 MiB of triangles). The uniforms are f64
     /// with 53 random bits ([`super::sampler::Rng::next_f64`]): an f32's 24 run out in
     /// large tables (`distribution::column_of`).
+    ///
+    /// The sky map's column still costs the living room: with the table made cache-resident
+    /// (every row read from the first sixteen: a wrong image, an upper bound) the render
+    /// ran 1.069x, and without the prefetch 0.88x (`bench_pair.py builds`, four rounds, Zen
+    /// 5 VM, 2026-12-24; the changed side also counted node visits, so if anything the
+    /// effects are larger). Tried and not kept, the same way: drawing a bounce ahead, so
+    /// that the prefetch has two traces to land instead of one: living room 1.027x and
+    /// 1.020x, but the Cornell box 0.986x (six rounds; against Mitsuba 0.996x where the
+    /// build before gave 1.018x), from the extra draw per path. Three ahead: no more. Doing
+    /// it only where a sky map is, by a flag, a const generic `trace` or a const generic
+    /// `render_row`, lost the gain (living room 0.975x to 0.998x) and cost the Cornell box
+    /// 2% to 4% (with the generics, whose Cornell-box instance is the old code, from code
+    /// layout alone). Looking the next bounce's uniforms up ahead in the stream instead (a
+    /// copy of the generator stepped past the bounce's direction and roulette draws, which
+    /// leaves the images as they were) gave 0.999x and 0.990x. What is left to try: a
+    /// smaller table (8-byte columns, 16 MiB: `keep` and `alias` as u16, the alias bin's
+    /// probability read from its own column, which bright bins keep in cache).
     #[inline]
     pub(crate) fn draw(&self, u: [f64; 3]) -> LightDraw {
         let choice = self.choose(u[0]);

@@ -99,6 +99,37 @@
 //!   one thread): it answered 0.85% of the living room's shadow rays, 1.4% of the
 //!   street's and 5.6% of the Cornell box's, too few to pay for itself.
 //!
+//! Tried on 2026-12-24 (second session, same VM), judged by `bench_pair.py builds` (one
+//! thread each, four rounds) unless said:
+//! - Nearest-first prefetching every cache line of each child it pushes, whose loads
+//!   then overlap the walk of the nearest child's subtree: closest hits on the segments
+//!   (`--traversal`, one thread, two alternations) 8.06 -> 8.26 M rays/s on the living
+//!   room, 9.59 -> 9.76 on the street; the render side by side 1.013x and 1.007x on the
+//!   living room (four and six rounds), 0.997x and 1.07x on the street, 0.993x on the
+//!   Cornell box. But against Mitsuba, alternating, each set twice (three rounds each),
+//!   the build with it was the lower in all six (living room 0.880x and 0.858x against
+//!   0.890x and 0.878x, street 1.142x and 1.156x against 1.164x and 1.183x, Cornell box
+//!   1.009x and 1.007x against 1.016x and 1.015x), and both threads alternating alone
+//!   showed no difference in the noise (+-5%). Not kept: no gain that holds.
+//! - The same prefetch in the octant walk (shadow rays): the living room's shadow rays
+//!   1.017x, the street's 0.935x (`--traversal`); a shadow ray that finds its blocker
+//!   early leaves the loads unused.
+//! - Nearest-first for shadow rays after all, since the render's are not the random
+//!   segments' (96.6% of the living room's first-bounce shadow rays are blocked, against
+//!   36% of the segments): the render 0.997x on the living room, 1.013x on the street.
+//! - Each camera ray testing first the triangle the pixel's previous sample hit (the
+//!   pixel-centre depth ray, moved first, seeding it), its hit bounding the walk: 76% of
+//!   the living room's camera rays hit that triangle (98% of the Cornell box's), yet the
+//!   render ran 1.001x on the living room, 0.994x on the street, 0.973x on the Cornell
+//!   box. Camera rays are a seventh of the rays and nearest-first already finds their
+//!   hit early.
+//! - Each first-bounce shadow ray testing first the triangle that blocked the pixel's
+//!   previous sample's: 3.0% of the living room's were blocked by it (3.5% street, 57%
+//!   Cornell box). Those rays' directions follow the sky's importance and are
+//!   incoherent: the mean cosine between a sample's and the previous sample's is 0.43,
+//!   and 1.5% lie within 8 degrees. Packets of a pixel's samples would share little
+//!   beyond the camera ray.
+//!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
 //! traversal (before the nearest-first order) is at 0.83x on closest hits and 0.67x on
