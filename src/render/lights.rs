@@ -559,7 +559,7 @@ impl AreaLights {
         // Power sampling's probability is in `density` already: times 1 is exact.
         let (k, choose) = match &self.choice {
             TriangleChoice::Power(dist) => (dist.sample_discrete(u[0]).0, 1.0),
-            TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, unit_f32(u[0])),
+            TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, u[0]),
         };
         let light = &self.tris[k];
         let [v0, v1, v2] = light.vertices();
