@@ -208,7 +208,7 @@ fn corner_depth(g: &Geometry, p: DVec3) -> f32 {
             // Where the corner's own ray meets the plane of the triangle the lean hit: on
             // that surface exactly (the lean's own distance is off by LEAN times the
             // slope), unless the plane is nearly along the ray.
-            let n = g.info[hit.prim as usize].normal.as_dvec3();
+            let n = hit.normal.as_dvec3();
             let on_plane = n.dot(hit.p.as_dvec3()) / n.dot(d);
             let t = hit.t as f64;
             Some(if (on_plane - t).abs() <= CRACK * t {

@@ -196,7 +196,7 @@ impl FacadeLight {
         }
         let dist = d2.sqrt();
         let wi = d / dist;
-        let cos_light = -wi.dot(g.info[q.prim as usize].normal);
+        let cos_light = -wi.dot(g.normal(q.prim));
         if cos_light <= 0.0 {
             return None;
         }
@@ -214,7 +214,7 @@ impl FacadeLight {
     pub(crate) fn pdf_li(&self, g: &Geometry, pmf: f32, p: Vec3A, prim: u32, q: Vec3A) -> f32 {
         let d = q - p;
         let d2 = d.length_squared();
-        let cos_light = -(d / d2.sqrt()).dot(g.info[prim as usize].normal);
+        let cos_light = -(d / d2.sqrt()).dot(g.normal(prim));
         if cos_light <= 0.0 {
             return 0.0;
         }
@@ -230,7 +230,7 @@ impl FacadeLight {
             return 0.0;
         }
         let w = d / d2.sqrt();
-        let cos = g.info[prim as usize].normal.dot(w).abs();
+        let cos = g.normal(prim).dot(w).abs();
         self.direction_pdf(w) * cos / d2
     }
 }

@@ -16,11 +16,11 @@ use std::time::{Duration, Instant};
 
 pub(crate) const NO_INDEX: u32 = u32::MAX;
 
-/// Per-triangle shading data, indexed by triangle (the scene's order, degenerate ones left out).
+/// Per-triangle shading data, indexed by triangle (the scene's order, degenerate ones left
+/// out). The triangle's unit normal is not here: [`Geometry::normal`] computes it from
+/// the vertices, and a hit brings it ([`Hit::normal`]).
 #[derive(Debug, Clone, Copy)]
 pub struct PrimInfo {
-    /// Unit geometric normal of the front side.
-    pub normal: Vec3A,
     /// Index into the scene's materials, or [`NO_INDEX`] (reflects nothing).
     pub material: u32,
     /// Index into the area-light list, or [`NO_INDEX`].
@@ -70,6 +70,12 @@ pub struct Hit {
     /// Barycentric weights of the second and third vertex.
     pub b1: f32,
     pub b2: f32,
+    /// The triangle's unit geometric normal ([`Geometry::normal`]), material and light
+    /// ([`PrimInfo::material`], [`PrimInfo::light`]), from the triangle data the hit's test
+    /// loaded rather than from `info`, a miss (`traversal::Slot`).
+    pub normal: Vec3A,
+    pub material: u32,
+    pub light: u32,
 }
 
 #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
@@ -315,7 +321,6 @@ impl Geometry {
                     v2: c,
                 });
                 info.push(PrimInfo {
-                    normal: n.normalize(),
                     material: mesh.material.unwrap_or(NO_INDEX),
                     light: NO_INDEX,
                     mesh: mi as u32,
@@ -332,11 +337,6 @@ impl Geometry {
         };
         // Traversal reads triangles by BVH slot; with spatial splits a triangle fills
         // several slots, so everything else stays indexed by triangle.
-        let (bvh, rt) = super::traversal::layout(&bvh, |i| {
-            let t = &tris[i as usize];
-            [t.v0, t.v1, t.v2]
-        });
-        let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         let mut light_index = 0u32;
         for p in info.iter_mut() {
             if meshes[p.mesh as usize].emission.is_some() {
@@ -344,6 +344,11 @@ impl Geometry {
                 light_index += 1;
             }
         }
+        let (bvh, rt) = super::traversal::layout(&bvh, |i| {
+            let (t, p) = (&tris[i as usize], &info[i as usize]);
+            ([t.v0, t.v1, t.v2], [p.material, p.light])
+        });
+        let verts = tris.iter().map(|t| [t.v0, t.v1, t.v2]).collect();
         Geometry {
             origin,
             scale,
@@ -374,6 +379,13 @@ impl Geometry {
     #[inline]
     pub fn vertices(&self, prim: u32) -> [Vec3A; 3] {
         self.verts[prim as usize]
+    }
+
+    /// The unit geometric normal of triangle `prim`'s front side, `(v1 - v0) x (v2 -
+    /// v0)` normalised: the same bits as [`Hit::normal`] of a hit on it.
+    pub fn normal(&self, prim: u32) -> Vec3A {
+        let [a, b, c] = self.verts[prim as usize];
+        (b - a).cross(c - a).normalize()
     }
 
     /// Closest hit along the ray within [tmin, tmax].
@@ -412,15 +424,12 @@ impl Geometry {
     ) -> Option<Hit> {
         let ray = super::traversal::ray(origin, dir, tmin, tmax);
         let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from, |h| {
-            // Each closer hit is a candidate for the one the caller shades, and the first
-            // thing it reads is the triangle's info (4 MiB on the living room, a miss
-            // that cost a twentieth of the render): start loading it while the traversal
-            // goes on.
-            super::memory::prefetch(&self.info[h.id as usize]);
             keep(h.id, h.b1, h.b2)
         })?;
         let (t, prim, b1, b2) = (h.t, h.id, h.b1, h.b2);
         let (p, p_error) = self.tris.point(h.slot, b1, b2);
+        let slot = self.tris.slot(h.slot);
+        let [material, light] = slot.tags;
         Some(Hit {
             t,
             prim,
@@ -429,6 +438,9 @@ impl Geometry {
             p_error,
             b1,
             b2,
+            normal: slot.normal,
+            material,
+            light,
         })
     }
 
@@ -494,6 +506,42 @@ mod tests {
         }
     }
 
+    /// A hit's normal, material and light (read from the triangle data its test loaded)
+    /// are its triangle's info, bit for bit, whichever mesh it came from.
+    #[test]
+    fn hits_bring_their_triangles_info() {
+        let mut rng = Rng::for_sample(5, 6, 7, 8);
+        let mut r = || rng.next_f32() as f64 * 2.0 - 1.0;
+        let mut scene = scene_with_triangles(&[]);
+        scene.meshes.clear();
+        for m in 0..3u32 {
+            let soup: Vec<[DVec3; 3]> = (0..400)
+                .map(|_| {
+                    let c = DVec3::new(r(), r(), r()) * 10.0;
+                    [0, 1, 2].map(|_| c + DVec3::new(r(), r(), r()))
+                })
+                .collect();
+            let mut mesh = scene_with_triangles(&soup).meshes.remove(0);
+            mesh.material = (m != 0).then_some(m - 1);
+            mesh.emission = (m == 2).then_some(glam::Vec3::ONE);
+            scene.meshes.push(mesh);
+        }
+        let g = Geometry::build(&scene, DVec3::ZERO);
+        let mut hits = 0;
+        for _ in 0..3000 {
+            let o = Vec3A::new(r() as f32, r() as f32, r() as f32) * (10.0 * g.scale as f32);
+            let d = Vec3A::new(r() as f32, r() as f32, r() as f32).normalize();
+            if let Some(h) = g.intersect(o, d, 0.0, f32::INFINITY) {
+                hits += 1;
+                let info = g.info[h.prim as usize];
+                assert_eq!(h.normal.to_array(), g.normal(h.prim).to_array());
+                assert_eq!((h.material, h.light), (info.material, info.light));
+            }
+        }
+        assert!(hits > 500, "{hits} hits");
+        assert!(g.info.iter().any(|i| i.light != NO_INDEX));
+    }
+
     /// pbrt's shapes_test idea: rays spawned from random hit points on random triangles,
     /// at every scale, never hit the triangle they leave from (offset origin, and the
     /// triangle itself excluded as the renderer does).
@@ -511,7 +559,7 @@ mod tests {
                 if g.triangle_count() == 0 {
                     continue;
                 }
-                let n = g.info[0].normal;
+                let n = g.normal(0);
                 // Aim at a random point of the triangle from a point in front of it.
                 let (u, v) = ((r() * 0.5 + 0.5) as f32, (r() * 0.5 + 0.5) as f32);
                 let (u, v) = if u + v > 1.0 {

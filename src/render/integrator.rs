@@ -55,17 +55,14 @@ impl<'a> SceneView<'a> {
                 .is_some_and(|f| f.mode == crate::scene::FacadeMode::Visible),
             facade_light: p.lights.facade(),
             lights: &p.lights,
-            surfaces: Surfaces::new(p.scene),
+            surfaces: Surfaces::new(p.scene, &p.geometry.info),
         }
     }
 
     /// Whether a ray drawn as `draw` meets triangle `prim` at (b1, b2).
     #[inline(always)]
     fn meets(&self, draw: MaskDraw) -> impl Fn(u32, f32, f32) -> bool + '_ {
-        move |prim, b1, b2| {
-            let info = &self.geometry.info[prim as usize];
-            self.surfaces.meets(prim, info, b1, b2, draw)
-        }
+        move |prim, b1, b2| self.surfaces.meets(prim, b1, b2, draw)
     }
 
     /// The closest surface along the ray that it meets (masks decided by `draw`).
@@ -80,9 +77,19 @@ impl<'a> SceneView<'a> {
         draw: MaskDraw,
     ) -> Option<super::geometry::Hit> {
         let g = self.geometry;
-        match self.surfaces.has_masks {
-            false => g.intersect_from(origin, dir, tmin, tmax, from),
-            true => g.intersect_where(origin, dir, tmin, tmax, from, self.meets(draw)),
+        if self.surfaces.has_masks {
+            // The mask test reads the candidate's info itself.
+            g.intersect_where(origin, dir, tmin, tmax, from, self.meets(draw))
+        } else if self.surfaces.reads_info {
+            // Each closer hit is a candidate for the one shaded, which will read its info
+            // (for a texture or vertex normals): start loading it while the walk goes on.
+            let prefetch = |prim: u32, _, _| {
+                super::memory::prefetch(&g.info[prim as usize]);
+                true
+            };
+            g.intersect_where(origin, dir, tmin, tmax, from, prefetch)
+        } else {
+            g.intersect_from(origin, dir, tmin, tmax, from)
         }
     }
 
@@ -201,7 +208,6 @@ pub(crate) fn trace(
     max_depth: MaxDepth,
     rays: &mut RayCounts,
 ) -> PathSample {
-    let g = view.geometry;
     let lights = view.lights;
     // The path ends when `depth` reaches this. A u32 can't count past u32::MAX segments
     // (it would overflow first), so that stands for unbounded: one comparison per bounce.
@@ -243,7 +249,7 @@ pub(crate) fn trace(
                 if depth == 0 {
                     first.hit = true;
                 }
-                let n = fg.info[fh.prim as usize].normal;
+                let n = fh.normal;
                 if dir.dot(n) < 0.0
                     && let Some(light) = view.facade_light
                 {
@@ -268,15 +274,14 @@ pub(crate) fn trace(
             }
             break;
         };
-        let info = g.info[hit.prim as usize];
-        let n = info.normal;
+        let n = hit.normal;
         let front = dir.dot(n) < 0.0;
         if front
-            && info.light != NO_INDEX
+            && hit.light != NO_INDEX
             && let Some(light) = lights.area()
         {
             let at = LightPoint {
-                tri: info.light,
+                tri: hit.light,
                 p: hit.p,
                 b1: hit.b1,
                 b2: hit.b2,
@@ -285,24 +290,24 @@ pub(crate) fn trace(
             radiance += beta * le * w;
         }
         let surfaces = &view.surfaces;
-        let reflects =
-            info.material != NO_INDEX && (front || surfaces.two_sided[info.material as usize]);
+        let material = hit.material;
+        let reflects = material != NO_INDEX && (front || surfaces.two_sided[material as usize]);
         // The geometric normal on the side the ray came from decides sidedness and
         // offsets; the shading normal (turned to that side) decides the cosines.
         let ng = if front { n } else { -n };
         if depth == 0 {
             first.hit = true;
-            if info.material != NO_INDEX {
-                first.albedo = surfaces.albedo(&info, hit.b1, hit.b2);
+            if material != NO_INDEX {
+                first.albedo = surfaces.albedo(material, hit.prim, hit.b1, hit.b2);
             }
-            first.normal = surfaces.shading_normal(&info, hit.b1, hit.b2, ng);
+            first.normal = surfaces.shading_normal(material, hit.prim, hit.b1, hit.b2, ng);
         }
         depth += 1;
         if depth >= max_segments || !reflects {
             break;
         }
-        let albedo = surfaces.albedo(&info, hit.b1, hit.b2);
-        let ns = surfaces.shading_normal(&info, hit.b1, hit.b2, ng);
+        let albedo = surfaces.albedo(material, hit.prim, hit.b1, hit.b2);
+        let ns = surfaces.shading_normal(material, hit.prim, hit.b1, hit.b2, ng);
 
         // A ray leaving here starts off the surface on the side it goes to. Flat-shaded,
         // both rays go to the side of `ng`, and one offset origin serves both; a shading

@@ -508,7 +508,7 @@ impl AreaLights {
             let mut tris: Vec<LightTriangle> = super::memory::vec_on_huge_pages(prims.len());
             tris.extend(prims.iter().enumerate().map(|(k, &prim)| LightTriangle {
                 vertices: geometry.vertices(prim).map(|v| v.to_array()),
-                normal: geometry.info[prim as usize].normal.to_array(),
+                normal: geometry.normal(prim).to_array(),
                 emission: emission[k].to_array(),
                 density: 1.0 / area[k],
             }));

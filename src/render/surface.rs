@@ -28,60 +28,102 @@ pub(crate) enum MaskDraw {
 
 pub(crate) struct Surfaces<'a> {
     meshes: &'a [Mesh],
+    /// The geometry's per-triangle info, read only where a texture or vertex normals need
+    /// the triangle's corners: a hit brings its normal, material and light with it
+    /// (`Hit`), and a triangle's info is a miss. Indexed here, not passed as a reference,
+    /// so that the compiler cannot load it before it knows it is needed.
+    info: &'a [PrimInfo],
     textures: &'a [Texture],
     /// Per material: its colour, its albedo texture and mask (NO_INDEX for none).
     albedo: Vec<Vec3A>,
     albedo_texture: Vec<u32>,
     opacity: Vec<u32>,
+    /// Per material: no mesh of it has vertex normals, so its shading normal is the
+    /// geometric one without reading the triangle's corners.
+    flat: Vec<bool>,
     pub two_sided: Vec<bool>,
     /// Some material has a mask: rays draw a mask seed (otherwise they don't, so the
     /// random streams of unmasked scenes are what they always were).
     pub has_masks: bool,
+    /// Shading reads some triangles' info (for a texture, or vertex normals): then it is
+    /// worth loading at each candidate hit, while the walk goes on.
+    pub reads_info: bool,
 }
 
 impl<'a> Surfaces<'a> {
-    pub(crate) fn new(scene: &'a Scene) -> Self {
+    pub(crate) fn new(scene: &'a Scene, info: &'a [PrimInfo]) -> Self {
         let m = &scene.materials;
         let index = |i: Option<u32>| i.unwrap_or(NO_INDEX);
+        let flat: Vec<bool> = (0..m.len() as u32)
+            .map(|i| {
+                let smooth = |mesh: &Mesh| mesh.material == Some(i) && !mesh.normals.is_empty();
+                !scene.meshes.iter().any(smooth)
+            })
+            .collect();
+        let reads_info = m.iter().any(|m| m.albedo_texture.is_some())
+            || flat.iter().any(|f| !f)
+            || scene
+                .meshes
+                .iter()
+                .any(|m| m.material.is_none() && !m.normals.is_empty());
         Surfaces {
             meshes: &scene.meshes,
+            info,
             textures: &scene.textures,
             albedo: m.iter().map(|m| Vec3A::from(m.albedo)).collect(),
             albedo_texture: m.iter().map(|m| index(m.albedo_texture)).collect(),
             opacity: m.iter().map(|m| index(m.opacity)).collect(),
+            flat,
             two_sided: m.iter().map(|m| m.two_sided).collect(),
             has_masks: m.iter().any(|m| m.opacity.is_some()),
+            reads_info,
         }
     }
 
     #[inline]
-    fn corners(&self, info: &PrimInfo) -> (&Mesh, [u32; 3]) {
+    fn corners(&self, prim: u32) -> (&Mesh, [u32; 3]) {
+        let info = &self.info[prim as usize];
         let mesh = &self.meshes[info.mesh as usize];
         (mesh, mesh.triangles[info.triangle as usize])
     }
 
     #[inline]
-    fn uv(&self, info: &PrimInfo, b1: f32, b2: f32) -> Vec2 {
-        let (mesh, [a, b, c]) = self.corners(info);
+    fn uv(&self, prim: u32, b1: f32, b2: f32) -> Vec2 {
+        let (mesh, [a, b, c]) = self.corners(prim);
         let uv = |i: u32| mesh.uvs[i as usize];
         uv(a) * (1.0 - b1 - b2) + uv(b) * b1 + uv(c) * b2
     }
 
-    /// The albedo of material `info.material` (not NO_INDEX) at (b1, b2).
+    /// The albedo of `material` (not NO_INDEX), triangle `prim`'s, at (b1, b2).
     #[inline]
-    pub(crate) fn albedo(&self, info: &PrimInfo, b1: f32, b2: f32) -> Vec3A {
-        let m = info.material as usize;
+    pub(crate) fn albedo(&self, material: u32, prim: u32, b1: f32, b2: f32) -> Vec3A {
+        let m = material as usize;
         match self.albedo_texture[m] {
             NO_INDEX => self.albedo[m],
-            t => Vec3A::from(self.textures[t as usize].rgb(self.uv(info, b1, b2))),
+            t => Vec3A::from(self.textures[t as usize].rgb(self.uv(prim, b1, b2))),
         }
     }
 
-    /// The shading normal at (b1, b2), on the side of `facing` (the geometric normal
-    /// turned towards the incoming ray): `facing` itself where the mesh has no normals.
+    /// The shading normal at (b1, b2) of triangle `prim`, whose material is `material`, on
+    /// the side of `facing` (the geometric normal turned towards the incoming ray):
+    /// `facing` itself where the mesh has no normals (known from the material alone when
+    /// none of its meshes has any).
     #[inline]
-    pub(crate) fn shading_normal(&self, info: &PrimInfo, b1: f32, b2: f32, facing: Vec3A) -> Vec3A {
-        let (mesh, [a, b, c]) = self.corners(info);
+    pub(crate) fn shading_normal(
+        &self,
+        material: u32,
+        prim: u32,
+        b1: f32,
+        b2: f32,
+        facing: Vec3A,
+    ) -> Vec3A {
+        if material != NO_INDEX && self.flat[material as usize] {
+            return facing;
+        }
+        let (mesh, [a, b, c]) = self.corners(prim);
+        if mesh.normals.is_empty() {
+            return facing;
+        }
         if mesh.normals.is_empty() {
             return facing;
         }
@@ -97,24 +139,18 @@ impl<'a> Surfaces<'a> {
         }
     }
 
-    /// Whether a ray drawn as `draw` meets triangle `prim` (with `info`) at (b1, b2):
-    /// always, unless its material has a mask.
+    /// Whether a ray drawn as `draw` meets triangle `prim` at (b1, b2): always, unless its
+    /// material has a mask.
     #[inline]
-    pub(crate) fn meets(
-        &self,
-        prim: u32,
-        info: &PrimInfo,
-        b1: f32,
-        b2: f32,
-        draw: MaskDraw,
-    ) -> bool {
-        if info.material == NO_INDEX {
+    pub(crate) fn meets(&self, prim: u32, b1: f32, b2: f32, draw: MaskDraw) -> bool {
+        let material = self.info[prim as usize].material;
+        if material == NO_INDEX {
             return true;
         }
-        match self.opacity[info.material as usize] {
+        match self.opacity[material as usize] {
             NO_INDEX => true,
             t => {
-                let opacity = self.textures[t as usize].value(self.uv(info, b1, b2));
+                let opacity = self.textures[t as usize].value(self.uv(prim, b1, b2));
                 let u = match draw {
                     MaskDraw::Random(seed) => unit_hash(seed as u64, prim as u64),
                     MaskDraw::Threshold => 0.5,
@@ -155,7 +191,6 @@ mod tests {
     }
 
     const INFO: PrimInfo = PrimInfo {
-        normal: Vec3A::Z,
         material: NO_INDEX,
         light: NO_INDEX,
         mesh: 0,
@@ -168,24 +203,27 @@ mod tests {
     fn shading_normals_interpolate_the_corners_on_the_facing_side() {
         let tilt = |x: f32| Vec3::new(x, 0.0, 1.0).normalize();
         let scene = triangle_with_normals(vec![tilt(-1.0), tilt(1.0), tilt(1.0)]);
-        let s = Surfaces::new(&scene);
+        let s = Surfaces::new(&scene, &[INFO]);
         // At the first corner: its own normal.
-        let n = s.shading_normal(&INFO, 0.0, 0.0, Vec3A::Z);
+        let n = s.shading_normal(NO_INDEX, 0, 0.0, 0.0, Vec3A::Z);
         assert!((n - Vec3A::from(tilt(-1.0))).length() < 1e-6);
         // Half-way between the first corner and the other two: straight up.
-        let n = s.shading_normal(&INFO, 0.25, 0.25, Vec3A::Z);
+        let n = s.shading_normal(NO_INDEX, 0, 0.25, 0.25, Vec3A::Z);
         assert!((n - Vec3A::Z).length() < 1e-6, "{n}");
         // A quarter of the way: (-0.75 + 0.25) / sqrt(2) = -1/(2 sqrt 2) in x.
-        let n = s.shading_normal(&INFO, 0.125, 0.125, Vec3A::Z);
+        let n = s.shading_normal(NO_INDEX, 0, 0.125, 0.125, Vec3A::Z);
         let want = Vec3A::new(-0.5, 0.0, 1.0).normalize();
         assert!((n - want).length() < 1e-6, "{n} vs {want}");
         // Seen from the back: the same normal, turned to the back.
-        let n = s.shading_normal(&INFO, 0.125, 0.125, -Vec3A::Z);
+        let n = s.shading_normal(NO_INDEX, 0, 0.125, 0.125, -Vec3A::Z);
         assert!((n + want).length() < 1e-6, "{n}");
         // No normals: the facing geometric normal itself.
         let flat = triangle_with_normals(vec![]);
-        let s = Surfaces::new(&flat);
-        assert_eq!(s.shading_normal(&INFO, 0.3, 0.3, -Vec3A::Z), -Vec3A::Z);
+        let s = Surfaces::new(&flat, &[INFO]);
+        assert_eq!(
+            s.shading_normal(NO_INDEX, 0, 0.3, 0.3, -Vec3A::Z),
+            -Vec3A::Z
+        );
     }
 
     /// Unmasked surfaces are always met; the hash decision is uniform and independent
@@ -193,9 +231,9 @@ mod tests {
     #[test]
     fn mask_decisions_are_uniform_per_ray_and_triangle() {
         let scene = triangle_with_normals(vec![]);
-        let s = Surfaces::new(&scene);
+        let s = Surfaces::new(&scene, &[INFO]);
         assert!(!s.has_masks);
-        assert!(s.meets(0, &INFO, 0.2, 0.2, MaskDraw::Random(7)));
+        assert!(s.meets(0, 0.2, 0.2, MaskDraw::Random(7)));
         let n = 100_000u32;
         let below = |prim: u32| {
             (0..n)

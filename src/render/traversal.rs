@@ -745,8 +745,16 @@ unsafe fn child_bits_avx2(node: &Node, entered: std::arch::x86_64::__m256, oct_i
 /// slots, and a ray leaving it must skip all of them. Comparing eight indices with the
 /// one to skip costs one load and one compare per block.
 ///
-/// A block is 10 rows of 32 bytes aligned to 64 bytes: exactly five cache lines, so a
-/// test touches no line of a neighbouring block.
+/// Each slot also holds two words for the caller ([`Slot::tags`]: the geometry's
+/// material and light index), so that what shading reads first about a hit lies in the
+/// block its test just loaded, beside the vertices its normal is computed from. Read from
+/// a per-triangle array instead, they were a miss after the walk: the prefetch issued at
+/// each candidate hit lands too late for the last, which is the one shaded (`perf`, the
+/// living room: that load was 2.7% of the render).
+///
+/// A block is 12 rows of 32 bytes aligned to 64 bytes: exactly six cache lines, so a
+/// test touches no line of a neighbouring block; the tags are the sixth, which tests
+/// never read.
 #[derive(Default)]
 pub(crate) struct Triangles {
     blocks: Vec<Block>,
@@ -754,27 +762,62 @@ pub(crate) struct Triangles {
 
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct Block([[f32; LANES]; 10]);
+struct Block([[f32; LANES]; ROWS]);
 
 const LANES: usize = 8;
 /// The row of a block that holds triangle indices.
 const IDS: usize = 9;
+/// The rows of a block that hold each slot's two tags.
+const TAGS: usize = 10;
+const ROWS: usize = 12;
+
+/// What a hit's slot holds beyond what its test read: the triangle's unit normal
+/// (`(v1 - v0) x (v2 - v0)`, normalised) and its two tags.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Slot {
+    pub normal: Vec3A,
+    pub tags: [u32; 2],
+}
+
+/// One slot's triangle as [`Triangles::new`] takes it: its index, vertices and tags.
+pub(crate) struct SlotTriangle {
+    pub id: u32,
+    pub vertices: [Vec3A; 3],
+    pub tags: [u32; 2],
+}
 
 impl Triangles {
-    /// `by_slot[i]` = the triangle in BVH slot i: its index and vertices.
-    pub(crate) fn new(by_slot: impl ExactSizeIterator<Item = (u32, [Vec3A; 3])>) -> Triangles {
+    /// `by_slot[i]` = the triangle in BVH slot i.
+    pub(crate) fn new(by_slot: impl ExactSizeIterator<Item = SlotTriangle>) -> Triangles {
         let len = by_slot.len();
         // Unused lanes of the last block are never tested: no node names their slots.
-        let mut blocks = vec![Block([[0f32; LANES]; 10]); len.div_ceil(LANES)];
-        for (i, (id, vertices)) in by_slot.enumerate() {
-            for (k, v) in vertices.into_iter().enumerate() {
+        let mut blocks = vec![Block([[0f32; LANES]; ROWS]); len.div_ceil(LANES)];
+        for (i, t) in by_slot.enumerate() {
+            let rows = &mut blocks[i / LANES].0;
+            for (k, v) in t.vertices.into_iter().enumerate() {
                 for axis in 0..3 {
-                    blocks[i / LANES].0[k * 3 + axis][i % LANES] = v[axis];
+                    rows[k * 3 + axis][i % LANES] = v[axis];
                 }
             }
-            blocks[i / LANES].0[IDS][i % LANES] = f32::from_bits(id);
+            rows[IDS][i % LANES] = f32::from_bits(t.id);
+            for (k, tag) in t.tags.into_iter().enumerate() {
+                rows[TAGS + k][i % LANES] = f32::from_bits(tag);
+            }
         }
         Triangles { blocks }
+    }
+
+    /// The normal and tags of the triangle in `slot`.
+    #[inline]
+    pub(crate) fn slot(&self, slot: u32) -> Slot {
+        let (block, lane) = (slot as usize / LANES, slot as usize % LANES);
+        let b = &self.blocks[block].0;
+        let v3 = |k: usize| Vec3A::new(b[k][lane], b[k + 1][lane], b[k + 2][lane]);
+        let (v0, v1, v2) = (v3(0), v3(3), v3(6));
+        Slot {
+            normal: (v1 - v0).cross(v2 - v0).normalize(),
+            tags: [b[TAGS][lane].to_bits(), b[TAGS + 1][lane].to_bits()],
+        }
     }
 
     pub(crate) fn memory_bytes(&self) -> usize {
@@ -857,7 +900,7 @@ impl Shear {
 }
 
 /// The nodes and triangle blocks traversal reads for obvhs' `bvh`, whose primitive `i`
-/// has the vertices `vertices(i)`. Each node's leaf triangles are moved to slots where a
+/// has the vertices and tags `triangle(i)`. Each node's leaf triangles are moved to slots where a
 /// run of up to eight lies in one block ([`Nodes::align_leaf_runs`]). As obvhs lays them
 /// out, a run may cross a block boundary and cost a second block test (on the living
 /// room 1.66 runs a ray took 1.98 block tests). Aligned, the living room traces 1% fewer
@@ -866,16 +909,24 @@ impl Shear {
 /// 1.018, rounds 0.95 to 1.08) for 10% more slots (132,619 -> 145,952); the sphere
 /// field's BVH and triangle data 179 -> 186 MiB, the 1e7-triangle build's 1,433 -> 1,479
 /// MiB.
-pub(crate) fn layout(bvh: &CwBvh, vertices: impl Fn(u32) -> [Vec3A; 3]) -> (Nodes, Triangles) {
+pub(crate) fn layout(
+    bvh: &CwBvh,
+    triangle: impl Fn(u32) -> ([Vec3A; 3], [u32; 2]),
+) -> (Nodes, Triangles) {
     let mut nodes = Nodes::new(bvh);
     let order = nodes.align_leaf_runs();
     let tris = Triangles::new(order.into_iter().map(|old| match old {
         Some(slot) => {
-            let i = bvh.primitive_indices[slot as usize];
-            (i, vertices(i))
+            let id = bvh.primitive_indices[slot as usize];
+            let (vertices, tags) = triangle(id);
+            SlotTriangle { id, vertices, tags }
         }
         // Never tested: no node's run covers it.
-        None => (u32::MAX, [Vec3A::ZERO; 3]),
+        None => SlotTriangle {
+            id: u32::MAX,
+            vertices: [Vec3A::ZERO; 3],
+            tags: [u32::MAX; 2],
+        },
     }));
     (nodes, tris)
 }
@@ -1232,18 +1283,19 @@ mod tests {
             .iter()
             .map(|&i| soup[i as usize])
             .collect();
-        let tris = Triangles::new(
-            bvh.primitive_indices
-                .iter()
-                .zip(&by_slot)
-                .map(|(&id, t)| (id, [t.v0, t.v1, t.v2])),
-        );
+        let tris = Triangles::new(bvh.primitive_indices.iter().zip(&by_slot).map(|(&id, t)| {
+            SlotTriangle {
+                id,
+                vertices: [t.v0, t.v1, t.v2],
+                tags: [id, !id],
+            }
+        }));
         // obvhs' slot order, and the one `layout` moves leaf runs to.
         let builds = [
             (Nodes::new(&bvh), tris),
             layout(&bvh, |i| {
                 let t = &soup[i as usize];
-                [t.v0, t.v1, t.v2]
+                ([t.v0, t.v1, t.v2], [i, !i])
             }),
         ];
         let reference: Vec<RtTriangle> = by_slot.iter().map(RtTriangle::from).collect();
@@ -1302,6 +1354,14 @@ mod tests {
                         });
                         let q = a * (1.0 - h.b1 - h.b2) + b * h.b1 + c * h.b2;
                         assert!((p - q).length() < 1e-3, "ray {i}: barycentrics");
+                        // The slot the hit names holds that triangle's tags and normal.
+                        let at = tris.slot(h.slot);
+                        assert_eq!(at.tags, [h.id, !h.id], "ray {i}: tags");
+                        assert_eq!(
+                            at.normal.to_array(),
+                            (b - a).cross(c - a).normalize().to_array(),
+                            "ray {i}: normal"
+                        );
                     }
                     (a, b) => {
                         // Only a grazing hit at the edge of a triangle may differ.
@@ -1348,7 +1408,7 @@ mod tests {
         );
         layout(&bvh, |i| {
             let t = &soup[i as usize];
-            [t.v0, t.v1, t.v2]
+            ([t.v0, t.v1, t.v2], [i, !i])
         })
     }
 
@@ -1469,7 +1529,11 @@ mod tests {
                     [0, 1, 2].map(|_| c + Vec3A::new(r(), r(), r()) * scale)
                 })
                 .collect();
-            let blocks = Triangles::new(tris.iter().enumerate().map(|(i, t)| (i as u32, *t)));
+            let blocks = Triangles::new(tris.iter().enumerate().map(|(i, t)| SlotTriangle {
+                id: i as u32,
+                vertices: *t,
+                tags: [0; 2],
+            }));
             for (slot, t) in tris.iter().enumerate() {
                 let (b1, b2) = (r() * 0.75 + 0.25, r() * 0.75 + 0.25);
                 let (p, error) = blocks.point(slot as u32, b1, b2);
