@@ -11,6 +11,8 @@
 ///
 /// The probabilities are exactly the normalised weights, as with the sums; only which
 /// u falls into which bin differs (so the noise, not the expectation, changes).
+/// [`Distribution2D`]'s rows keep their probabilities apart from the columns
+/// ([`SplitColumn`]), for callers that store each cell's density with the cell.
 #[derive(Debug, Clone)]
 pub(crate) struct Distribution1D {
     /// One column per bin, so a sample reads one 16-byte entry.
@@ -28,9 +30,26 @@ struct Column {
     alias_pmf: f32,
 }
 
-/// The alias table of `weights` (Vose), appended to `columns`; returns the weights' sum.
-/// Weights must be finite and non-negative; if they sum to zero, the table is uniform.
-fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
+/// Column `i` of an alias table whose probabilities are kept apart (a
+/// [`Distribution2D`]'s rows): bin `i` with probability `keep` (of the column's 1 / n),
+/// else bin `alias`. Half a [`Column`], so that a sky map's table is 16 MiB, not 32.
+#[derive(Debug, Clone, Copy)]
+struct SplitColumn {
+    keep: f32,
+    alias: u32,
+}
+
+/// An alias table (Vose): each bin's probability, and each column's `keep` and `alias`.
+struct AliasTable {
+    total: f64,
+    pmf: Vec<f64>,
+    keep: Vec<f64>,
+    alias: Vec<u32>,
+}
+
+/// The alias table of `weights`. Weights must be finite and non-negative; if they sum to
+/// zero, the table is uniform.
+fn alias_table(weights: &[f64]) -> AliasTable {
     let n = weights.len();
     assert!(n > 0, "a distribution needs at least one bin");
     assert!(u32::try_from(n).is_ok(), "alias indices are u32");
@@ -62,13 +81,25 @@ fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
         }
     }
     // What is left holds 1 up to rounding: its columns keep their own bin.
-    columns.extend((0..n).map(|i| Column {
-        keep: keep[i] as f32,
-        alias: alias[i],
-        pmf: pmf[i] as f32,
-        alias_pmf: pmf[alias[i] as usize] as f32,
+    AliasTable {
+        total,
+        pmf,
+        keep,
+        alias,
+    }
+}
+
+/// The alias table of `weights` ([`alias_table`]), appended to `columns`; returns the
+/// weights' sum.
+fn push_alias_table(weights: &[f64], columns: &mut Vec<Column>) -> f64 {
+    let t = alias_table(weights);
+    columns.extend((0..weights.len()).map(|i| Column {
+        keep: t.keep[i] as f32,
+        alias: t.alias[i],
+        pmf: t.pmf[i] as f32,
+        alias_pmf: t.pmf[t.alias[i] as usize] as f32,
     }));
-    total
+    t.total
 }
 
 /// The column `u` reads in a table of `n`, and the fraction of it `u` falls at.
@@ -106,6 +137,20 @@ fn sample_discrete_in(columns: &[Column], u: f64) -> (usize, f32, f32) {
         (c.alias as usize, c.alias_pmf, (f - c.keep) / (1.0 - c.keep))
     };
     (bin, pmf, remapped.min(1.0 - f32::EPSILON))
+}
+
+/// A bin of the table `columns` chosen with `u`, and `u` remapped to [0, 1) inside it:
+/// [`sample_discrete_in`] without the probability, the same bin and bits.
+#[inline(always)]
+fn sample_split_in(columns: &[SplitColumn], u: f64) -> (usize, f32) {
+    let (i, f) = column_of(columns.len(), u);
+    let c = &columns[i];
+    let (bin, remapped) = if f < c.keep {
+        (i, f / c.keep)
+    } else {
+        (c.alias as usize, (f - c.keep) / (1.0 - c.keep))
+    };
+    (bin, remapped.min(1.0 - f32::EPSILON))
 }
 
 /// A point in [0, 1) with density proportional to the table's weights, its density, and
@@ -154,8 +199,46 @@ impl Distribution1D {
         sample_discrete_in(&self.columns, u)
     }
 
-    /// Starts loading the column `sample_discrete(u)` will read; returns its index (the
-    /// bin chosen unless the column's alias is).
+    /// A point in [0, 1) with density proportional to the weights, its density, and bin.
+    #[inline]
+    pub(crate) fn sample_continuous(&self, u: f64) -> (f32, f32, usize) {
+        sample_continuous_in(&self.columns, u)
+    }
+}
+
+/// A discrete distribution whose probabilities its caller keeps with its own data (power
+/// sampling's, in each emissive triangle's record): [`Distribution1D`]'s sampling, the
+/// same bins and bits, from 8-byte columns ([`SplitColumn`]; the demo street's 1.3M lamp
+/// triangles: 10 MiB instead of 21).
+#[derive(Debug, Clone)]
+pub(crate) struct SplitDistribution1D {
+    columns: Vec<SplitColumn>,
+}
+
+impl SplitDistribution1D {
+    /// As [`Distribution1D::new`]; also returns each bin's probability (as
+    /// [`Distribution1D::pmf`] gives it).
+    pub(crate) fn new(weights: &[f64]) -> (Self, Vec<f32>) {
+        let t = alias_table(weights);
+        let mut columns = super::memory::vec_on_huge_pages(weights.len());
+        columns.extend(t.keep.iter().zip(&t.alias).map(|(k, a)| SplitColumn {
+            keep: *k as f32,
+            alias: *a,
+        }));
+        (
+            SplitDistribution1D { columns },
+            t.pmf.iter().map(|p| *p as f32).collect(),
+        )
+    }
+
+    /// A bin chosen in proportion to its weight, and `u` remapped to [0, 1) inside it.
+    #[inline]
+    pub(crate) fn sample(&self, u: f64) -> (usize, f32) {
+        sample_split_in(&self.columns, u)
+    }
+
+    /// Starts loading the column `sample(u)` will read; returns its index (the bin chosen
+    /// unless the column's alias is).
     #[inline]
     pub(crate) fn prefetch_sample(&self, u: f64) -> usize {
         let (i, _) = column_of(self.columns.len(), u);
@@ -163,10 +246,8 @@ impl Distribution1D {
         i
     }
 
-    /// A point in [0, 1) with density proportional to the weights, its density, and bin.
-    #[inline]
-    pub(crate) fn sample_continuous(&self, u: f64) -> (f32, f32, usize) {
-        sample_continuous_in(&self.columns, u)
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.columns.len() * size_of::<SplitColumn>()
     }
 }
 
@@ -176,8 +257,13 @@ impl Distribution1D {
 pub(crate) struct Distribution2D {
     width: usize,
     /// Row `y`'s alias table is `conditional[y * width..][..width]`: one allocation, on
-    /// huge pages (a sky map's is 32 MiB, read at random).
-    conditional: Vec<Column>,
+    /// huge pages (a sky map's is 16 MiB, read at random).
+    conditional: Vec<SplitColumn>,
+    /// Cell (x, y)'s probability within its row, at `y * width + x`. Apart from the
+    /// columns, so that a sample reads 8 bytes where it read 16: a caller that keeps
+    /// each cell's density with its own data ([`Distribution2D::sample_cell_in_row`],
+    /// the sky map's texels) never reads this at all.
+    conditional_pmf: Vec<f32>,
     marginal: Distribution1D,
 }
 
@@ -194,20 +280,37 @@ impl Distribution2D {
     pub(crate) fn new(weights: &[f64], width: usize, height: usize) -> Self {
         assert_eq!(weights.len(), width * height);
         let mut conditional = super::memory::vec_on_huge_pages(weights.len());
+        let mut conditional_pmf = super::memory::vec_on_huge_pages(weights.len());
         let row_totals = weights
             .chunks_exact(width)
-            .map(|r| push_alias_table(r, &mut conditional))
+            .map(|r| {
+                let t = alias_table(r);
+                conditional.extend(t.keep.iter().zip(&t.alias).map(|(k, a)| SplitColumn {
+                    keep: *k as f32,
+                    alias: *a,
+                }));
+                conditional_pmf.extend(t.pmf.iter().map(|p| *p as f32));
+                t.total
+            })
             .collect();
         Distribution2D {
             width,
             conditional,
+            conditional_pmf,
             marginal: Distribution1D::new(row_totals),
         }
     }
 
     #[inline(always)]
-    fn row(&self, y: usize) -> &[Column] {
+    fn row(&self, y: usize) -> &[SplitColumn] {
         &self.conditional[y * self.width..][..self.width]
+    }
+
+    /// The density anywhere in cell `x` of row `y` given the row (the continuous
+    /// extension of its table).
+    #[inline(always)]
+    fn pdf_in_row(&self, x: usize, y: usize) -> f32 {
+        self.conditional_pmf[y * self.width + x] * self.width as f32
     }
 
     pub(crate) fn total(&self) -> f64 {
@@ -239,14 +342,26 @@ impl Distribution2D {
 
     /// The second half of `sample(u0, _)`, in the row drawn.
     pub(crate) fn sample_in_row(&self, row: RowDraw, u0: f64) -> ([f32; 2], f32) {
-        let (u, pdf_u, _) = sample_continuous_in(self.row(row.row), u0);
-        ([u, row.v], pdf_u * row.pdf_v)
+        let ([u, v], cell) = self.sample_cell_in_row(row, u0);
+        let x = cell - row.row * self.width;
+        ([u, v], self.pdf_in_row(x, row.row) * row.pdf_v)
     }
 
-    /// The density `pdf` gives anywhere in cell (`x`, `y`), as `pdf` computes it (the
-    /// same bits).
+    /// `sample_in_row` without the density: the point, and its cell as `y * width + x`,
+    /// whose [`Distribution2D::cell_density`] is the density `sample_in_row` gives (the
+    /// same bits) for a caller that stores it with the cell's own data.
+    #[inline]
+    pub(crate) fn sample_cell_in_row(&self, row: RowDraw, u0: f64) -> ([f32; 2], usize) {
+        let (x, du) = sample_split_in(self.row(row.row), u0);
+        let n = self.width as f32;
+        let u = ((x as f32 + du) / n).min(1.0 - f32::EPSILON);
+        ([u, row.v], row.row * self.width + x)
+    }
+
+    /// The density `pdf` gives anywhere in cell (`x`, `y`), as `pdf` and
+    /// `sample_in_row` compute it (the same bits).
     pub(crate) fn cell_density(&self, x: usize, y: usize) -> f32 {
-        pdf_continuous_in(&self.marginal.columns, y) * pdf_continuous_in(self.row(y), x)
+        pdf_continuous_in(&self.marginal.columns, y) * self.pdf_in_row(x, y)
     }
 
     /// The cell (x, y) that (u, v) in [0,1)^2 falls in.
@@ -287,6 +402,36 @@ mod tests {
         assert!(us.iter().all(|u| (0.0..1.0).contains(u)));
         let low = |u: f64| ((u * (1u64 << 53) as f64) as u64) & 0x7ff;
         assert!(us.iter().filter(|&&u| low(u) != 0).count() > 990);
+    }
+
+    /// The split tables draw the bins and remapped u of the whole ones, bit for bit, and
+    /// give the same probabilities: the images do not depend on which a caller uses.
+    #[test]
+    fn split_tables_sample_as_whole_ones() {
+        let w: Vec<f64> = (0..3000)
+            .map(|i| ((i * 7919) % 101) as f64 * 0.37)
+            .collect();
+        let whole = Distribution1D::new(w.clone());
+        let (split, pmf) = SplitDistribution1D::new(&w);
+        assert!((0..w.len()).all(|i| pmf[i] == whole.pmf(i)));
+        let (width, height) = (300, 10);
+        let d2 = Distribution2D::new(&w, width, height);
+        let mut rng = Rng::for_sample(1, 1, 2, 3);
+        for _ in 0..100_000 {
+            let u = rng.next_f64();
+            let (bin, _, r) = whole.sample_discrete(u);
+            let (split_bin, split_r) = split.sample(u);
+            assert_eq!((bin, r.to_bits()), (split_bin, split_r.to_bits()));
+            let row = d2.draw_row(rng.next_f64());
+            let u0 = rng.next_f64();
+            let (p, pdf) = d2.sample_in_row(row, u0);
+            let (q, cell) = d2.sample_cell_in_row(row, u0);
+            assert_eq!(p, q);
+            assert_eq!(
+                pdf.to_bits(),
+                d2.cell_density(cell % width, cell / width).to_bits()
+            );
+        }
     }
 
     #[test]

@@ -203,8 +203,10 @@ impl FacadeLight {
         Some(super::lights::LightLiSample {
             wi,
             dist,
-            li: super::lights::SampledLi::Known(q.radiance),
-            pdf: pmf * q.area_pdf * d2 / cos_light,
+            li: super::lights::SampledLi::Known {
+                li: q.radiance,
+                pdf: pmf * q.area_pdf * d2 / cos_light,
+            },
         })
     }
 

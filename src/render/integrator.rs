@@ -329,7 +329,7 @@ pub(crate) fn trace(
         };
         if let Some(ls) = lights.sample_li(ctx, nee) {
             let cos = ls.wi.dot(ns);
-            if cos > 0.0 && ls.pdf > 0.0 {
+            if cos > 0.0 && ls.li.can_contribute() {
                 let t_max = if ls.dist.is_finite() {
                     ls.dist * (1.0 - 1e-4)
                 } else {
@@ -339,8 +339,8 @@ pub(crate) fn trace(
                 let draw = view.mask_draw(rng);
                 if !view.occluded(leave_to(ls.wi), ls.wi, t_max, hit.slot, draw) {
                     let f_cos = albedo * (cos * FRAC_1_PI);
-                    radiance +=
-                        beta * f_cos * ls.li.value() * weight_over_pdf(ls.pdf, cos * FRAC_1_PI);
+                    let (li, pdf) = ls.li.value();
+                    radiance += beta * f_cos * li * weight_over_pdf(pdf, cos * FRAC_1_PI);
                 }
             }
         }

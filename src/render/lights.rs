@@ -44,7 +44,7 @@
 //! integrator intersects), so operations take it through [`LightContext`] rather than the
 //! light owning a copy.
 
-use super::distribution::{Distribution1D, Distribution2D, RowDraw};
+use super::distribution::{Distribution2D, RowDraw, SplitDistribution1D};
 use super::facade_light::FacadeLight;
 use super::geometry::{Geometry, NO_INDEX};
 use super::light_tree::{LightBounds, LightTree};
@@ -113,7 +113,6 @@ pub(crate) struct LightLiSample<'a> {
     /// Distance to the sampled point; infinite for distant lights.
     pub dist: f32,
     pub li: SampledLi<'a>,
-    pub pdf: f32,
 }
 
 /// The radiance a light sample brings, or where to read it.
@@ -123,22 +122,56 @@ pub(crate) struct LightLiSample<'a> {
 /// cost 15% of the render, waiting on memory. Nor are they prefetched at sampling: the
 /// four prefetches, wasted on every blocked ray, made the render 3% slower than none
 /// (`bench_pair.py builds`, four rounds, 1.023 to 1.039).
+///
+/// Nor is its pdf: the density of the cell sampled is in that cell's texel (its padding
+/// lane), read with the radiance, so that sampling reads only the alias table's 8-byte
+/// column (`distribution::SplitColumn`), not a 16-byte one with the probabilities.
 #[derive(Clone, Copy)]
 pub(crate) enum SampledLi<'a> {
-    Known(Vec3A),
+    /// The radiance and the solid-angle pdf (times the light's pmf).
+    Known { li: Vec3A, pdf: f32 },
+    /// At (u, v) of the map, in cell `cell` (its texel's index); the pdf is
+    /// `pmf * density / (2 pi^2 sin theta)`.
     EnvironmentMap {
         map: &'a EnvMapLight,
         u: f32,
         v: f32,
+        cell: u32,
+        pmf: f32,
+        sin_theta: f32,
     },
 }
 
 impl SampledLi<'_> {
+    /// Whether the sample can bring any light before its value is read: not with a pdf
+    /// of 0. A sky map's cells that can be drawn all have a positive density.
     #[inline]
-    pub(crate) fn value(self) -> Vec3A {
+    pub(crate) fn can_contribute(&self) -> bool {
+        match *self {
+            SampledLi::Known { pdf, .. } => pdf > 0.0,
+            SampledLi::EnvironmentMap { .. } => true,
+        }
+    }
+
+    /// The radiance and the solid-angle pdf times the light's pmf.
+    #[inline]
+    pub(crate) fn value(self) -> (Vec3A, f32) {
         match self {
-            SampledLi::Known(li) => li,
-            SampledLi::EnvironmentMap { map, u, v } => map.lookup(u, v),
+            SampledLi::Known { li, pdf } => (li, pdf),
+            SampledLi::EnvironmentMap {
+                map,
+                u,
+                v,
+                cell,
+                pmf,
+                sin_theta,
+            } => {
+                let density = map.texels[cell as usize].w;
+                (
+                    map.lookup(u, v),
+                    pmf * density / (2.0 * PI * PI * sin_theta),
+                )
+            }
         }
     }
 }
@@ -153,8 +186,9 @@ pub(crate) struct AreaLights {
 
 /// How one of the triangles is chosen.
 enum TriangleChoice {
-    /// By power: the probability is each triangle's own, folded into its `density`.
-    Power(Distribution1D),
+    /// By power: the probability is each triangle's own, folded into its `density`, so
+    /// the table need not hold it (8-byte columns).
+    Power(SplitDistribution1D),
     /// By the light BVH: the probability depends on the receiver, `density` is 1 / area.
     Tree(LightTree),
 }
@@ -313,7 +347,8 @@ impl Lights {
             .filter(|l| matches!(l.kind, LightKind::Facade(_)))
     }
 
-    /// Bytes the light sampler holds beyond the lights themselves (the light tree).
+    /// Bytes the light sampler holds beyond the lights themselves (the light tree, or
+    /// power sampling's alias table).
     pub fn sampler_memory_bytes(&self) -> usize {
         self.lights
             .iter()
@@ -359,9 +394,14 @@ impl Lights {
     /// 2% to 4% (with the generics, whose Cornell-box instance is the old code, from code
     /// layout alone). Looking the next bounce's uniforms up ahead in the stream instead (a
     /// copy of the generator stepped past the bounce's direction and roulette draws, which
-    /// leaves the images as they were) gave 0.999x and 0.990x. What is left to try: a
-    /// smaller table (8-byte columns, 16 MiB: `keep` and `alias` as u16, the alias bin's
-    /// probability read from its own column, which bright bins keep in cache).
+    /// leaves the images as they were) gave 0.999x and 0.990x.
+    ///
+    /// Kept (2026-12-24, third session): a smaller table. A sample reads an 8-byte column
+    /// (`keep` and `alias`: 16 MiB for the sky) instead of 16 bytes with both bins'
+    /// probabilities (32 MiB); the density of the cell drawn is read from its texel with
+    /// the radiance, only for a shadow ray that found the sky (`SampledLi`). The images
+    /// are the same bytes; the living room ran 1.081x side by side (eight rounds, every
+    /// one faster: 1.02 to 1.30).
     #[inline]
     pub(crate) fn draw(&self, u: [f64; 3]) -> LightDraw {
         let choice = self.choose(u[0]);
@@ -514,10 +554,10 @@ impl AreaLights {
             }));
             let choice = match scene.light_sampler {
                 LightSampler::Power => {
-                    let dist = Distribution1D::new(power);
+                    let (dist, pmf) = SplitDistribution1D::new(&power);
                     for (k, t) in tris.iter_mut().enumerate() {
                         // pmf / area, the division the renders before the tree made.
-                        t.density = dist.pmf(k) / area[k];
+                        t.density = pmf[k] / area[k];
                     }
                     TriangleChoice::Power(dist)
                 }
@@ -536,7 +576,7 @@ impl AreaLights {
 
     fn sampler_memory_bytes(&self) -> usize {
         match &self.choice {
-            TriangleChoice::Power(_) => 0,
+            TriangleChoice::Power(d) => d.memory_bytes(),
             TriangleChoice::Tree(t) => t.memory_bytes(),
         }
     }
@@ -558,7 +598,7 @@ impl AreaLights {
         let p = ctx.p;
         // Power sampling's probability is in `density` already: times 1 is exact.
         let (k, choose) = match &self.choice {
-            TriangleChoice::Power(dist) => (dist.sample_discrete(u[0]).0, 1.0),
+            TriangleChoice::Power(dist) => (dist.sample(u[0]).0, 1.0),
             TriangleChoice::Tree(tree) => tree.sample(p, ctx.n, u[0]),
         };
         let light = &self.tris[k];
@@ -581,8 +621,10 @@ impl AreaLights {
         Some(LightLiSample {
             wi,
             dist,
-            li: SampledLi::Known(light.emission()),
-            pdf,
+            li: SampledLi::Known {
+                li: light.emission(),
+                pdf,
+            },
         })
     }
 
@@ -613,8 +655,10 @@ fn sample_constant_environment(c: Vec3A, pmf: f32, u1: f32, u2: f32) -> LightLiS
     LightLiSample {
         wi,
         dist: f32::INFINITY,
-        li: SampledLi::Known(c),
-        pdf: pmf / (4.0 * PI),
+        li: SampledLi::Known {
+            li: c,
+            pdf: pmf / (4.0 * PI),
+        },
     }
 }
 
@@ -672,22 +716,27 @@ impl EnvMapLight {
     /// `sample_li(pmf, u1, _)` in the row its `u2` drew.
     #[inline]
     fn sample_li_in_row(&self, pmf: f32, row: RowDraw, u1: f64) -> Option<LightLiSample<'_>> {
-        let ([u, v], pdf_uv) = self.dist.sample_in_row(row, u1);
+        let ([u, v], cell) = self.dist.sample_cell_in_row(row, u1);
         // theta = v pi and phi = u 2 pi, in turns: no libm call (sinf was 2% of the
         // living room's render).
         let (sin_theta, cos_theta) = sin_cos_turns(v * 0.5);
-        if pdf_uv <= 0.0 || sin_theta <= 0.0 {
+        if sin_theta <= 0.0 {
             return None;
         }
         let (sin_phi, cos_phi) = sin_cos_turns(u);
         let local = Vec3A::new(sin_theta * sin_phi, cos_theta, -sin_theta * cos_phi);
         let wi = (self.to_world * local).normalize();
-        let pdf = pmf * pdf_uv / (2.0 * PI * PI * sin_theta);
         Some(LightLiSample {
             wi,
             dist: f32::INFINITY,
-            li: SampledLi::EnvironmentMap { map: self, u, v },
-            pdf,
+            li: SampledLi::EnvironmentMap {
+                map: self,
+                u,
+                v,
+                cell: cell as u32,
+                pmf,
+                sin_theta,
+            },
         })
     }
 
@@ -771,8 +820,10 @@ impl SunLight {
         LightLiSample {
             wi,
             dist: f32::INFINITY,
-            li: SampledLi::Known(self.radiance),
-            pdf: pmf * self.pdf(),
+            li: SampledLi::Known {
+                li: self.radiance,
+                pdf: pmf * self.pdf(),
+            },
         }
     }
 }
@@ -888,9 +939,9 @@ mod tests {
                 continue;
             };
             let (le, pdf) = map.le(pmf, s.wi);
-            let li = s.li.value();
+            let (li, s_pdf) = s.li.value();
             // Off a cell border, the direction's round trip lands in the sampled cell.
-            if (pdf - s.pdf).abs() > 1e-3 * s.pdf
+            if (pdf - s_pdf).abs() > 1e-3 * s_pdf
                 || (le - li).abs().max_element() > 1e-3 * li.max_element() + 1e-6
             {
                 mismatched += 1;
