@@ -332,7 +332,7 @@ impl Distribution2D {
     }
 
     /// Starts loading the column `sample_in_row(row, u0)` will read (the marginal is
-    /// small and in cache; a sky map's rows are 32 MiB, read at random).
+    /// small and in cache; a sky map's rows are 16 MiB, read at random).
     #[inline]
     pub(crate) fn prefetch_in_row(&self, row: RowDraw, u0: f64) {
         super::memory::prefetch(

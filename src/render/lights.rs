@@ -226,8 +226,9 @@ pub(crate) struct EnvMapLight {
     width: usize,
     height: usize,
     /// Radiance in x, y, z; in w, the lane a `Vec3A` would leave as padding, the density
-    /// `dist` gives the texel's cell. An escaped ray's pdf is then read from a texel its
-    /// lookup reads anyway, not from the alias table (a second miss: each is 32 MiB).
+    /// `dist` gives the texel's cell. An escaped ray's pdf, and a sky sample's, is then
+    /// read from a texel its lookup reads anyway, not from the distribution (a second
+    /// miss: the texels are 32 MiB).
     texels: Vec<Vec4>,
     to_world: Mat3A,
     to_local: Mat3A,
@@ -375,9 +376,9 @@ impl Lights {
     /// meanwhile: the light chosen (uniformly: `u[0]` picks it and, rescaled, serves it
     /// again, an area light's triangle, a Facade face), a sky map's row (its marginal
     /// sampled with `u[2]`) and the start of loading its column (the map's alias table is
-    /// 32 MiB, read at random), or power sampling's column among the emissive triangles
+    /// 16 MiB, read at random), or power sampling's column among the emissive triangles
     /// and the triangle it names unless its alias is taken (the demo street's 1.3M lamp
-    /// triangles are 21 MiB of columns and 100 MiB of triangles). The uniforms are f64
+    /// triangles are 10 MiB of columns and 100 MiB of triangles). The uniforms are f64
     /// with 53 random bits ([`super::sampler::Rng::next_f64`]): an f32's 24 run out in
     /// large tables (`distribution::column_of`).
     ///
