@@ -54,12 +54,12 @@ impl<'a> Surfaces<'a> {
     pub(crate) fn new(scene: &'a Scene, info: &'a [PrimInfo]) -> Self {
         let m = &scene.materials;
         let index = |i: Option<u32>| i.unwrap_or(NO_INDEX);
-        let flat: Vec<bool> = (0..m.len() as u32)
-            .map(|i| {
-                let smooth = |mesh: &Mesh| mesh.material == Some(i) && !mesh.normals.is_empty();
-                !scene.meshes.iter().any(smooth)
-            })
-            .collect();
+        let mut flat = vec![true; m.len()];
+        for mesh in scene.meshes.iter().filter(|mesh| !mesh.normals.is_empty()) {
+            if let Some(i) = mesh.material {
+                flat[i as usize] = false;
+            }
+        }
         let reads_info = m.iter().any(|m| m.albedo_texture.is_some())
             || flat.iter().any(|f| !f)
             || scene
@@ -224,6 +224,45 @@ mod tests {
             s.shading_normal(NO_INDEX, 0, 0.3, 0.3, -Vec3A::Z),
             -Vec3A::Z
         );
+    }
+
+    /// A material none of whose meshes has vertex normals shades with the geometric normal
+    /// without reading the triangle's info; one that has a mesh with normals reads them,
+    /// and then the scene's shading reads info (so hits prefetch it).
+    #[test]
+    fn materials_without_vertex_normals_shade_flat_without_the_info() {
+        let tilt = Vec3::new(1.0, 0.0, 1.0).normalize();
+        let mut scene = triangle_with_normals(vec![tilt; 3]);
+        let mut flat_mesh = scene.meshes[0].clone();
+        flat_mesh.normals.clear();
+        flat_mesh.material = Some(1);
+        scene.meshes[0].material = Some(0);
+        scene.meshes.push(flat_mesh);
+        scene.materials = (0..2)
+            .map(|i| crate::scene::Material {
+                name: format!("m{i}"),
+                albedo: Vec3::splat(0.5),
+                albedo_texture: None,
+                opacity: None,
+                two_sided: false,
+            })
+            .collect();
+        let info = [0, 1].map(|mesh| PrimInfo {
+            material: mesh,
+            mesh,
+            ..INFO
+        });
+        let s = Surfaces::new(&scene, &info);
+        assert!(s.reads_info);
+        let n = s.shading_normal(0, 0, 0.2, 0.2, Vec3A::Z);
+        assert!((n - Vec3A::from(tilt)).length() < 1e-6, "{n}");
+        assert_eq!(s.shading_normal(1, 1, 0.2, 0.2, -Vec3A::Z), -Vec3A::Z);
+        // The flat material never reads its info: a triangle index past the info's end
+        // would panic if it did.
+        assert_eq!(s.shading_normal(1, 99, 0.2, 0.2, Vec3A::Z), Vec3A::Z);
+        // Without the smooth mesh nothing reads info.
+        scene.meshes.remove(0);
+        assert!(!Surfaces::new(&scene, &info).reads_info);
     }
 
     /// Unmasked surfaces are always met; the hash decision is uniform and independent
