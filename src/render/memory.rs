@@ -36,6 +36,13 @@ const HUGE_PAGES_FROM_BYTES: usize = 4 << 20;
 /// On the living room's 2048x1024 sky map (32 MiB of texels, 32 MiB of alias table) this
 /// took the render from 0.78 to 0.88 M samples/s; with every allocation on huge pages
 /// (THP `always`) it was no faster, so the BVH does without.
+///
+/// Malloc may hand out heap memory that earlier allocations touched, which the advice
+/// then misses: the demo street's 10 MiB power-sampling table came on small pages that
+/// way (the process's huge pages 78 MiB, 88 with it on them). Tried on 2026-12-24 and not
+/// kept: collapsing the range's whole 2 MiB pages at allocation (`MADV_COLLAPSE`, Linux
+/// 6.1+), which put it on huge pages; the street ran 0.987x side by side (six rounds,
+/// `bench_pair.py builds`), so that table's TLB misses were not what its prefetch waits on.
 pub(crate) fn vec_on_huge_pages<T>(n: usize) -> Vec<T> {
     let v: Vec<T> = Vec::with_capacity(n);
     let bytes = n.saturating_mul(size_of::<T>());
