@@ -144,7 +144,9 @@ pub(crate) enum SampledLi<'a> {
 
 impl SampledLi<'_> {
     /// Whether the sample can bring any light before its value is read: not with a pdf
-    /// of 0. A sky map's cells that can be drawn all have a positive density.
+    /// of 0. A sky map's density is known only then; a cell drawn with density 0 (its
+    /// probability below f32's range, never seen) then brings nothing
+    /// (`weight_over_pdf(0, _)` is 0).
     #[inline]
     pub(crate) fn can_contribute(&self) -> bool {
         match *self {
