@@ -381,11 +381,10 @@ impl Geometry {
         self.verts[prim as usize]
     }
 
-    /// The unit geometric normal of triangle `prim`'s front side, `(v1 - v0) x (v2 -
-    /// v0)` normalised: the same bits as [`Hit::normal`] of a hit on it.
+    /// The unit geometric normal of triangle `prim`'s front side
+    /// (`traversal::unit_normal`): the same bits as [`Hit::normal`] of a hit on it.
     pub fn normal(&self, prim: u32) -> Vec3A {
-        let [a, b, c] = self.verts[prim as usize];
-        (b - a).cross(c - a).normalize()
+        super::traversal::unit_normal(self.verts[prim as usize])
     }
 
     /// Closest hit along the ray within [tmin, tmax].

@@ -61,11 +61,7 @@ impl<'a> Surfaces<'a> {
             }
         }
         let reads_info = m.iter().any(|m| m.albedo_texture.is_some())
-            || flat.iter().any(|f| !f)
-            || scene
-                .meshes
-                .iter()
-                .any(|m| m.material.is_none() && !m.normals.is_empty());
+            || scene.meshes.iter().any(|m| !m.normals.is_empty());
         Surfaces {
             meshes: &scene.meshes,
             info,
@@ -121,9 +117,6 @@ impl<'a> Surfaces<'a> {
             return facing;
         }
         let (mesh, [a, b, c]) = self.corners(prim);
-        if mesh.normals.is_empty() {
-            return facing;
-        }
         if mesh.normals.is_empty() {
             return facing;
         }

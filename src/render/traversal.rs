@@ -779,6 +779,14 @@ pub(crate) struct Slot {
     pub tags: [u32; 2],
 }
 
+/// The unit normal of the triangle's front side, `(v1 - v0) x (v2 - v0)` normalised: one
+/// formula for a hit's normal ([`Slot::normal`]) and the geometry's
+/// (`Geometry::normal`), so the two are the same bits.
+#[inline]
+pub(crate) fn unit_normal([v0, v1, v2]: [Vec3A; 3]) -> Vec3A {
+    (v1 - v0).cross(v2 - v0).normalize()
+}
+
 /// One slot's triangle as [`Triangles::new`] takes it: its index, vertices and tags.
 pub(crate) struct SlotTriangle {
     pub id: u32,
@@ -807,15 +815,21 @@ impl Triangles {
         Triangles { blocks }
     }
 
-    /// The normal and tags of the triangle in `slot`.
-    #[inline]
-    pub(crate) fn slot(&self, slot: u32) -> Slot {
+    /// The vertices of the triangle in `slot`, its block's rows and its lane in them.
+    #[inline(always)]
+    fn vertices(&self, slot: u32) -> ([Vec3A; 3], &[[f32; LANES]; ROWS], usize) {
         let (block, lane) = (slot as usize / LANES, slot as usize % LANES);
         let b = &self.blocks[block].0;
         let v3 = |k: usize| Vec3A::new(b[k][lane], b[k + 1][lane], b[k + 2][lane]);
-        let (v0, v1, v2) = (v3(0), v3(3), v3(6));
+        ([v3(0), v3(3), v3(6)], b, lane)
+    }
+
+    /// The normal and tags of the triangle in `slot`.
+    #[inline]
+    pub(crate) fn slot(&self, slot: u32) -> Slot {
+        let (vertices, b, lane) = self.vertices(slot);
         Slot {
-            normal: (v1 - v0).cross(v2 - v0).normalize(),
+            normal: unit_normal(vertices),
             tags: [b[TAGS][lane].to_bits(), b[TAGS + 1][lane].to_bits()],
         }
     }
@@ -838,10 +852,7 @@ impl Triangles {
     /// evaluation needs the bound.
     #[inline]
     pub(crate) fn point(&self, slot: u32, b1: f32, b2: f32) -> (Vec3A, Vec3A) {
-        let (block, lane) = (slot as usize / LANES, slot as usize % LANES);
-        let b = &self.blocks[block].0;
-        let v3 = |k: usize| Vec3A::new(b[k][lane], b[k + 1][lane], b[k + 2][lane]);
-        let (v0, v1, v2) = (v3(0), v3(3), v3(6));
+        let ([v0, v1, v2], _, _) = self.vertices(slot);
         let (e1, e2) = (v0 - v1, v2 - v0);
         let (d1, d2) = (e1 * b1, e2 * b2);
         let p = v0 + (d2 - d1);
