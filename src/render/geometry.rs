@@ -7,6 +7,7 @@
 //! a bound on the rounding error of the hit point (pbrt-v4's OffsetRayOrigin), which grows
 //! with the magnitude of the coordinates, so the offset is right at any scale.
 
+use super::traversal::{self, PACKET, TriangleHit};
 use crate::scene::Scene;
 use glam::{DVec3, Vec3A};
 use obvhs::BvhBuildParams;
@@ -425,11 +426,41 @@ impl Geometry {
         let h = super::traversal::closest_hit(&self.bvh, &self.tris, &ray, from, |h| {
             keep(h.id, h.b1, h.b2)
         })?;
+        Some(self.hit(h))
+    }
+
+    /// The closest hits of rays from the local origin (0, 0, 0), each (direction, tmin,
+    /// tmax), among the hits `keep(ray, prim, b1, b2)` accepts: what
+    /// [`Geometry::intersect_where`] finds for each (as [`Geometry::hit`] makes it a
+    /// [`Hit`]), up to which of two triangles a ray through their shared edge gets
+    /// (`traversal::closest_hits_from_origin`), walked together.
+    #[inline]
+    pub(crate) fn intersect_from_origin(
+        &self,
+        rays: &[(Vec3A, f32, f32)],
+        keep: impl Fn(usize, u32, f32, f32) -> bool,
+    ) -> [Option<TriangleHit>; PACKET] {
+        let mut packet = [traversal::ray(Vec3A::ZERO, Vec3A::Z, 0.0, 0.0); PACKET];
+        for (r, &(dir, tmin, tmax)) in packet.iter_mut().zip(rays) {
+            *r = traversal::ray(Vec3A::ZERO, dir, tmin, tmax);
+        }
+        traversal::closest_hits_from_origin(
+            &self.bvh,
+            &self.tris,
+            &packet[..rays.len()],
+            NO_INDEX,
+            |i, h| keep(i, h.id, h.b1, h.b2),
+        )
+    }
+
+    /// A hit as shading wants it, from what the triangle test found.
+    #[inline(always)]
+    pub(crate) fn hit(&self, h: TriangleHit) -> Hit {
         let (t, prim, b1, b2) = (h.t, h.id, h.b1, h.b2);
         let (p, p_error) = self.tris.point(h.slot, b1, b2);
         let slot = self.tris.slot(h.slot);
         let [material, light] = slot.tags;
-        Some(Hit {
+        Hit {
             t,
             prim,
             slot: prim,
@@ -440,7 +471,7 @@ impl Geometry {
             normal: slot.normal,
             material,
             light,
-        })
+        }
     }
 
     /// Whether anything but triangle `from` ([`Hit::slot`]) blocks the segment from `origin` along `dir`

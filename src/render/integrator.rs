@@ -16,10 +16,11 @@
 //! `pdf_li`; next-event estimation asks `Lights::sample_li`. The loop never branches on
 //! a light's kind.
 
-use super::geometry::{Geometry, NO_INDEX, offset_ray_origin};
-use super::lights::{Light, LightContext, LightPoint, Lights, basis};
+use super::geometry::{Geometry, Hit, NO_INDEX, offset_ray_origin};
+use super::lights::{Light, LightContext, LightDraw, LightPoint, Lights, basis};
 use super::sampler::{Rng, sin_cos_turns};
 use super::surface::{MaskDraw, Surfaces};
+use super::traversal::PACKET;
 use crate::settings::MaxDepth;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
@@ -90,6 +91,40 @@ impl<'a> SceneView<'a> {
             g.intersect_where(origin, dir, tmin, tmax, from, prefetch)
         } else {
             g.intersect_from(origin, dir, tmin, tmax, from)
+        }
+    }
+
+    /// Calls `path(i, found)` for each of a pixel's camera rays (at most [`PACKET`], from
+    /// the camera at the local origin) in order, with the closest surface it meets, as
+    /// [`SceneView::intersect`] finds it, after walking them together
+    /// (`Geometry::intersect_from_origin`): a pixel's camera rays are nearly one ray, and
+    /// walked one by one each loaded and tested the same nodes.
+    #[inline(always)]
+    pub(crate) fn intersect_camera(
+        &self,
+        rays: &[CameraRay],
+        mut path: impl FnMut(usize, Option<Hit>),
+    ) {
+        let g = self.geometry;
+        let mut segments = [(Vec3A::ZERO, 0.0, 0.0); PACKET];
+        for (s, r) in segments.iter_mut().zip(rays) {
+            *s = (r.dir, r.tmin, r.tmax);
+        }
+        let segments = &segments[..rays.len()];
+        let found = if self.surfaces.has_masks {
+            g.intersect_from_origin(segments, |i, prim, b1, b2| {
+                self.surfaces.meets(prim, b1, b2, rays[i].mask)
+            })
+        } else if self.surfaces.reads_info {
+            g.intersect_from_origin(segments, |_, prim, _, _| {
+                super::memory::prefetch(&g.info[prim as usize]);
+                true
+            })
+        } else {
+            g.intersect_from_origin(segments, |_, _, _, _| true)
+        };
+        for (i, h) in found[..rays.len()].iter().enumerate() {
+            path(i, h.map(|h| g.hit(h)));
         }
     }
 
@@ -199,15 +234,50 @@ fn surface_emission(
     (le, w)
 }
 
+/// A camera ray, with what its path drew before the ray was traced: the draws each ray
+/// of the path makes at the start of its segment ([`CameraRay::draw`]).
+#[derive(Clone, Copy)]
+pub(crate) struct CameraRay {
+    pub dir: Vec3A,
+    pub tmin: f32,
+    pub tmax: f32,
+    pub mask: MaskDraw,
+    nee: LightDraw,
+}
+
+impl CameraRay {
+    /// The camera ray `dir` in [tmin, tmax] from the camera at the local origin, and the
+    /// draws the path through it makes first (from `rng`, in the order every segment
+    /// makes them), so that a pixel's camera rays can be traced together
+    /// ([`SceneView::intersect_camera`]) before their paths go on ([`trace`]).
+    #[inline(always)]
+    pub(crate) fn draw(view: &SceneView, rng: &mut Rng, dir: Vec3A, tmin: f32, tmax: f32) -> Self {
+        let mask = view.mask_draw(rng);
+        let nee = view
+            .lights
+            .draw([rng.next_f64(), rng.next_f64(), rng.next_f64()]);
+        CameraRay {
+            dir,
+            tmin,
+            tmax,
+            mask,
+            nee,
+        }
+    }
+}
+
+/// The path through `camera` (drawn from `rng`), which found `camera_found`.
 pub(crate) fn trace(
     view: &SceneView,
     rng: &mut Rng,
-    dir: Vec3A,
-    tmin: f32,
-    tmax: f32,
+    camera: &CameraRay,
+    camera_found: Option<Hit>,
     max_depth: MaxDepth,
     rays: &mut RayCounts,
 ) -> PathSample {
+    let CameraRay {
+        dir, tmin, tmax, ..
+    } = *camera;
     let lights = view.lights;
     // The path ends when `depth` reaches this. A u32 can't count past u32::MAX segments
     // (it would overflow first), so that stands for unbounded: one comparison per bounce.
@@ -238,11 +308,16 @@ pub(crate) fn trace(
     rays.camera += 1;
 
     loop {
-        let draw = view.mask_draw(rng);
-        // The uniforms of next-event estimation at the surface this ray finds, drawn
-        // before it is traced so that what they will read can load meanwhile.
-        let nee = lights.draw([rng.next_f64(), rng.next_f64(), rng.next_f64()]);
-        let found = view.intersect(origin, dir, tmin, tmax, leaving, draw);
+        // Each segment adds one to `depth`, so it is 0 only for the camera ray.
+        let (nee, found) = if depth == 0 {
+            (camera.nee, camera_found)
+        } else {
+            let draw = view.mask_draw(rng);
+            // The uniforms of next-event estimation at the surface this ray finds, drawn
+            // before it is traced so that what they will read can load meanwhile.
+            let nee = lights.draw([rng.next_f64(), rng.next_f64(), rng.next_f64()]);
+            (nee, view.intersect(origin, dir, tmin, tmax, leaving, draw))
+        };
         if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
             let limit = found.map_or(tmax, |h| h.t);
             if let Some(fh) = fg.intersect(origin, dir, tmin, limit) {

@@ -405,7 +405,10 @@ impl Lights {
     /// the radiance, only for a shadow ray that found the sky (`SampledLi`). The images
     /// are the same bytes; the living room ran 1.081x side by side (eight rounds, every
     /// one faster: 1.02 to 1.30).
-    #[inline]
+    ///
+    /// Inlined by force: called for camera rays and for the rays of bounces, it was left a
+    /// call, and its draw went through memory.
+    #[inline(always)]
     pub(crate) fn draw(&self, u: [f64; 3]) -> LightDraw {
         let choice = self.choose(u[0]);
         let mut row = None;

@@ -25,13 +25,14 @@ use crate::settings::{MaxDepth, Spp};
 use camera::CameraRays;
 use geometry::Geometry;
 use glam::Vec3A;
-use integrator::{RayCounts, SceneView, trace};
+use integrator::{CameraRay, PathSample, RayCounts, SceneView, trace};
 use lights::Lights;
 use rayon::prelude::*;
 use sampler::Rng;
 pub use stats::{RenderCost, RenderStats};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use traversal::PACKET;
 
 /// Why a render could not be set up or written.
 #[derive(Debug, thiserror::Error)]
@@ -345,17 +346,15 @@ fn render_row(
     let mut rays = RayCounts::default();
     let mut dropped = 0u64;
     let spp = s.spp.get();
+    let mut rngs = Vec::with_capacity(PACKET);
+    let mut cameras = Vec::with_capacity(PACKET);
     for x in tile.x..tile.x + tile.width {
         let mut sum = [0f64; 3];
         let mut hits = 0u32;
         let mut kept = 0u32;
         let mut albedo = Vec3A::ZERO;
         let mut normal = Vec3A::ZERO;
-        for i in 0..spp {
-            let mut rng = Rng::for_sample(x, y, i, s.seed);
-            let (fx, fy) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
-            let (d, tmin, tmax) = cam.ray(fx, fy);
-            let p = trace(view, &mut rng, d, tmin, tmax, s.max_depth, &mut rays);
+        let mut add = |p: PathSample| {
             hits += p.hit as u32;
             albedo += p.albedo;
             normal += p.normal;
@@ -367,6 +366,37 @@ fn render_row(
             } else {
                 dropped += 1;
             }
+        };
+        let camera_ray = |i: u32| {
+            let mut rng = Rng::for_sample(x, y, i, s.seed);
+            let (fx, fy) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
+            let (d, tmin, tmax) = cam.ray(fx, fy);
+            let camera = CameraRay::draw(view, &mut rng, d, tmin, tmax);
+            (rng, camera)
+        };
+        // The pixel's camera rays a packet at a time (`SceneView::intersect_camera`), their
+        // paths then one by one, in sample order.
+        let mut first = 0;
+        while first < spp {
+            let n = (spp - first).min(PACKET as u32);
+            rngs.clear();
+            cameras.clear();
+            for i in first..first + n {
+                let (rng, camera) = camera_ray(i);
+                rngs.push(rng);
+                cameras.push(camera);
+            }
+            first += n;
+            view.intersect_camera(&cameras, |k, found| {
+                add(trace(
+                    view,
+                    &mut rngs[k],
+                    &cameras[k],
+                    found,
+                    s.max_depth,
+                    &mut rays,
+                ));
+            });
         }
         let inv = if kept > 0 { 1.0 / kept as f64 } else { 0.0 };
         out.rgba.push([

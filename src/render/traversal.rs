@@ -1240,6 +1240,228 @@ pub(crate) fn occluded(
     blocked
 }
 
+/// The most rays [`closest_hits_from_origin`] walks together.
+pub(crate) const PACKET: usize = 16;
+
+/// The closest hits of up to [`PACKET`] rays, each as [`closest_hit`] finds it (`keep`
+/// gets the ray's index), walked together when they all leave the local origin (0, 0, 0)
+/// towards one octant: a pinhole camera's rays through one pixel, the geometry being
+/// centred on the camera. Other rays are walked one by one.
+///
+/// Why: a pixel's camera rays are nearly one ray, yet walked one by one each loads and
+/// tests the same nodes. Together, a node is tested once for all of them, with the
+/// interval of their inverse directions (Wald, Benthin and Boulos 2007's interval
+/// arithmetic); a hit leaf's triangles are tested for each ray, with its own nearest hit
+/// so far.
+///
+/// Every ray finds the triangle [`closest_hit`] would, up to a tie: a ray through an
+/// edge two triangles share at one distance may get the other of the two, because the
+/// walk meets leaves in another order. From the origin a box's plane is met at
+/// `plane * inv` exactly rounded (no origin term), which rises or falls with `inv`; the
+/// interval's ends therefore bound every ray's own rounded distances, and the packet
+/// enters every box any of its rays would.
+#[inline]
+pub(crate) fn closest_hits_from_origin(
+    bvh: &Nodes,
+    tris: &Triangles,
+    rays: &[Ray],
+    skip: u32,
+    keep: impl Fn(usize, &TriangleHit) -> bool,
+) -> [Option<TriangleHit>; PACKET] {
+    assert!(rays.len() <= PACKET, "a packet of {} rays", rays.len());
+    let mut best = [None; PACKET];
+    let together = rays.len() > 1
+        && cfg!(all(
+            target_arch = "x86_64",
+            target_feature = "avx2",
+            target_feature = "fma"
+        ))
+        && rays.iter().all(|r| {
+            r.origin == Vec3A::ZERO
+                && r.direction.cmplt(Vec3A::ZERO) == rays[0].direction.cmplt(Vec3A::ZERO)
+        });
+    if !together {
+        for (i, ray) in rays.iter().enumerate() {
+            best[i] = closest_hit(bvh, tris, ray, skip, |h| keep(i, h));
+        }
+        return best;
+    }
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
+    packet_walk::<64>(bvh, tris, rays, skip, &keep, &mut best);
+    best
+}
+
+/// [`closest_hits_from_origin`]'s walk of rays that all leave the origin into one
+/// octant, nearest entry first as [`traverse_nearest_first`], with the packet's interval
+/// in each node test and the farthest of its rays' nearest hits as the packet's end.
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+#[inline(always)]
+fn packet_walk<const STACK: usize>(
+    bvh: &Nodes,
+    tris: &Triangles,
+    rays: &[Ray],
+    skip: u32,
+    keep: &impl Fn(usize, &TriangleHit) -> bool,
+    best: &mut [Option<TriangleHit>; PACKET],
+) {
+    if bvh.0.is_empty() {
+        return;
+    }
+    let planes = Planes::new(rays[0].direction);
+    let (mut lo, mut hi) = (rays[0].inv_direction, rays[0].inv_direction);
+    let mut tmin = rays[0].tmin;
+    let mut limit = [0f32; PACKET];
+    let mut shears = [Shear::new(&rays[0]); PACKET];
+    for (i, r) in rays.iter().enumerate() {
+        lo = lo.min(r.inv_direction);
+        hi = hi.max(r.inv_direction);
+        tmin = tmin.min(r.tmin);
+        limit[i] = r.tmax;
+        shears[i] = Shear::new(r);
+    }
+    let farthest =
+        |limit: &[f32; PACKET]| limit[..rays.len()].iter().fold(f32::MIN, |a, &b| a.max(b));
+    let mut tmax = farthest(&limit);
+    let mut stack = [std::mem::MaybeUninit::<(u32, f32)>::uninit(); STACK];
+    let mut depth = 0usize;
+    let mut current = 0u32;
+    let mut t_enter = [0f32; 8];
+    loop {
+        // SAFETY: as in `traverse_nearest_first`: the root, or a checked child index.
+        let node = unsafe { bvh.0.get_unchecked(current as usize) };
+        // SAFETY: the cfg guarantees the instructions exist.
+        let (tris_bits, entered) =
+            unsafe { packet_entries(node, (lo, hi), tmin, tmax, &planes, &mut t_enter) };
+        if tris_bits != 0 {
+            for (i, ray) in rays.iter().enumerate() {
+                if let Some(h) = test_group(
+                    tris,
+                    ray,
+                    &shears[i],
+                    limit[i],
+                    node.primitive_base_idx,
+                    tris_bits,
+                    skip,
+                    false,
+                    &|h| keep(i, h),
+                ) {
+                    limit[i] = h.t;
+                    best[i] = Some(h);
+                }
+            }
+            tmax = farthest(&limit);
+        }
+        let imask = node.imask as u32;
+        let mut inner = entered & imask;
+        let child = |slot: u32| node.child_base_idx + (imask & ((1u32 << slot) - 1)).count_ones();
+        if inner != 0 && inner & (inner - 1) == 0 {
+            current = child(inner.trailing_zeros());
+            continue;
+        }
+        if depth + 8 > STACK {
+            // Too deep a tree for the stack: each ray finishes on its own, bounded by
+            // what it has found.
+            for (i, ray) in rays.iter().enumerate() {
+                let bounded = Ray {
+                    tmax: limit[i],
+                    ..*ray
+                };
+                if let Some(h) = closest_hit(bvh, tris, &bounded, skip, |h| keep(i, h)) {
+                    best[i] = Some(h);
+                }
+            }
+            return;
+        }
+        let first = depth;
+        while inner != 0 {
+            let slot = inner.trailing_zeros();
+            inner &= inner - 1;
+            let entry = (child(slot), t_enter[slot as usize]);
+            let mut k = depth;
+            while k > first {
+                // SAFETY: k - 1 is in [first, depth): written in this loop.
+                let below = unsafe { stack[k - 1].assume_init() };
+                if below.1 >= entry.1 {
+                    break;
+                }
+                stack[k].write(below);
+                k -= 1;
+            }
+            stack[k].write(entry);
+            depth += 1;
+        }
+        loop {
+            if depth == 0 {
+                return;
+            }
+            depth -= 1;
+            // SAFETY: entries below the old depth were written above.
+            let (index, t) = unsafe { stack[depth].assume_init() };
+            if t <= tmax {
+                current = index;
+                break;
+            }
+        }
+    }
+}
+
+/// [`node_entries`] for a packet leaving the origin whose inverse directions lie in
+/// `inv` = (lo, hi) per axis: each box's entry and exit over the whole interval, so
+/// that a box is entered if any of the packet's rays enters it.
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+#[inline(always)]
+unsafe fn packet_entries(
+    node: &Node,
+    (lo, hi): (Vec3A, Vec3A),
+    tmin: f32,
+    tmax: f32,
+    planes: &Planes,
+    t_enter: &mut [f32; 8],
+) -> (u32, u32) {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller's cfg guarantees the instructions; loads read the node's own
+    // 32-byte aligned rows and 8-byte meta array, the store `t_enter`'s 8 floats.
+    unsafe {
+        let row = |r: usize| _mm256_load_ps(node.planes[r].as_ptr());
+        let slab = |near: usize, far: usize, lo: f32, hi: f32| {
+            let (lo, hi) = (_mm256_set1_ps(lo), _mm256_set1_ps(hi));
+            let (n, f) = (row(near), row(far));
+            (
+                _mm256_min_ps(_mm256_mul_ps(n, lo), _mm256_mul_ps(n, hi)),
+                _mm256_max_ps(_mm256_mul_ps(f, lo), _mm256_mul_ps(f, hi)),
+            )
+        };
+        let [near_x, far_x, near_y, far_y, near_z, far_z] = planes.0;
+        let (nx, fx) = slab(near_x, far_x, lo.x, hi.x);
+        let (ny, fy) = slab(near_y, far_y, lo.y, hi.y);
+        let (nz, fz) = slab(near_z, far_z, lo.z, hi.z);
+        let enter = _mm256_max_ps(
+            _mm256_max_ps(nx, ny),
+            _mm256_max_ps(nz, _mm256_set1_ps(tmin)),
+        );
+        let leave = _mm256_min_ps(
+            _mm256_min_ps(fx, fy),
+            _mm256_min_ps(fz, _mm256_set1_ps(tmax)),
+        );
+        let entered = _mm256_cmp_ps::<_CMP_LE_OQ>(enter, leave);
+        _mm256_storeu_ps(t_enter.as_mut_ptr(), enter);
+        let tris = child_bits_avx2(node, entered, 0) & 0x00ff_ffff;
+        (tris, _mm256_movemask_ps(entered) as u32)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1565,6 +1787,86 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A packet of rays from the origin finds, for each ray, the triangle that ray finds
+    /// alone (or, at a tie on a shared edge, another at the same bits of t), with each
+    /// ray's own `keep`: on a triangle soup around the origin and the box around it, for
+    /// bundles as narrow as a pixel's and as wide as a fifth of a radian, tmin and tmax
+    /// varied by ray, and with a stack small enough to force the walk's restart.
+    #[test]
+    fn packets_find_what_single_rays_find() {
+        let mut rng = Rng::for_sample(4, 4, 4, 4);
+        let mut r = || rng.next_f32() * 2.0 - 1.0;
+        let mut soup: Vec<Triangle> = (0..2000)
+            .map(|_| {
+                let c = Vec3A::new(r(), r(), r()) * 12.0;
+                let mut v = || c + Vec3A::new(r(), r(), r()) * 1.5;
+                Triangle {
+                    v0: v(),
+                    v1: v(),
+                    v2: v(),
+                }
+            })
+            .collect();
+        soup.extend(box_faces(20.0));
+        let (bvh, tris) = bvh_of(&soup);
+        // Ray i refuses one triangle in three, a different third for each ray.
+        let keep = |i: usize, h: &TriangleHit| !(h.id as usize + i).is_multiple_of(3);
+        let (mut together, mut ties, mut hits) = (0, 0, 0);
+        for bundle in 0..600 {
+            let centre = Vec3A::new(r(), r(), r()).normalize();
+            let spread = [1e-3, 3e-2, 0.2][bundle % 3];
+            let n = 1 + bundle % PACKET;
+            let rays: Vec<Ray> = (0..n)
+                .map(|k| {
+                    let d = (centre + Vec3A::new(r(), r(), r()) * spread).normalize();
+                    let tmin = if k % 4 == 1 { 0.5 } else { 0.0 };
+                    let tmax = if k % 5 == 2 {
+                        4.0 + 10.0 * r().abs()
+                    } else {
+                        f32::INFINITY
+                    };
+                    ray(Vec3A::ZERO, d, tmin, tmax)
+                })
+                .collect();
+            let same_octant = rays
+                .iter()
+                .all(|x| x.direction.cmplt(Vec3A::ZERO) == rays[0].direction.cmplt(Vec3A::ZERO));
+            let mut walks = vec![closest_hits_from_origin(&bvh, &tris, &rays, u32::MAX, keep)];
+            if same_octant && n > 1 {
+                together += 1;
+                #[cfg(all(
+                    target_arch = "x86_64",
+                    target_feature = "avx2",
+                    target_feature = "fma"
+                ))]
+                {
+                    let mut restarted = [None; PACKET];
+                    packet_walk::<9>(&bvh, &tris, &rays, u32::MAX, &keep, &mut restarted);
+                    walks.push(restarted);
+                }
+            }
+            for found in walks {
+                for (i, ray) in rays.iter().enumerate() {
+                    let alone = closest_hit(&bvh, &tris, ray, u32::MAX, |h| keep(i, h));
+                    match (found[i], alone) {
+                        (Some(p), Some(a)) => {
+                            assert_eq!(p.t.to_bits(), a.t.to_bits(), "bundle {bundle} ray {i}");
+                            assert!(keep(i, &p));
+                            ties += (p.id != a.id) as u32;
+                            hits += 1;
+                        }
+                        (None, None) => {}
+                        (p, a) => panic!("bundle {bundle} ray {i}: packet {p:?}, alone {a:?}"),
+                    }
+                }
+                assert!(found[rays.len()..].iter().all(Option::is_none));
+            }
+        }
+        assert!(together > 300, "only {together} bundles walked together");
+        assert!(hits > 5000, "only {hits} hits");
+        assert!(ties < hits / 100, "{ties} ties in {hits} hits");
     }
 
     /// A `keep` that refuses some triangles (a mask) gives what brute force gives over
