@@ -18,6 +18,13 @@
 //! BVH slots) are tested eight at a time from a structure-of-arrays copy, and the stack
 //! is left uninitialised (only pushed entries are read) with the loop state in registers.
 //!
+//! A pixel's camera rays (up to [`PACKET`], all from the camera at the local origin) are
+//! walked together ([`closest_hits_from_origin`]): one node test for all of them, with the
+//! interval of their inverse directions, and each hit leaf's triangles tested per ray. On
+//! the living room a packet of 16 visits 6.9 nodes and 1.9 leaf groups where its rays one
+//! by one visit 6.0 and 1.2 each (counted, 2026-12-25). Incoherent rays (bounces, shadow
+//! rays) stay single: their directions span the hemisphere.
+//!
 //! The triangle test is watertight (Woop, Benthin and Wald 2013, as pbrt-v4's): a ray
 //! through the edge two triangles share hits at least one of them. Moller-Trumbore, which
 //! this replaced, let 7% of rays aimed at a turned box's edges through, and light into a
@@ -129,6 +136,20 @@
 //!   incoherent: the mean cosine between a sample's and the previous sample's is 0.43,
 //!   and 1.5% lie within 8 degrees. Packets of a pixel's samples would share little
 //!   beyond the camera ray.
+//!
+//! Tried on 2026-12-25 (Zen 5 VM), judged by the time `perf record -e cpu-clock` puts in
+//! each query (`bench_render --only living-room --runs 3 --threads 1`, alternating):
+//! - Shadow rays tested first against a small BVH of the set's 256 largest triangles
+//!   (walls, floor, ceiling), the whole BVH only if those let the ray through: the same
+//!   answers, so the same images. It answered 75% of the living room's shadow rays (512
+//!   triangles: 85%), and their time fell by 12% to 18%, 2.5% of the render; on the
+//!   street it answered a third and gained nothing. Not kept: too little for a second
+//!   tree. Large triangles already sit near the root, where every walk meets them.
+//! - The same subset's closest hit as the bound of the full walk (its tmax, raised by a
+//!   relative 1e-4: with an origin at 2.8e5 and a direction component of 0.09, a box's
+//!   entry distance is off by 0.25 units, and a bound at the hit itself lost it): closest
+//!   hits took 50% longer. Large triangles' boxes overlap each other; every ray walks most
+//!   of the small tree.
 //!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
