@@ -238,10 +238,10 @@ fn surface_emission(
 /// of the path makes at the start of its segment ([`CameraRay::draw`]).
 #[derive(Clone, Copy)]
 pub(crate) struct CameraRay {
-    pub dir: Vec3A,
-    pub tmin: f32,
-    pub tmax: f32,
-    pub mask: MaskDraw,
+    dir: Vec3A,
+    tmin: f32,
+    tmax: f32,
+    mask: MaskDraw,
     nee: LightDraw,
 }
 

@@ -1275,9 +1275,9 @@ pub(crate) const PACKET: usize = 16;
 /// arithmetic); a hit leaf's triangles are tested for each ray, with its own nearest hit
 /// so far.
 ///
-/// Every ray finds the triangle [`closest_hit`] would, up to a tie: a ray through an
-/// edge two triangles share at one distance may get the other of the two, because the
-/// walk meets leaves in another order. From the origin a box's plane is met at
+/// Every ray finds the triangle [`closest_hit`] would, at the same bits of t, up to a
+/// tie: a ray through an edge two triangles share at one distance may get the other of
+/// the two, because the walk meets leaves in another order. From the origin a box's plane is met at
 /// `plane * inv` exactly rounded (no origin term), which rises or falls with `inv`; the
 /// interval's ends therefore bound every ray's own rounded distances, and the packet
 /// enters every box any of its rays would.
