@@ -494,7 +494,7 @@ fn traverse_nearest_first<const STACK: usize>(
             }
         }
         let imask = node.imask as u32;
-        let mut inner = entered & imask;
+        let inner = entered & imask;
         let child = |slot: u32| node.child_base_idx + (imask & ((1u32 << slot) - 1)).count_ones();
         if inner != 0 && inner & (inner - 1) == 0 {
             current = child(inner.trailing_zeros());
@@ -503,38 +503,62 @@ fn traverse_nearest_first<const STACK: usize>(
         if depth + 8 > STACK {
             return restart(bvh, &Ray { tmax, ..*ray }, triangles);
         }
-        // Pushed in order of decreasing entry distance, so that the nearest is on top.
-        let first = depth;
-        while inner != 0 {
-            let slot = inner.trailing_zeros();
-            inner &= inner - 1;
-            let entry = (child(slot), t_enter[slot as usize]);
-            let mut k = depth;
-            while k > first {
-                // SAFETY: k - 1 is in [first, depth): written in this loop.
-                let below = unsafe { stack[k - 1].assume_init() };
-                if below.1 >= entry.1 {
-                    break;
-                }
-                stack[k].write(below);
-                k -= 1;
-            }
-            stack[k].write(entry);
-            depth += 1;
-        }
-        loop {
-            if depth == 0 {
-                return;
-            }
-            depth -= 1;
-            // SAFETY: entries below the old depth were written above.
-            let (index, t) = unsafe { stack[depth].assume_init() };
-            if t <= tmax {
-                current = index;
-                break;
-            }
+        push_nearest_on_top(&mut stack, &mut depth, inner, child, &t_enter);
+        match pop_entered(&stack, &mut depth, tmax) {
+            Some(index) => current = index,
+            None => return,
         }
     }
+}
+
+/// Pushes the children `child(slot)` of the set bits of `inner` with their entry
+/// distances `t_enter[slot]`, in order of decreasing distance above `depth`, so that the
+/// nearest is on top. The caller leaves room for eight.
+#[inline(always)]
+fn push_nearest_on_top<const STACK: usize>(
+    stack: &mut [std::mem::MaybeUninit<(u32, f32)>; STACK],
+    depth: &mut usize,
+    mut inner: u32,
+    child: impl Fn(u32) -> u32,
+    t_enter: &[f32; 8],
+) {
+    let first = *depth;
+    while inner != 0 {
+        let slot = inner.trailing_zeros();
+        inner &= inner - 1;
+        let entry = (child(slot), t_enter[slot as usize]);
+        let mut k = *depth;
+        while k > first {
+            // SAFETY: k - 1 is in [first, depth): written in this loop.
+            let below = unsafe { stack[k - 1].assume_init() };
+            if below.1 >= entry.1 {
+                break;
+            }
+            stack[k].write(below);
+            k -= 1;
+        }
+        stack[k].write(entry);
+        *depth += 1;
+    }
+}
+
+/// Pops entries until one whose box begins within `tmax`, and returns its node; None when
+/// the stack runs out.
+#[inline(always)]
+fn pop_entered<const STACK: usize>(
+    stack: &[std::mem::MaybeUninit<(u32, f32)>; STACK],
+    depth: &mut usize,
+    tmax: f32,
+) -> Option<u32> {
+    while *depth > 0 {
+        *depth -= 1;
+        // SAFETY: only entries below the depth are read, and each was pushed first.
+        let (index, t) = unsafe { stack[*depth].assume_init() };
+        if t <= tmax {
+            return Some(index);
+        }
+    }
+    None
 }
 
 /// [`traverse`] out of line: the rare restart of a walk whose stack would overflow,
@@ -1381,7 +1405,7 @@ fn packet_walk<const STACK: usize>(
             tmax = farthest(&limit);
         }
         let imask = node.imask as u32;
-        let mut inner = entered & imask;
+        let inner = entered & imask;
         let child = |slot: u32| node.child_base_idx + (imask & ((1u32 << slot) - 1)).count_ones();
         if inner != 0 && inner & (inner - 1) == 0 {
             current = child(inner.trailing_zeros());
@@ -1401,35 +1425,10 @@ fn packet_walk<const STACK: usize>(
             }
             return;
         }
-        let first = depth;
-        while inner != 0 {
-            let slot = inner.trailing_zeros();
-            inner &= inner - 1;
-            let entry = (child(slot), t_enter[slot as usize]);
-            let mut k = depth;
-            while k > first {
-                // SAFETY: k - 1 is in [first, depth): written in this loop.
-                let below = unsafe { stack[k - 1].assume_init() };
-                if below.1 >= entry.1 {
-                    break;
-                }
-                stack[k].write(below);
-                k -= 1;
-            }
-            stack[k].write(entry);
-            depth += 1;
-        }
-        loop {
-            if depth == 0 {
-                return;
-            }
-            depth -= 1;
-            // SAFETY: entries below the old depth were written above.
-            let (index, t) = unsafe { stack[depth].assume_init() };
-            if t <= tmax {
-                current = index;
-                break;
-            }
+        push_nearest_on_top(&mut stack, &mut depth, inner, child, &t_enter);
+        match pop_entered(&stack, &mut depth, tmax) {
+            Some(index) => current = index,
+            None => return,
         }
     }
 }
