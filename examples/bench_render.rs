@@ -2,6 +2,7 @@
 //!
 //!     cargo run --release --example bench_render -- [--runs N] [--spp N] [--only SETS]
 //!         [--living-room SCENE.yaml] [--build-triangles N] [--threads N] [--traversal]
+//!         [--own-rays DIR]
 //!
 //! SETS is a comma-separated list of (default: all but `build`):
 //! - `cornell`: the Cornell box at 256x256, 64 spp, unbounded depth: samples/s and rays/s,
@@ -19,6 +20,11 @@
 //! `--threads` sets the render threads (default: all cores). On a noisy shared machine,
 //! two builds compared each with `--threads 1`, run side by side at once and then
 //! swapped, see the same interference.
+//!
+//! `--own-rays DIR` (built with `--features ray-log`): after each set's render, its own
+//! bounce and shadow rays, recorded from one more render, written to DIR/SET.rays and
+//! traced alone (closest hits and shadow rays apart, one thread and the render's);
+//! `tests/tools/bench_mitsuba.py --rays DIR/SET.rays` traces the same rays in Embree.
 //!
 //! `--traversal`: after each set's render, closest-hit and shadow queries alone on 2^20
 //! segments between random points of the set's bounding box, on the render's threads:
@@ -69,6 +75,12 @@ fn arg<T: std::str::FromStr>(name: &str) -> Option<T> {
 }
 
 fn main() {
+    if arg::<String>("--own-rays").is_some() && !cfg!(feature = "ray-log") {
+        eprintln!(
+            "bench_render: --own-rays records the render's rays, which needs the ray-log feature: cargo run --release --example bench_render --features ray-log -- --own-rays DIR"
+        );
+        std::process::exit(2);
+    }
     let runs: usize = arg("--runs").unwrap_or(5);
     let spp: Option<u32> = arg("--spp");
     let only: String = arg("--only").unwrap_or_else(|| "cornell,living-room,street,field".into());
@@ -152,6 +164,92 @@ fn bench_set(name: &str, scene: &scene::Scene, spp: u32, runs: usize, traversal:
     if traversal || std::env::args().any(|a| a == "--traversal") {
         traversal_only(&prepared.geometry, runs, s.threads);
     }
+    if let Some(dir) = arg::<String>("--own-rays") {
+        own_rays(name, &prepared, &settings, Path::new(&dir), runs, s.threads);
+    }
+}
+
+/// `--own-rays DIR`: the set rendered once more on one thread with its bounce and shadow
+/// rays recorded (`render::ray_log`), written to DIR/NAME.rays for
+/// `tests/tools/bench_mitsuba.py --rays` (little-endian f32, nine a ray: 1 for a shadow
+/// ray else 0, origin and direction in world space, tmin and tmax in world units), then
+/// traced here again, closest hits and shadow rays apart, on one thread and on the
+/// render's threads.
+#[cfg(feature = "ray-log")]
+fn own_rays(
+    name: &str,
+    prepared: &Prepared,
+    settings: &RenderSettings,
+    dir: &Path,
+    runs: usize,
+    threads: usize,
+) {
+    use facade::render::ray_log::{self, LoggedRay};
+    use std::io::Write;
+    let g = &prepared.geometry;
+    ray_log::take();
+    let one = RenderSettings {
+        threads: 1,
+        ..settings.clone()
+    };
+    render::render(prepared, &one).unwrap();
+    let rays = ray_log::take();
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join(format!("{name}.rays"));
+    let tmp = dir.join(format!(".{name}.rays.tmp"));
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp).unwrap());
+    for r in &rays {
+        let o = r.origin.as_dvec3() / g.scale + g.origin;
+        let world = |t: f32| (t as f64 / g.scale) as f32;
+        let row = [
+            r.shadow as u32 as f32,
+            o.x as f32,
+            o.y as f32,
+            o.z as f32,
+            r.dir.x,
+            r.dir.y,
+            r.dir.z,
+            world(r.tmin),
+            world(r.tmax),
+        ];
+        for v in row {
+            f.write_all(&v.to_le_bytes()).unwrap();
+        }
+    }
+    f.into_inner().unwrap().sync_all().unwrap();
+    std::fs::rename(&tmp, &path).unwrap();
+    let (shadow, closest): (Vec<LoggedRay>, Vec<LoggedRay>) = rays.iter().partition(|r| r.shadow);
+    println!(
+        "  own rays: {} closest-hit and {} shadow rays of one render written to {}",
+        closest.len(),
+        shadow.len(),
+        path.display()
+    );
+    let mut thread_counts = vec![1];
+    if threads > 1 {
+        thread_counts.push(threads);
+    }
+    for t in thread_counts {
+        let (closest_rate, hits) = queries_per_second(t, runs, &closest, |r| {
+            g.intersect_from(r.origin, r.dir, r.tmin, r.tmax, r.from)
+                .is_some()
+        });
+        let (shadow_rate, blocked) = queries_per_second(t, runs, &shadow, |r| {
+            g.occluded_from(r.origin, r.dir, r.tmax, r.from)
+        });
+        println!(
+            "  own rays, {t} threads: closest hit {:.2} M rays/s ({:.1}% hit), shadow {:.2} M rays/s ({:.1}% blocked)",
+            closest_rate / 1e6,
+            100.0 * hits as f64 / closest.len().max(1) as f64,
+            shadow_rate / 1e6,
+            100.0 * blocked as f64 / shadow.len().max(1) as f64,
+        );
+    }
+}
+
+#[cfg(not(feature = "ray-log"))]
+fn own_rays(_: &str, _: &Prepared, _: &RenderSettings, _: &Path, _: usize, _: usize) {
+    unreachable!("main refuses --own-rays without the ray-log feature")
 }
 
 /// Peak resident set size of this process (Linux), in bytes.
@@ -235,7 +333,6 @@ fn sphere_field(runs: usize) {
 fn traversal_only(g: &facade::render::geometry::Geometry, runs: usize, threads: usize) {
     use facade::render::sampler::Rng;
     use glam::Vec3A;
-    use rayon::prelude::*;
     let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
     for i in 0..g.triangle_count() as u32 {
         for v in g.vertices(i) {
@@ -253,35 +350,45 @@ fn traversal_only(g: &facade::render::geometry::Geometry, runs: usize, threads: 
             (a, d.normalize(), d.length())
         })
         .collect();
+    let (closest, hits) = queries_per_second(threads, runs, &rays, |(o, d, _)| {
+        g.intersect(*o, *d, 0.0, f32::INFINITY).is_some()
+    });
+    let (shadow, blocked) = queries_per_second(threads, runs, &rays, |(o, d, len)| {
+        g.occluded_from(*o, *d, *len, u32::MAX)
+    });
+    println!(
+        "  traversal only, {threads} threads, {n} segments between random points of the box: closest hit {:.2} M rays/s ({:.1}% hit), shadow {:.2} M rays/s ({:.1}% blocked)",
+        closest / 1e6,
+        100.0 * hits as f64 / n as f64,
+        shadow / 1e6,
+        100.0 * blocked as f64 / n as f64,
+    );
+}
+
+/// The median rate over `runs` of `query` on every ray (on `threads` threads), and on how
+/// many rays it answered true.
+fn queries_per_second<T: Sync>(
+    threads: usize,
+    runs: usize,
+    rays: &[T],
+    query: impl Fn(&T) -> bool + Sync,
+) -> (f64, usize) {
+    use rayon::prelude::*;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    let (mut closest, mut shadow) = (Vec::new(), Vec::new());
-    let (mut hits, mut blocked) = (0usize, 0usize);
+    let (mut rates, mut count) = (Vec::new(), 0);
     pool.install(|| {
         for _ in 0..runs {
-            let t = std::time::Instant::now();
-            hits = rays
+            let start = std::time::Instant::now();
+            count = rays
                 .par_iter()
                 .with_min_len(4096)
-                .filter(|(o, d, _)| g.intersect(*o, *d, 0.0, f32::INFINITY).is_some())
+                .filter(|r| query(r))
                 .count();
-            closest.push(n as f64 / t.elapsed().as_secs_f64());
-            let t = std::time::Instant::now();
-            blocked = rays
-                .par_iter()
-                .with_min_len(4096)
-                .filter(|(o, d, len)| g.occluded_from(*o, *d, *len, u32::MAX))
-                .count();
-            shadow.push(n as f64 / t.elapsed().as_secs_f64());
+            rates.push(rays.len() as f64 / start.elapsed().as_secs_f64());
         }
     });
-    println!(
-        "  traversal only, {threads} threads, {n} segments between random points of the box: closest hit {:.2} M rays/s ({:.1}% hit), shadow {:.2} M rays/s ({:.1}% blocked)",
-        median(closest) / 1e6,
-        100.0 * hits as f64 / n as f64,
-        median(shadow) / 1e6,
-        100.0 * blocked as f64 / n as f64,
-    );
+    (median(rates), count)
 }

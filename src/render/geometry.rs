@@ -399,7 +399,7 @@ impl Geometry {
     /// the offset origin keeps it off the surface, but the triangle test has no
     /// error bound on t, so at grazing angles it could report the triangle itself.
     #[inline]
-    pub(crate) fn intersect_from(
+    pub fn intersect_from(
         &self,
         origin: Vec3A,
         dir: Vec3A,

@@ -316,6 +316,8 @@ pub(crate) fn trace(
             // The uniforms of next-event estimation at the surface this ray finds, drawn
             // before it is traced so that what they will read can load meanwhile.
             let nee = lights.draw([rng.next_f64(), rng.next_f64(), rng.next_f64()]);
+            #[cfg(feature = "ray-log")]
+            super::ray_log::record(false, origin, dir, tmin, tmax, leaving);
             (nee, view.intersect(origin, dir, tmin, tmax, leaving, draw))
         };
         if let Some(fg) = view.facade.filter(|_| depth > 0 || view.facade_visible) {
@@ -412,6 +414,8 @@ pub(crate) fn trace(
                 };
                 rays.shadow += 1;
                 let draw = view.mask_draw(rng);
+                #[cfg(feature = "ray-log")]
+                super::ray_log::record(true, leave_to(ls.wi), ls.wi, 0.0, t_max, hit.slot);
                 if !view.occluded(leave_to(ls.wi), ls.wi, t_max, hit.slot, draw) {
                     let f_cos = albedo * (cos * FRAC_1_PI);
                     let (li, pdf) = ls.li.value();

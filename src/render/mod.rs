@@ -13,6 +13,8 @@ pub(crate) mod integrator;
 mod light_tree;
 pub(crate) mod lights;
 mod memory;
+#[cfg(feature = "ray-log")]
+pub mod ray_log;
 pub mod sampler;
 pub(crate) mod stats;
 pub(crate) mod surface;

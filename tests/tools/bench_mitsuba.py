@@ -25,6 +25,11 @@ bounding box, shadow rays ending at the far point, on all of Dr.Jit's threads: w
 `bench_render --traversal` times for facade (the same distribution of rays, another
 draw of it; the hit and blocked fractions printed by both should agree to about 0.1%).
 Mitsuba's queries run in Embree.
+
+`--rays FILE` (with one SET, the scene the rays were recorded in): instead of rendering,
+the rays `bench_render --own-rays` recorded from facade's render of that set, traced here
+in the order recorded, closest hits and shadow rays apart: traversal alone, on the rays a
+path tracer casts. `--threads N` sets Dr.Jit's threads (default: all cores).
 """
 
 import argparse
@@ -40,6 +45,8 @@ ap.add_argument("--variant", default="llvm_ad_rgb")
 ap.add_argument("--spp", type=int)
 ap.add_argument("--runs", type=int, default=5)
 ap.add_argument("--traversal", action="store_true")
+ap.add_argument("--rays")
+ap.add_argument("--threads", type=int)
 ap.add_argument("sets", nargs="*")
 args = ap.parse_args()
 sets = args.sets or [
@@ -109,6 +116,49 @@ def traversal_only(scene, runs):
         flush=True,
     )
 
+
+def own_rays(scene, path, runs):
+    import numpy as np
+
+    rays = np.fromfile(path, dtype="<f4").reshape(-1, 9)
+    for kind, what in ((0.0, "closest hit"), (1.0, "shadow")):
+        r = rays[rays[:, 0] == kind]
+        origin = mi.Point3f(r[:, 1], r[:, 2], r[:, 3])
+        direction = mi.Vector3f(r[:, 4], r[:, 5], r[:, 6])
+        maxt = mi.Float(np.where(np.isfinite(r[:, 8]), r[:, 8], np.float32(3.4e38)))
+        dr.eval(origin, direction, maxt)
+        seconds, count = [], 0
+        for _ in range(runs + 1):
+            start = time.perf_counter()
+            ray = mi.Ray3f(origin, direction)
+            ray.maxt = maxt
+            if kind == 0.0:
+                found = scene.ray_intersect_preliminary(ray).is_valid()
+            else:
+                found = scene.ray_test(ray)
+            dr.eval(found)
+            dr.sync_thread()
+            seconds.append(time.perf_counter() - start)
+            count = dr.count(found)[0]
+        # The first run traces and compiles the kernel.
+        rate = len(r) / statistics.median(seconds[1:]) / 1e6
+        print(
+            f"  own rays, {dr.thread_count()} threads: {what} {rate:.2f} M rays/s "
+            f"({100.0 * count / max(len(r), 1):.1f}% {'hit' if kind == 0.0 else 'blocked'}), "
+            f"{len(r)} rays from {path}",
+            flush=True,
+        )
+
+
+if args.rays:
+    if len(sets) != 1:
+        raise SystemExit("bench_mitsuba: --rays needs exactly one SET, the scene they were recorded in")
+    scene = load(sets[0])[1]
+    # Set after loading: set before, the scene's Embree build never finished (Mitsuba 3.9.1).
+    if args.threads:
+        dr.set_thread_count(args.threads)
+    own_rays(scene, args.rays, args.runs)
+    raise SystemExit(0)
 
 for name in sets:
     label, scene, spp = load(name)
