@@ -5,6 +5,15 @@
 //! closest hits walk it nearest entry first, as Embree does, dropping what lies behind
 //! the nearest hit found ([`traverse_nearest_first`], which says why the two differ).
 //!
+//! A shadow ray to an infinite light (the sky, the sun) walks the far children first
+//! ([`Order::FarFirst`], chosen in [`occluded`]): in an interior such a ray is nearly
+//! always blocked (96% of the living room's), by the room's shell at its far end, while
+//! its near end is the surface it leaves and that surface's neighbours, which rarely
+//! block it. Near first it searched that neighbourhood before reaching the shell. The
+//! answers are the same (any blocker blocks), so the images are the same bytes. On the
+//! living room's own shadow rays (`bench_render --own-rays`) this made them about 1.4x
+//! faster; shadow rays to lights at a finite distance keep the near-first order.
+//!
 //! Nodes are obvhs' with their child boxes decoded ([`Nodes`]): 224 bytes a node instead of
 //! 80, for a node test that is six loads and six FMAs where the quantised one also
 //! converted 48 bytes to floats and rescaled its ray per node. On the living room and
@@ -156,6 +165,18 @@
 //! traversal (before the nearest-first order) is at 0.83x on closest hits and 0.67x on
 //! shadow rays on the living room, 0.79x and 0.77x on the street, 1.30x and 0.98x on the
 //! Cornell box.
+//!
+//! Against Embree on the render's own rays (`bench_render --own-rays DIR`, then
+//! `bench_mitsuba.py --rays DIR/living-room.rays`; 2026-12-25, Zen 5 VM, one thread,
+//! before the far-first order): the living room's 3.37M bounce rays and 2.11M shadow
+//! rays ran at 4.4 and 5.4 M rays/s here, 4.8 and 8.8 in Mitsuba's Embree. Mitsuba's
+//! Embree (3.13, BVH8 with spatial splits, 16-ray packets that fall back to single rays)
+//! tests triangles with Moller-Trumbore, which is not watertight. Debian's Embree 3.13.5
+//! called directly on the same rays in local coordinates (an experiment, not committed),
+//! one ray at a time: closest hits 1.06x this code's, shadow rays 1.44x; in its robust
+//! (watertight) mode 0.90x and 1.28x; with 16-ray packets 1.22x and 1.75x, robust 0.97x
+//! and 1.55x. So closest hits are at a watertight Embree's speed, and shadow rays were
+//! where this traversal fell behind.
 
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
@@ -369,20 +390,39 @@ enum Visit {
     Stop,
 }
 
-/// Walks the nodes the ray [ray.tmin, tmax] enters, nearest children first, and hands
-/// each node's hit-leaf triangles to `triangles(base_slot, mask, tmax)`: the slots
-/// `base_slot + i` for the set bits i of `mask`.
+/// The order in which [`traverse`] takes a node's entered inner children.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Order {
+    /// Nearest first by the ray's octant (obvhs' order).
+    NearFirst,
+    /// Farthest first: the octant of the reversed ray.
+    FarFirst,
+}
+
+/// Walks the nodes the ray [ray.tmin, tmax] enters, a node's inner children in `order`,
+/// and hands each node's hit-leaf triangles to `triangles(base_slot, mask, tmax)`: the
+/// slots `base_slot + i` for the set bits i of `mask`.
 ///
 /// A group is (base index, bits): for nodes, the child base and the hit inner children
 /// in bits 24..32 (by priority) over the node's inner-child mask in bits 0..8; for
 /// triangles, the first slot and one bit per triangle.
 #[inline(always)]
-fn traverse(bvh: &Nodes, ray: &Ray, mut triangles: impl FnMut(u32, u32, f32) -> Visit) {
+fn traverse(
+    bvh: &Nodes,
+    ray: &Ray,
+    order: Order,
+    mut triangles: impl FnMut(u32, u32, f32) -> Visit,
+) {
     const STACK: usize = 32;
     if bvh.0.is_empty() {
         return;
     }
-    let oct_inv4 = octant_inv4(ray.direction);
+    // Any octant code permutes the children consistently (a child's bit and its slot are
+    // both mapped through it), so the reversed ray's simply reverses the priority.
+    let oct_inv4 = octant_inv4(match order {
+        Order::NearFirst => ray.direction,
+        Order::FarFirst => -ray.direction,
+    });
     let planes = Planes::new(ray.direction);
     // A plane x is met at t = (x - origin) / d = x inv + (-origin inv): one FMA.
     let inv = ray.inv_direction;
@@ -566,7 +606,7 @@ fn pop_entered<const STACK: usize>(
 #[cold]
 #[inline(never)]
 fn restart(bvh: &Nodes, ray: &Ray, triangles: impl FnMut(u32, u32, f32) -> Visit) {
-    traverse(bvh, ray, triangles)
+    traverse(bvh, ray, Order::NearFirst, triangles)
 }
 
 /// For [`traverse_nearest_first`]: the node's hit leaves' triangle bits (as in
@@ -1274,7 +1314,17 @@ pub(crate) fn occluded(
 ) -> bool {
     let shear = Shear::new(ray);
     let mut blocked = false;
-    traverse(bvh, ray, |base, group, tmax| {
+    // A ray to an infinite light (the sky, the sun) that is blocked is blocked by whatever
+    // encloses the set, which lies at its far end; its near end is the surface it leaves,
+    // with that surface's neighbours around it, where it is rarely blocked. So it walks
+    // the far children first. A ray to a light at a finite distance keeps the near-first
+    // order: its far end is the light, whose own triangles can't block it.
+    let order = if ray.tmax == f32::INFINITY {
+        Order::FarFirst
+    } else {
+        Order::NearFirst
+    };
+    traverse(bvh, ray, order, |base, group, tmax| {
         if test_group(tris, ray, &shear, tmax, base, group, skip, true, &keep).is_some() {
             blocked = true;
             Visit::Stop
@@ -1663,6 +1713,81 @@ mod tests {
             let t = &soup[i as usize];
             ([t.v0, t.v1, t.v2], [i, !i])
         })
+    }
+
+    /// `Order::FarFirst` meets the far end of a ray first: rays that leave a point near a
+    /// room's floor amid clutter (small triangles) reach the walls and ceiling having
+    /// handed over fewer groups of clutter than near first (here 70 against 134). Both
+    /// orders find the same blockers (`queries_agree_with_brute_force`, half of whose rays
+    /// are infinite, checks what `occluded` answers); this checks that the order is used.
+    #[test]
+    fn far_first_meets_the_far_end_first() {
+        let mut rng = Rng::for_sample(3, 1, 4, 1);
+        let mut r = || rng.next_f32() * 2.0 - 1.0;
+        // Walls of many small triangles, as a real room's are (and not all in the root's
+        // leaves, where every walk would meet them first).
+        let mut soup = Vec::new();
+        for wall in box_faces(50.0) {
+            let n = 12;
+            let at = |i: u32, j: u32| {
+                let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
+                wall.v0 + (wall.v1 - wall.v0) * u + (wall.v2 - wall.v1) * (u * v)
+            };
+            for i in 0..n {
+                for j in 0..n {
+                    soup.push(Triangle {
+                        v0: at(i, j),
+                        v1: at(i + 1, j),
+                        v2: at(i + 1, j + 1),
+                    });
+                }
+            }
+        }
+        let walls = soup.len() as u32;
+        // Rays leave a point near the floor, in clutter (furniture), upwards.
+        let floor = Vec3A::new(0.0, 0.0, -45.0);
+        for _ in 0..2000 {
+            let c = floor + Vec3A::new(r(), r(), r()) * 5.0;
+            let mut v = || c + Vec3A::new(r(), r(), r()) * 0.2;
+            soup.push(Triangle {
+                v0: v(),
+                v1: v(),
+                v2: v(),
+            });
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &soup,
+            BvhBuildParams::medium_build(),
+            &mut std::time::Duration::default(),
+        );
+        let (nodes, tris) = layout(&bvh, |i| {
+            let t = &soup[i as usize];
+            ([t.v0, t.v1, t.v2], [i, !i])
+        });
+        // How many groups of clutter a walk hands over before the first of walls.
+        let clutter_before_walls = |ray: &Ray, order: Order| {
+            let mut clutter = 0;
+            traverse(&nodes, ray, order, |base, group, tmax| {
+                let slot = base + group.trailing_zeros();
+                if tris.slot(slot).tags[0] < walls {
+                    return Visit::Stop;
+                }
+                clutter += 1;
+                Visit::Continue(tmax)
+            });
+            clutter
+        };
+        let (mut far, mut near) = (0, 0);
+        for _ in 0..200 {
+            let d = Vec3A::new(r(), r(), r().abs() + 0.1).normalize();
+            let ray = Ray::new(floor, d, 0.0, f32::INFINITY);
+            far += clutter_before_walls(&ray, Order::FarFirst);
+            near += clutter_before_walls(&ray, Order::NearFirst);
+        }
+        assert!(
+            far * 3 < near * 2,
+            "before the walls, far first met {far} groups of clutter, near first {near}"
+        );
     }
 
     /// The six faces of the box [-h, h]^3 seen from inside, two triangles each.
