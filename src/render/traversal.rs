@@ -168,8 +168,10 @@
 //!
 //! Against Embree on the render's own rays (`bench_render --own-rays DIR`, then
 //! `bench_mitsuba.py --rays DIR/living-room.rays`; 2026-12-25, Zen 5 VM, one thread,
-//! before the far-first order): the living room's 3.37M bounce rays and 2.11M shadow
-//! rays ran at 4.4 and 5.4 M rays/s here, 4.8 and 8.8 in Mitsuba's Embree. Mitsuba's
+//! three rounds alternating the build before the far-first order, this build and
+//! Mitsuba, medians): the living room's 3.37M bounce rays ran at 4.1 M rays/s before, 3.7
+//! now (the same code: noise; with the runs in the other order 1.10x and 0.98x) and 5.1 in
+//! Mitsuba's Embree, its 2.11M shadow rays at 5.2, 6.8 and 9.3. Mitsuba's
 //! Embree (3.13, BVH8 with spatial splits, 16-ray packets that fall back to single rays)
 //! tests triangles with Moller-Trumbore, which is not watertight. Debian's Embree 3.13.5
 //! called directly on the same rays in local coordinates (an experiment, not committed),
