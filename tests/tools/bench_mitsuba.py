@@ -125,6 +125,8 @@ def own_rays(scene, path, runs):
         r = rays[rays[:, 0] == kind]
         origin = mi.Point3f(r[:, 1], r[:, 2], r[:, 3])
         direction = mi.Vector3f(r[:, 4], r[:, 5], r[:, 6])
+        # Column 7, tmin, is left out: Mitsuba's rays start at 0, as every recorded bounce
+        # and shadow ray does (camera rays, which start at the near plane, are not recorded).
         maxt = mi.Float(np.where(np.isfinite(r[:, 8]), r[:, 8], np.float32(3.4e38)))
         dr.eval(origin, direction, maxt)
         seconds, count = [], 0
