@@ -160,6 +160,36 @@
 //!   hits took 50% longer. Large triangles' boxes overlap each other; every ray walks most
 //!   of the small tree.
 //!
+//! Tried on 2026-12-25 (third session, same VM), each against this code on the living
+//! room unless said:
+//! - A pixel's paths' bounce rays at one depth walked as one packet, each ray with its own
+//!   origin: each node loaded and its entered children ordered once for the rays that
+//!   enter it, each ray testing the node's eight boxes as it does alone, a node entered by
+//!   few rays left to their own walks. On the living room's 3.37M own bounce rays
+//!   (`bench_render --own-rays`, grouped by pixel and depth: 12.6 rays a group) the
+//!   answers were the same as single rays' and the speed 0.77x to 0.80x theirs (switching
+//!   to single walks at 1, 3, 6 or 10 rays). Nodes are shared: counted, a group visits 27%
+//!   (first bounce) to 53% (fourth and later) as many distinct nodes as its rays' visits
+//!   one by one (shadow rays: 45% to 61%). But each ray's box tests remain, and the
+//!   packet's order carries a ray into nodes before its own nearest hit has shortened it.
+//!   Embree's packets gain on these rays (below) testing one box against 16 rays in one
+//!   AVX-512 instruction; here a node test is already eight boxes against one ray in one
+//!   AVX2 instruction, so a packet saves only a node's load and ordering. (The prototype:
+//!   branch `packet-walk-exp`, not merged.)
+//! - Where the visits are (counted): closest hits 7.2 nodes a ray (by tree depth from
+//!   the root: 1.0, 2.10, 1.75, 1.04, 0.68, 0.42, 0.16, then 0.05 deeper), shadow rays
+//!   4.2 (1.0, 1.22, 1.05, 0.53, 0.25, 0.12, then 0.04).
+//! - The last-blocker cache again, now with the whole block of eight slots that held the
+//!   blocker tested first, one per path depth: `Geometry::occluded_where` traced 13% more
+//!   instructions on the living room (2.42e8 -> 2.73e8, callgrind, 2 spp) and 7% more on
+//!   the Cornell box (6.08e8 -> 6.51e8, 4 spp), where 77% of blocked rays are blocked by
+//!   the remembered block: the walks it saves were short already.
+//! - The Cornell box's triangle blocks all tested, without the tree (as a set that small
+//!   might be): 37% more instructions in shadow rays (6.19e8 -> 8.47e8) and 16% more in
+//!   closest hits (5.76e8 -> 6.70e8); even for 36 triangles the tree skips most blocks.
+//! - Profile-guided optimisation (`-Cprofile-generate` on the Cornell box, the living room
+//!   and the street, then `-Cprofile-use`): 0.949x (`bench_pair.py builds`, four rounds).
+//!
 //! Against Embree on the same segments (Mitsuba 3's `ray_intersect_preliminary` and
 //! `ray_test`, `tests/tools/bench_mitsuba.py --traversal`), both on two threads, this
 //! traversal (before the nearest-first order) is at 0.83x on closest hits and 0.67x on

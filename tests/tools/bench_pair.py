@@ -4,6 +4,7 @@ median ratio. Not part of the test suite.
 
     python3 tests/tools/bench_pair.py builds A B [--set SET] [--rounds N]
     python3 tests/tools/bench_pair.py mitsuba BENCH MITSUBA_SET [--set SET] [--rounds N]
+    python3 tests/tools/bench_pair.py targets BENCH [--rounds N]
 
 `builds`: A and B are two `bench_render` binaries (copy target/release/examples/bench_render
 aside before and after a change). Each round starts both at once, one thread each
@@ -17,6 +18,15 @@ Mitsuba XML file: /tmp/living-room-flat/scene.xml from `tests/tools/living_room_
 /tmp/street-mi`); the ratio is facade / Mitsuba. Needs DRJIT_LIBLLVM_PATH for the LLVM
 variant (default here: /usr/lib/x86_64-linux-gnu/libLLVM-19.so).
 
+`targets`: the `mitsuba` comparison on each set of issue 12's speed target (the living
+room and the demo street at least 1.2x Mitsuba, the Cornell box at least parity), writing
+the two Mitsuba scenes first if they are missing (with `tests/tools/living_room_flat.py`,
+which needs ../shared/scenes/living-room, and the `export_mitsuba` example beside BENCH),
+then one line per set with its median and whether its rounds meet the target (all of
+them above it, all below, or on both sides: undecided), after a line naming the machine:
+facade's speed relative to Mitsuba's changes with the CPU by up to 1.5x (README,
+Performance), so a figure means little without it.
+
 SET is a `bench_render --only` set: cornell, living-room, street (default living-room).
 """
 
@@ -28,6 +38,7 @@ import subprocess
 import sys
 
 RATE = re.compile(r"([0-9.]+) M samples/s")
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def fail(message):
@@ -62,19 +73,103 @@ def side_by_side(first, second):
     return rates
 
 
+def machine():
+    """The CPU's model name and family, whether it has AVX-512, and the cores we may use."""
+    info = {}
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                info.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    avx512 = "yes" if "avx512f" in info.get("flags", "").split() else "no"
+    return (f"{info.get('model name', 'unknown CPU')}, cpu family {info.get('cpu family', '?')}, "
+            f"AVX-512 {avx512}, {len(os.sched_getaffinity(0))} cores")
+
+
+def against_mitsuba(bench, mitsuba_set, facade_set, rounds):
+    """Alternating rounds of BENCH on `facade_set` and Mitsuba on `mitsuba_set`, each
+    round's ratio printed; returns the ratios."""
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+    tool = os.path.join(HERE, "bench_mitsuba.py")
+    facade = [bench, "--only", facade_set, "--runs", "3"]
+    mitsuba = [sys.executable, tool, "--runs", "3", mitsuba_set]
+    ratios = []
+    for i in range(rounds):
+        if i % 2 == 0:
+            rm, rf = run(mitsuba), run(facade)
+        else:
+            rf, rm = run(facade), run(mitsuba)
+        ratios.append(rf / rm)
+        print(f"  {facade_set} round {i + 1}: facade {rf:.3f}  Mitsuba {rm:.3f}  "
+              f"ratio {rf / rm:.3f}", flush=True)
+    return ratios
+
+
+# Issue 12's targets: (bench_render set, Mitsuba scene, the least facade / Mitsuba).
+LIVING_ROOM_XML = "/tmp/living-room-flat/scene.xml"
+STREET_XML = "/tmp/street-mi/scene.xml"
+TARGETS = [("living-room", LIVING_ROOM_XML, 1.2), ("street", STREET_XML, 1.2),
+           ("cornell", "cornell", 1.0)]
+
+
+def write_scenes(bench):
+    """The Mitsuba scenes the targets compare against, where missing."""
+    if not os.path.isfile(LIVING_ROOM_XML):
+        print("writing /tmp/living-room-flat (tests/tools/living_room_flat.py)", flush=True)
+        p = subprocess.run([sys.executable, os.path.join(HERE, "living_room_flat.py")],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            fail(f"living_room_flat.py failed ({p.returncode}):\n{p.stderr}")
+    if not os.path.isfile(STREET_XML):
+        export = os.path.join(os.path.dirname(os.path.abspath(bench)), "export_mitsuba")
+        if not os.access(export, os.X_OK):
+            fail(f"{export}: missing (cargo build --release --examples builds it beside "
+                 f"bench_render); it writes {STREET_XML}")
+        print("writing /tmp/street-mi (export_mitsuba street)", flush=True)
+        p = subprocess.run([export, "street", os.path.dirname(STREET_XML)],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            fail(f"export_mitsuba failed ({p.returncode}):\n{p.stderr}")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["builds", "mitsuba"])
+    ap.add_argument("mode", choices=["builds", "mitsuba", "targets"])
     ap.add_argument("a")
-    ap.add_argument("b")
+    ap.add_argument("b", nargs="?")
     ap.add_argument("--set", default="living-room")
     ap.add_argument("--rounds", type=int, default=4)
     args = ap.parse_args()
+    if args.mode != "targets" and args.b is None:
+        fail(f"{args.mode} takes two arguments (see the docstring at the top of this file)")
     for exe in [args.a] + ([args.b] if args.mode == "builds" else []):
         if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
             fail(f"{exe}: not an executable file (a bench_render binary)")
     ratios = []
-    if args.mode == "builds":
+    if args.mode == "targets":
+        write_scenes(args.a)
+        print(f"machine: {machine()}", flush=True)
+        results = []
+        for facade_set, mitsuba_set, target in TARGETS:
+            ratios = against_mitsuba(args.a, mitsuba_set, facade_set, args.rounds)
+            results.append((facade_set, target, statistics.median(ratios), ratios))
+        print(f"machine: {machine()}")
+        for facade_set, target, median, ratios in results:
+            # A median from a few rounds on a noisy machine can land either side of the
+            # target by chance; only rounds all on one side decide.
+            if min(ratios) >= target:
+                verdict = "meets it in every round"
+            elif max(ratios) < target:
+                verdict = "misses it in every round"
+            else:
+                side = "above" if median >= target else "below"
+                verdict = (f"rounds on both sides, median {side}: undecided, run more rounds "
+                           f"(--rounds) or on a quieter machine")
+            print(f"{facade_set}: median facade/Mitsuba {median:.3f} over {len(ratios)} rounds "
+                  f"({min(ratios):.3f} to {max(ratios):.3f}); target {target:.1f}x: {verdict}")
+    elif args.mode == "builds":
         cmd = lambda exe: [exe, "--only", args.set, "--runs", "3", "--threads", "1"]
         for i in range(args.rounds):
             if i % 2 == 0:
@@ -85,18 +180,8 @@ def main():
             print(f"round {i + 1}: A {ra:.3f}  B {rb:.3f}  B/A {rb / ra:.4f}", flush=True)
         print(f"median B/A over {args.rounds} rounds: {statistics.median(ratios):.4f}")
     else:
-        os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
-        tool = os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_mitsuba.py")
-        facade = [args.a, "--only", args.set, "--runs", "3"]
-        mitsuba = [sys.executable, tool, "--runs", "3", args.b]
-        for i in range(args.rounds):
-            if i % 2 == 0:
-                rm, rf = run(mitsuba), run(facade)
-            else:
-                rf, rm = run(facade), run(mitsuba)
-            ratios.append(rf / rm)
-            print(f"round {i + 1}: facade {rf:.3f}  Mitsuba {rm:.3f}  ratio {rf / rm:.3f}",
-                  flush=True)
+        print(f"machine: {machine()}", flush=True)
+        ratios = against_mitsuba(args.a, args.b, args.set, args.rounds)
         print(f"median facade/Mitsuba over {args.rounds} rounds: {statistics.median(ratios):.3f}")
 
 
