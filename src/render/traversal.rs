@@ -144,7 +144,8 @@
 //!   Cornell box). Those rays' directions follow the sky's importance and are
 //!   incoherent: the mean cosine between a sample's and the previous sample's is 0.43,
 //!   and 1.5% lie within 8 degrees. Packets of a pixel's samples would share little
-//!   beyond the camera ray.
+//!   beyond the camera ray. (Their nodes, counted later, they do share; a packet walk of
+//!   them still lost: the third session of 2026-12-25, below.)
 //!
 //! Tried on 2026-12-25 (Zen 5 VM), judged by the time `perf record -e cpu-clock` puts in
 //! each query (`bench_render --only living-room --runs 3 --threads 1`, alternating):
