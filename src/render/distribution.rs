@@ -141,6 +141,11 @@ fn sample_discrete_in(columns: &[Column], u: f64) -> (usize, f32, f32) {
 
 /// A bin of the table `columns` chosen with `u`, and `u` remapped to [0, 1) inside it:
 /// [`sample_discrete_in`] without the probability, the same bin and bits.
+///
+/// The branch between a column's bin and its alias is as random as `u` where a column is
+/// split, yet as selects (`select_unpredictable`, tried 2026-12-25) it saved 0.46M of the
+/// living room's 41M simulated mispredictions (cachegrind `--branch-sim=yes`, 2 spp) for
+/// 46M more instructions. The time `perf` puts on the branch is the wait for the column.
 #[inline(always)]
 fn sample_split_in(columns: &[SplitColumn], u: f64) -> (usize, f32) {
     let (i, f) = column_of(columns.len(), u);

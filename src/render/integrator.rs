@@ -67,6 +67,10 @@ impl<'a> SceneView<'a> {
     }
 
     /// The closest surface along the ray that it meets (masks decided by `draw`).
+    ///
+    /// Branched per ray, not per candidate hit, so that each case is its own copy of the
+    /// walk: in the plain one the candidate test is a constant `true` and compiles away.
+    /// [`SceneView::intersect_camera`] branches the same way for the same reason.
     #[inline(always)]
     pub(crate) fn intersect(
         &self,

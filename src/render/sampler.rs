@@ -3,6 +3,11 @@
 //! thread rendered it or how the image was split into tiles.
 
 /// PCG32 (O'Neill 2014): 64-bit LCG state, 32-bit xorshift-rotate output.
+///
+/// Tried on 2026-12-25 and not kept: SplitMix64 (a 64-bit draw each, so a 53-bit uniform
+/// in one draw instead of two): the Cornell box's render traced 0.6% more instructions
+/// for 0.65% more rays (its other streams' paths; callgrind, 16 spp), so none fewer a
+/// ray. Its mix costs more than PCG32's output, and most draws are f32s.
 #[derive(Clone)]
 pub struct Rng {
     state: u64,
@@ -78,6 +83,11 @@ pub(crate) fn unit_f32(u: f64) -> f32 {
 /// error (< 1e-10) is below f32 rounding, so the result is as accurate as libm's and
 /// sin^2 + cos^2 = 1 to rounding (callers rely on that to skip normalising), with no
 /// call: libm's sincosf was 3.5% of the Cornell box's render time.
+///
+/// Tried on 2026-12-25 and not kept: Horner's steps as fused multiply-adds (`mul_add`,
+/// one term of sin fewer; worst error 8.2e-8 against 9.7e-8). The Cornell box's render
+/// traced 0.15% fewer instructions (callgrind, 16 spp); too little to change every image's
+/// bits for.
 #[inline]
 pub(crate) fn sin_cos_turns(u: f32) -> (f32, f32) {
     let quarter = (u * 4.0).round();

@@ -144,7 +144,7 @@
 //!   Cornell box). Those rays' directions follow the sky's importance and are
 //!   incoherent: the mean cosine between a sample's and the previous sample's is 0.43,
 //!   and 1.5% lie within 8 degrees. Packets of a pixel's samples would share little
-//!   beyond the camera ray. (Their nodes, counted later, they do share; a packet walk of
+//!   beyond the camera ray. (Wrong: counted later, they do share nodes. A packet walk of
 //!   them still lost: the third session of 2026-12-25, below.)
 //!
 //! Tried on 2026-12-25 (Zen 5 VM), judged by the time `perf record -e cpu-clock` puts in
@@ -424,7 +424,7 @@ enum Visit {
 }
 
 /// The order in which [`traverse`] takes a node's entered inner children.
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy)]
 enum Order {
     /// Nearest first by the ray's octant (obvhs' order).
     NearFirst,

@@ -4,7 +4,7 @@ median ratio. Not part of the test suite.
 
     python3 tests/tools/bench_pair.py builds A B [--set SET] [--rounds N]
     python3 tests/tools/bench_pair.py mitsuba BENCH MITSUBA_SET [--set SET] [--rounds N]
-    python3 tests/tools/bench_pair.py targets BENCH [--rounds N]
+    python3 tests/tools/bench_pair.py targets BENCH [--set SET[,SET...]] [--rounds N]
 
 `builds`: A and B are two `bench_render` binaries (copy target/release/examples/bench_render
 aside before and after a change). Each round starts both at once, one thread each
@@ -25,9 +25,11 @@ which needs ../shared/scenes/living-room, and the `export_mitsuba` example besid
 then one line per set with its median and whether its rounds meet the target (all of
 them above it, all below, or on both sides: undecided), after a line naming the machine:
 facade's speed relative to Mitsuba's changes with the CPU by up to 1.5x (README,
-Performance), so a figure means little without it.
+Performance), so a figure means little without it. `--set` (comma-separated) measures only
+those of the three.
 
-SET is a `bench_render --only` set: cornell, living-room, street (default living-room).
+SET is a `bench_render --only` set: cornell, living-room, street (default living-room;
+for `targets`, all three).
 """
 
 import argparse
@@ -114,15 +116,16 @@ TARGETS = [("living-room", LIVING_ROOM_XML, 1.2), ("street", STREET_XML, 1.2),
            ("cornell", "cornell", 1.0)]
 
 
-def write_scenes(bench):
-    """The Mitsuba scenes the targets compare against, where missing."""
-    if not os.path.isfile(LIVING_ROOM_XML):
+def write_scenes(bench, targets):
+    """The Mitsuba scenes `targets` compare against, where missing."""
+    needed = {mitsuba_set for _, mitsuba_set, _ in targets}
+    if LIVING_ROOM_XML in needed and not os.path.isfile(LIVING_ROOM_XML):
         print("writing /tmp/living-room-flat (tests/tools/living_room_flat.py)", flush=True)
         p = subprocess.run([sys.executable, os.path.join(HERE, "living_room_flat.py")],
                            capture_output=True, text=True)
         if p.returncode != 0:
             fail(f"living_room_flat.py failed ({p.returncode}):\n{p.stderr}")
-    if not os.path.isfile(STREET_XML):
+    if STREET_XML in needed and not os.path.isfile(STREET_XML):
         export = os.path.join(os.path.dirname(os.path.abspath(bench)), "export_mitsuba")
         if not os.access(export, os.X_OK):
             fail(f"{export}: missing (cargo build --release --examples builds it beside "
@@ -139,7 +142,7 @@ def main():
     ap.add_argument("mode", choices=["builds", "mitsuba", "targets"])
     ap.add_argument("a")
     ap.add_argument("b", nargs="?")
-    ap.add_argument("--set", default="living-room")
+    ap.add_argument("--set")
     ap.add_argument("--rounds", type=int, default=4)
     args = ap.parse_args()
     if args.mode != "targets" and args.b is None:
@@ -149,10 +152,19 @@ def main():
             fail(f"{exe}: not an executable file (a bench_render binary)")
     ratios = []
     if args.mode == "targets":
-        write_scenes(args.a)
+        targets = TARGETS
+        if args.set is not None:
+            wanted = args.set.split(",")
+            known = [t[0] for t in TARGETS]
+            unknown = [w for w in wanted if w not in known]
+            if unknown:
+                fail(f"--set {args.set}: no target for {', '.join(unknown)} "
+                     f"(expected a comma-separated list of {', '.join(known)})")
+            targets = [t for t in TARGETS if t[0] in wanted]
+        write_scenes(args.a, targets)
         print(f"machine: {machine()}", flush=True)
         results = []
-        for facade_set, mitsuba_set, target in TARGETS:
+        for facade_set, mitsuba_set, target in targets:
             ratios = against_mitsuba(args.a, mitsuba_set, facade_set, args.rounds)
             results.append((facade_set, target, statistics.median(ratios), ratios))
         print(f"machine: {machine()}")
@@ -170,6 +182,7 @@ def main():
             print(f"{facade_set}: median facade/Mitsuba {median:.3f} over {len(ratios)} rounds "
                   f"({min(ratios):.3f} to {max(ratios):.3f}); target {target:.1f}x: {verdict}")
     elif args.mode == "builds":
+        args.set = args.set or "living-room"
         cmd = lambda exe: [exe, "--only", args.set, "--runs", "3", "--threads", "1"]
         for i in range(args.rounds):
             if i % 2 == 0:
@@ -180,6 +193,7 @@ def main():
             print(f"round {i + 1}: A {ra:.3f}  B {rb:.3f}  B/A {rb / ra:.4f}", flush=True)
         print(f"median B/A over {args.rounds} rounds: {statistics.median(ratios):.4f}")
     else:
+        args.set = args.set or "living-room"
         print(f"machine: {machine()}", flush=True)
         ratios = against_mitsuba(args.a, args.b, args.set, args.rounds)
         print(f"median facade/Mitsuba over {args.rounds} rounds: {statistics.median(ratios):.3f}")
