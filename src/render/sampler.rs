@@ -5,9 +5,9 @@
 /// PCG32 (O'Neill 2014): 64-bit LCG state, 32-bit xorshift-rotate output.
 ///
 /// Tried on 2026-12-25 and not kept: SplitMix64 (a 64-bit draw each, so a 53-bit uniform
-/// in one draw instead of two): the Cornell box's render traced 0.6% more instructions
-/// for 0.65% more rays (its other streams' paths; callgrind, 16 spp), so none fewer a
-/// ray. Its mix costs more than PCG32's output, and most draws are f32s.
+/// in one draw instead of two): the Cornell box's render traced 0.4% more instructions
+/// for as many rays (6.15 a sample against 6.16 on its other streams; callgrind, 16 spp).
+/// Its mix costs more than PCG32's output, and most draws are f32s.
 #[derive(Clone)]
 pub struct Rng {
     state: u64,

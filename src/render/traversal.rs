@@ -34,6 +34,17 @@
 //! by one visit 6.0 and 1.2 each (counted, 2026-12-25). Incoherent rays (bounces, shadow
 //! rays) stay single: their directions span the hemisphere.
 //!
+//! A ray's setup has no branch on its direction: the planes it meets first on each axis
+//! ([`Planes`]) and the watertight test's axis order ([`Shear`]) are looked up by the
+//! direction's signs and by the order of its magnitudes. Rays of a small set visit few
+//! nodes, so their setup counts: on the Cornell box the branches it replaced were 25% of
+//! the render's simulated mispredictions (cachegrind, 10.5M -> 7.9M at 4 spp, the
+//! random-segment benchmark included) and its instructions fell 5.5% (callgrind, 16 spp:
+//! 5.651e9 -> 5.342e9 in `render_row`); the render ran 1.055x (`bench_pair.py builds`, one
+//! thread, eight rounds, seven of them 1.05x to 1.07x) and the living room 1.048x (six
+//! rounds, 0.99x to 1.12x; instructions -2.7% at 1 spp), the images the same bytes
+//! (2026-12-25, fourth session).
+//!
 //! The triangle test is watertight (Woop, Benthin and Wald 2013, as pbrt-v4's): a ray
 //! through the edge two triangles share hits at least one of them. Moller-Trumbore, which
 //! this replaced, let 7% of rays aimed at a turned box's edges through, and light into a
@@ -211,7 +222,7 @@
 //! and 1.55x. So closest hits are at a watertight Embree's speed, and shadow rays were
 //! where this traversal fell behind.
 
-use glam::Vec3A;
+use glam::{Vec3A, Vec3Swizzles};
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::node::CwBvhNode;
 use obvhs::ray::Ray;
@@ -404,15 +415,28 @@ fn octant_inv4(direction: Vec3A) -> u32 {
 struct Planes([usize; 6]);
 
 impl Planes {
-    /// By `d < 0.0`, as [`ray`] signs the inverse of a zero component.
+    /// By `d < 0.0`, as [`ray`] signs the inverse of a zero component: looked up by the
+    /// three signs (one vector compare), which traces about five instructions a ray fewer
+    /// than picking each axis's pair apart (callgrind, the Cornell box).
     #[inline(always)]
     fn new(d: Vec3A) -> Planes {
-        let pick =
-            |negative: bool, lo: usize, hi: usize| if negative { (hi, lo) } else { (lo, hi) };
-        let (nx, fx) = pick(d.x < 0.0, 0, 1);
-        let (ny, fy) = pick(d.y < 0.0, 2, 3);
-        let (nz, fz) = pick(d.z < 0.0, 4, 5);
-        Planes([nx, fx, ny, fy, nz, fz])
+        const BY_SIGNS: [[usize; 6]; 8] = {
+            let mut rows = [[0; 6]; 8];
+            let mut signs = 0;
+            while signs < 8 {
+                let mut axis = 0;
+                while axis < 3 {
+                    let (min, max) = (2 * axis, 2 * axis + 1);
+                    let negative = signs & (1 << axis) != 0;
+                    rows[signs][2 * axis] = if negative { max } else { min };
+                    rows[signs][2 * axis + 1] = if negative { min } else { max };
+                    axis += 1;
+                }
+                signs += 1;
+            }
+            rows
+        };
+        Planes(BY_SIGNS[d.cmplt(Vec3A::ZERO).bitmask() as usize])
     }
 }
 
@@ -1008,19 +1032,36 @@ struct Shear {
 impl Shear {
     #[inline(always)]
     fn new(ray: &Ray) -> Shear {
-        let (d, a) = (ray.direction, ray.direction.abs());
-        let kz = if a.x > a.y {
-            if a.x > a.z { 0 } else { 2 }
-        } else if a.y > a.z {
-            1
-        } else {
-            2
+        // The axis of the largest component is z' (z on ties and NaN), and x' and y' follow
+        // it cyclically: looked up by the three comparisons (|x| > |y|, |x| > |z|,
+        // |y| > |z|, one vector compare). The axis is as random as the direction: chosen
+        // by branches, and read through glam's `Vec3A` index (a match on the index), it
+        // cost most of 0.7 mispredictions a ray (cachegrind's simulation, the Cornell box,
+        // with `Planes::new`'s picks).
+        const AXES: [[usize; 3]; 8] = {
+            let mut axes = [[0; 3]; 8];
+            let mut bits = 0;
+            while bits < 8 {
+                let (x_y, x_z, y_z) = (bits & 1 != 0, bits & 2 != 0, bits & 4 != 0);
+                let kz = if x_y && x_z {
+                    0
+                } else if !x_y && y_z {
+                    1
+                } else {
+                    2
+                };
+                axes[bits] = [(kz + 1) % 3, (kz + 2) % 3, kz];
+                bits += 1;
+            }
+            axes
         };
-        // (kz + 1) % 3 and (kz + 2) % 3, without two multiply-and-shift remainders.
-        let (kx, ky) = ([1, 2, 0][kz], [2, 0, 1][kz]);
+        let a = ray.direction.abs();
+        let [kx, ky, kz] = AXES[a.xxy().cmpgt(a.yzz()).bitmask() as usize];
+        // Indexed as arrays: glam's `Vec3A` index is a match on the index, a branch each.
+        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
         Shear {
             rows: [kx, ky, kz],
-            origin: [ray.origin[kx], ray.origin[ky], ray.origin[kz]],
+            origin: [o[kx], o[ky], o[kz]],
             sx: d[kx] / d[kz],
             sy: d[ky] / d[kz],
             sz: 1.0 / d[kz],
@@ -1991,7 +2032,8 @@ mod tests {
         let (bvh, tris) = bvh_of(&soup);
         // Ray i refuses one triangle in three, a different third for each ray.
         let keep = |i: usize, h: &TriangleHit| !(h.id as usize + i).is_multiple_of(3);
-        let (mut together, mut ties, mut hits) = (0, 0, 0);
+        // Hits are counted in the first walk only: builds without AVX2 have no second.
+        let (mut together, mut ties, mut hits, mut compared) = (0, 0, 0, 0);
         for bundle in 0..600 {
             let centre = Vec3A::new(r(), r(), r()).normalize();
             let spread = [1e-3, 3e-2, 0.2][bundle % 3];
@@ -2011,6 +2053,7 @@ mod tests {
             let same_octant = rays
                 .iter()
                 .all(|x| x.direction.cmplt(Vec3A::ZERO) == rays[0].direction.cmplt(Vec3A::ZERO));
+            #[allow(unused_mut)] // pushed to only where the AVX2 walk is built
             let mut walks = vec![closest_hits_from_origin(&bvh, &tris, &rays, u32::MAX, keep)];
             if same_octant && n > 1 {
                 together += 1;
@@ -2025,7 +2068,7 @@ mod tests {
                     walks.push(restarted);
                 }
             }
-            for found in walks {
+            for (w, found) in walks.iter().enumerate() {
                 for (i, ray) in rays.iter().enumerate() {
                     let alone = closest_hit(&bvh, &tris, ray, u32::MAX, |h| keep(i, h));
                     match (found[i], alone) {
@@ -2033,7 +2076,8 @@ mod tests {
                             assert_eq!(p.t.to_bits(), a.t.to_bits(), "bundle {bundle} ray {i}");
                             assert!(keep(i, &p));
                             ties += (p.id != a.id) as u32;
-                            hits += 1;
+                            compared += 1;
+                            hits += (w == 0) as u32;
                         }
                         (None, None) => {}
                         (p, a) => panic!("bundle {bundle} ray {i}: packet {p:?}, alone {a:?}"),
@@ -2043,8 +2087,11 @@ mod tests {
             }
         }
         assert!(together > 300, "only {together} bundles walked together");
-        assert!(hits > 5000, "only {hits} hits");
-        assert!(ties < hits / 100, "{ties} ties in {hits} hits");
+        assert!(hits > 3000, "only {hits} hits");
+        assert!(
+            ties < compared / 100,
+            "{ties} ties in {compared} hits compared"
+        );
     }
 
     /// A `keep` that refuses some triangles (a mask) gives what brute force gives over
