@@ -1893,6 +1893,43 @@ mod tests {
         soup
     }
 
+    /// The setup's lookups, against what they stand for: the shear's z' is an axis of the
+    /// largest magnitude (z on a tie with it, as the branches chose), x' and y' follow it
+    /// cyclically, and each axis's near plane is its min plane unless the direction is
+    /// below zero (-0.0 is not, as `ray` signs its inverse).
+    #[test]
+    fn ray_setup_follows_the_direction() {
+        let mut rng = Rng::for_sample(7, 7, 7, 7);
+        let mut directions: Vec<Vec3A> = (0..2000)
+            .map(|_| Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0)
+            .collect();
+        for a in [0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0] {
+            for b in [0.0f32, -0.0, 0.5, -0.5, 1.0] {
+                for c in [0.0f32, -0.0, 0.5, -1.0] {
+                    directions.push(Vec3A::new(a, b, c));
+                }
+            }
+        }
+        for d in directions {
+            let ray = ray(Vec3A::new(1.0, 2.0, 3.0), d, 0.0, f32::INFINITY);
+            let Shear { rows, origin, .. } = Shear::new(&ray);
+            let [kx, ky, kz] = rows;
+            let a = d.abs().to_array();
+            let largest = a[0].max(a[1]).max(a[2]);
+            assert_eq!(a[kz], largest, "{d}: z' = {kz}");
+            // Ties go to the later axis: z before y and x, y before x.
+            assert!((kz + 1..3).all(|k| a[k] < largest), "{d}: z' = {kz}");
+            assert_eq!([kx, ky], [(kz + 1) % 3, (kz + 2) % 3], "{d}");
+            assert_eq!(origin, [kx, ky, kz].map(|k| [1.0, 2.0, 3.0][k]), "{d}");
+            let Planes(planes) = Planes::new(d);
+            for (axis, negative) in [d.x < 0.0, d.y < 0.0, d.z < 0.0].into_iter().enumerate() {
+                let (min, max) = (2 * axis, 2 * axis + 1);
+                let want = if negative { [max, min] } else { [min, max] };
+                assert_eq!(planes[2 * axis..2 * axis + 2], want, "{d}: axis {axis}");
+            }
+        }
+    }
+
     /// A ray along an axis whose other components are zeros of either sign meets the box
     /// around it. With a -0.0 component it used to enter no node (its inverse was
     /// negative, its planes read as for a positive direction) and escape: the sky seen
