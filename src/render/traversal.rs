@@ -406,7 +406,14 @@ fn octant_inv4(direction: Vec3A) -> u32 {
         }
         t
     };
-    OCTANT[direction.cmplt(Vec3A::ZERO).bitmask() as usize]
+    OCTANT[negative_axes(direction)]
+}
+
+/// Bit k set where component k of `d` is below zero (-0.0 is not, as [`ray`] signs the
+/// inverse of a zero component): the index of the tables a ray's setup looks up by sign.
+#[inline(always)]
+fn negative_axes(d: Vec3A) -> usize {
+    d.cmplt(Vec3A::ZERO).bitmask() as usize
 }
 
 /// Rows of `Node::planes` a ray meets first and last on each axis (x near, x far, y near,
@@ -415,8 +422,8 @@ fn octant_inv4(direction: Vec3A) -> u32 {
 struct Planes([usize; 6]);
 
 impl Planes {
-    /// By `d < 0.0`, as [`ray`] signs the inverse of a zero component: looked up by the
-    /// three signs (one vector compare), which traces about five instructions a ray fewer
+    /// By `d < 0.0` ([`negative_axes`]): looked up by the three signs (one vector
+    /// compare), which traces about five instructions a ray fewer
     /// than picking each axis's pair apart (callgrind, the Cornell box).
     #[inline(always)]
     fn new(d: Vec3A) -> Planes {
@@ -426,17 +433,17 @@ impl Planes {
             while signs < 8 {
                 let mut axis = 0;
                 while axis < 3 {
-                    let (min, max) = (2 * axis, 2 * axis + 1);
-                    let negative = signs & (1 << axis) != 0;
-                    rows[signs][2 * axis] = if negative { max } else { min };
-                    rows[signs][2 * axis + 1] = if negative { min } else { max };
+                    // The min plane is row 2 axis, the max the next.
+                    let negative = (signs >> axis) & 1;
+                    rows[signs][2 * axis] = 2 * axis + negative;
+                    rows[signs][2 * axis + 1] = 2 * axis + 1 - negative;
                     axis += 1;
                 }
                 signs += 1;
             }
             rows
         };
-        Planes(BY_SIGNS[d.cmplt(Vec3A::ZERO).bitmask() as usize])
+        Planes(BY_SIGNS[negative_axes(d)])
     }
 }
 
