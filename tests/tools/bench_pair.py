@@ -137,6 +137,40 @@ def write_scenes(bench, targets):
             fail(f"export_mitsuba failed ({p.returncode}):\n{p.stderr}")
 
 
+def targets(bench, sets, rounds):
+    """The `targets` mode: each target of `sets` (comma-separated, or None for all)
+    against Mitsuba, then a verdict a set."""
+    chosen = TARGETS
+    if sets is not None:
+        wanted = sets.split(",")
+        known = [t[0] for t in TARGETS]
+        unknown = [w for w in wanted if w not in known]
+        if unknown:
+            fail(f"--set {sets}: no target for {', '.join(unknown)} "
+                 f"(expected a comma-separated list of {', '.join(known)})")
+        chosen = [t for t in TARGETS if t[0] in wanted]
+    write_scenes(bench, chosen)
+    print(f"machine: {machine()}", flush=True)
+    results = []
+    for facade_set, mitsuba_set, target in chosen:
+        ratios = against_mitsuba(bench, mitsuba_set, facade_set, rounds)
+        results.append((facade_set, target, statistics.median(ratios), ratios))
+    print(f"machine: {machine()}")
+    for facade_set, target, median, ratios in results:
+        # A median from a few rounds on a noisy machine can land either side of the
+        # target by chance; only rounds all on one side decide.
+        if min(ratios) >= target:
+            verdict = "meets it in every round"
+        elif max(ratios) < target:
+            verdict = "misses it in every round"
+        else:
+            side = "above" if median >= target else "below"
+            verdict = (f"rounds on both sides, median {side}: undecided, run more rounds "
+                       f"(--rounds) or on a quieter machine")
+        print(f"{facade_set}: median facade/Mitsuba {median:.3f} over {len(ratios)} rounds "
+              f"({min(ratios):.3f} to {max(ratios):.3f}); target {target:.1f}x: {verdict}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("mode", choices=["builds", "mitsuba", "targets"])
@@ -150,40 +184,13 @@ def main():
     for exe in [args.a] + ([args.b] if args.mode == "builds" else []):
         if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
             fail(f"{exe}: not an executable file (a bench_render binary)")
-    ratios = []
     if args.mode == "targets":
-        targets = TARGETS
-        if args.set is not None:
-            wanted = args.set.split(",")
-            known = [t[0] for t in TARGETS]
-            unknown = [w for w in wanted if w not in known]
-            if unknown:
-                fail(f"--set {args.set}: no target for {', '.join(unknown)} "
-                     f"(expected a comma-separated list of {', '.join(known)})")
-            targets = [t for t in TARGETS if t[0] in wanted]
-        write_scenes(args.a, targets)
-        print(f"machine: {machine()}", flush=True)
-        results = []
-        for facade_set, mitsuba_set, target in targets:
-            ratios = against_mitsuba(args.a, mitsuba_set, facade_set, args.rounds)
-            results.append((facade_set, target, statistics.median(ratios), ratios))
-        print(f"machine: {machine()}")
-        for facade_set, target, median, ratios in results:
-            # A median from a few rounds on a noisy machine can land either side of the
-            # target by chance; only rounds all on one side decide.
-            if min(ratios) >= target:
-                verdict = "meets it in every round"
-            elif max(ratios) < target:
-                verdict = "misses it in every round"
-            else:
-                side = "above" if median >= target else "below"
-                verdict = (f"rounds on both sides, median {side}: undecided, run more rounds "
-                           f"(--rounds) or on a quieter machine")
-            print(f"{facade_set}: median facade/Mitsuba {median:.3f} over {len(ratios)} rounds "
-                  f"({min(ratios):.3f} to {max(ratios):.3f}); target {target:.1f}x: {verdict}")
-    elif args.mode == "builds":
-        args.set = args.set or "living-room"
-        cmd = lambda exe: [exe, "--only", args.set, "--runs", "3", "--threads", "1"]
+        targets(args.a, args.set, args.rounds)
+        return
+    facade_set = args.set or "living-room"
+    if args.mode == "builds":
+        cmd = lambda exe: [exe, "--only", facade_set, "--runs", "3", "--threads", "1"]
+        ratios = []
         for i in range(args.rounds):
             if i % 2 == 0:
                 ra, rb = side_by_side(cmd(args.a), cmd(args.b))
@@ -193,9 +200,8 @@ def main():
             print(f"round {i + 1}: A {ra:.3f}  B {rb:.3f}  B/A {rb / ra:.4f}", flush=True)
         print(f"median B/A over {args.rounds} rounds: {statistics.median(ratios):.4f}")
     else:
-        args.set = args.set or "living-room"
         print(f"machine: {machine()}", flush=True)
-        ratios = against_mitsuba(args.a, args.b, args.set, args.rounds)
+        ratios = against_mitsuba(args.a, args.b, facade_set, args.rounds)
         print(f"median facade/Mitsuba over {args.rounds} rounds: {statistics.median(ratios):.3f}")
 
 
