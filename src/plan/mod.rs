@@ -71,15 +71,18 @@ impl TaskKind {
     /// downstream) changes with it.
     pub(crate) fn version(self) -> u32 {
         match self {
-            // 4: a pixel's camera rays are traced together, and a ray through an edge two
+            // 5: a sky map is sampled in blocks of texels where its light is smooth
+            // (`render::lights::sampling_blocks`): the same expectation, other noise; the
+            // sky light's own texels and tables count in the memory figure. 4: a
+            // pixel's camera rays are traced together, and a ray through an edge two
             // triangles share at one distance may shade the other of the two
             // (`render::traversal::closest_hits_from_origin`). 3: light sampling draws
             // from 53-bit uniforms (its discrete choices were off their pmf in large
             // tables: docs/accuracy.md, section 5). 2: renders converge to a noise target
             // and write their mask.
-            TaskKind::ValidationRender => 4,
-            // 3 and 2, for the same changes.
-            TaskKind::CaptureTile | TaskKind::FrameChunk => 3,
+            TaskKind::ValidationRender => 5,
+            // 4, 3 and 2, for the same changes.
+            TaskKind::CaptureTile | TaskKind::FrameChunk => 4,
             // 2: metrics give the bias with an interval, a verdict and production costs.
             TaskKind::ShotMetrics | TaskKind::Report => 2,
             _ => 1,

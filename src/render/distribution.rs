@@ -158,14 +158,14 @@ fn sample_split_in(columns: &[SplitColumn], u: f64) -> (usize, f32) {
     (bin, remapped.min(1.0 - f32::EPSILON))
 }
 
-/// A point in [0, 1) with density proportional to the table's weights, its density, and
-/// bin.
+/// A point in [0, 1) with density proportional to the table's weights, its density, its
+/// bin, and where in the bin it lies.
 #[inline(always)]
-fn sample_continuous_in(columns: &[Column], u: f64) -> (f32, f32, usize) {
+fn sample_continuous_in(columns: &[Column], u: f64) -> (f32, f32, usize, f32) {
     let (i, pmf, du) = sample_discrete_in(columns, u);
     let n = columns.len() as f32;
     let x = ((i as f32 + du) / n).min(1.0 - f32::EPSILON);
-    (x, pmf * n, i)
+    (x, pmf * n, i, du)
 }
 
 /// Density anywhere in bin `i` of the table (the continuous extension).
@@ -204,10 +204,15 @@ impl Distribution1D {
         sample_discrete_in(&self.columns, u)
     }
 
-    /// A point in [0, 1) with density proportional to the weights, its density, and bin.
+    /// A point in [0, 1) with density proportional to the weights, its density, its bin,
+    /// and where in the bin it lies (in [0, 1)).
     #[inline]
-    pub(crate) fn sample_continuous(&self, u: f64) -> (f32, f32, usize) {
+    pub(crate) fn sample_continuous(&self, u: f64) -> (f32, f32, usize, f32) {
         sample_continuous_in(&self.columns, u)
+    }
+
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.columns.len() * size_of::<Column>()
     }
 }
 
@@ -272,13 +277,23 @@ pub(crate) struct Distribution2D {
     marginal: Distribution1D,
 }
 
-/// A row of a [`Distribution2D`] as its marginal drew it: v in [0, 1), its density, and
-/// the row.
+/// A row of a [`Distribution2D`] as its marginal drew it: v in [0, 1), its density, the
+/// row, and where in the row v lies (in [0, 1)).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct RowDraw {
     v: f32,
     pdf_v: f32,
     row: usize,
+    dv: f32,
+}
+
+/// A point a [`Distribution2D`] drew: (u, v) in [0, 1)^2, its cell [x, y], and where in the
+/// cell it lies (each in [0, 1)).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CellDraw {
+    pub uv: [f32; 2],
+    pub cell: [usize; 2],
+    pub within: [f32; 2],
 }
 
 impl Distribution2D {
@@ -332,8 +347,8 @@ impl Distribution2D {
     /// other work goes on, and the marginal not sampled twice.
     #[inline]
     pub(crate) fn draw_row(&self, u1: f64) -> RowDraw {
-        let (v, pdf_v, row) = self.marginal.sample_continuous(u1);
-        RowDraw { v, pdf_v, row }
+        let (v, pdf_v, row, dv) = self.marginal.sample_continuous(u1);
+        RowDraw { v, pdf_v, row, dv }
     }
 
     /// Starts loading the column `sample_in_row(row, u0)` will read (the marginal is
@@ -345,22 +360,34 @@ impl Distribution2D {
         );
     }
 
-    /// The second half of `sample(u0, _)`, in the row drawn.
-    pub(crate) fn sample_in_row(&self, row: RowDraw, u0: f64) -> ([f32; 2], f32) {
-        let ([u, v], cell) = self.sample_cell_in_row(row, u0);
-        let x = cell - row.row * self.width;
-        ([u, v], self.pdf_in_row(x, row.row) * row.pdf_v)
+    /// Bytes of its tables.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.conditional.len() * size_of::<SplitColumn>()
+            + self.conditional_pmf.len() * size_of::<f32>()
+            + self.marginal.memory_bytes()
     }
 
-    /// `sample_in_row` without the density: the point, and its cell as `y * width + x`,
-    /// whose [`Distribution2D::cell_density`] is the density `sample_in_row` gives (the
-    /// same bits) for a caller that stores it with the cell's own data.
+    /// The second half of `sample(u0, _)`, in the row drawn.
+    pub(crate) fn sample_in_row(&self, row: RowDraw, u0: f64) -> ([f32; 2], f32) {
+        let CellDraw {
+            uv, cell: [x, y], ..
+        } = self.sample_cell_in_row(row, u0);
+        (uv, self.pdf_in_row(x, y) * row.pdf_v)
+    }
+
+    /// `sample_in_row` without the density: the point and its cell, whose
+    /// [`Distribution2D::cell_density`] is the density `sample_in_row` gives (the same
+    /// bits) for a caller that stores it with the cell's own data.
     #[inline]
-    pub(crate) fn sample_cell_in_row(&self, row: RowDraw, u0: f64) -> ([f32; 2], usize) {
+    pub(crate) fn sample_cell_in_row(&self, row: RowDraw, u0: f64) -> CellDraw {
         let (x, du) = sample_split_in(self.row(row.row), u0);
         let n = self.width as f32;
         let u = ((x as f32 + du) / n).min(1.0 - f32::EPSILON);
-        ([u, row.v], row.row * self.width + x)
+        CellDraw {
+            uv: [u, row.v],
+            cell: [x, row.row],
+            within: [du, row.dv],
+        }
     }
 
     /// The density `pdf` gives anywhere in cell (`x`, `y`), as `pdf` and
@@ -430,12 +457,25 @@ mod tests {
             let row = d2.draw_row(rng.next_f64());
             let u0 = rng.next_f64();
             let (p, pdf) = d2.sample_in_row(row, u0);
-            let (q, cell) = d2.sample_cell_in_row(row, u0);
+            let CellDraw {
+                uv: q,
+                cell: [x, y],
+                within,
+            } = d2.sample_cell_in_row(row, u0);
             assert_eq!(p, q);
-            assert_eq!(
-                pdf.to_bits(),
-                d2.cell_density(cell % width, cell / width).to_bits()
-            );
+            assert!(x < width && y < height);
+            // Where in the cell it lies is where the point is, to rounding.
+            for (t, (c, n, f)) in q
+                .iter()
+                .zip([(x, width, within[0]), (y, height, within[1])])
+            {
+                assert!((0.0..1.0).contains(&f));
+                assert!(
+                    (t * n as f32 - (c as f32 + f)).abs() < 1e-3,
+                    "{t} in cell {c} at {f}"
+                );
+            }
+            assert_eq!(pdf.to_bits(), d2.cell_density(x, y).to_bits());
         }
     }
 

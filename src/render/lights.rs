@@ -44,7 +44,7 @@
 //! integrator intersects), so operations take it through [`LightContext`] rather than the
 //! light owning a copy.
 
-use super::distribution::{Distribution2D, RowDraw, SplitDistribution1D};
+use super::distribution::{CellDraw, Distribution2D, RowDraw, SplitDistribution1D};
 use super::facade_light::FacadeLight;
 use super::geometry::{Geometry, NO_INDEX};
 use super::light_tree::{LightBounds, LightTree};
@@ -130,8 +130,8 @@ pub(crate) struct LightLiSample<'a> {
 pub(crate) enum SampledLi<'a> {
     /// The radiance and the solid-angle pdf (times the light's pmf).
     Known { li: Vec3A, pdf: f32 },
-    /// At (u, v) of the map, in cell `cell` (its texel's index); the pdf is
-    /// `pmf * density / (2 pi^2 sin theta)`.
+    /// At (u, v) of the map, in the texel `cell` (one in the sampled cell, whose padding
+    /// lane holds the cell's density); the pdf is `pmf * density / (2 pi^2 sin theta)`.
     EnvironmentMap {
         map: &'a EnvMapLight,
         u: f32,
@@ -227,14 +227,98 @@ impl LightTriangle {
 pub(crate) struct EnvMapLight {
     width: usize,
     height: usize,
+    /// `width` and `height` as floats, to find a texel by (u, v) without converting them.
+    size: [f32; 2],
     /// Radiance in x, y, z; in w, the lane a `Vec3A` would leave as padding, the density
-    /// `dist` gives the texel's cell. An escaped ray's pdf, and a sky sample's, is then
-    /// read from a texel its lookup reads anyway, not from the distribution (a second
-    /// miss: the texels are 32 MiB).
+    /// `dist` gives the cell the texel lies in. An escaped ray's pdf, and a sky sample's,
+    /// is then read from a texel its lookup reads anyway, not from the distribution (a
+    /// second miss: the texels are 32 MiB).
     texels: Vec<Vec4>,
     to_world: Mat3A,
     to_local: Mat3A,
+    /// Sampling over square blocks of texels, `1 << block_shift` on a side
+    /// ([`sampling_blocks`]).
     dist: Distribution2D,
+    block_shift: u32,
+}
+
+/// How much more variance sampling blocks of texels may cost than sampling texels: the
+/// second moment of a sample of the unoccluded sky, lit by the map alone, at most this
+/// fraction above the one drawn texel by texel ([`sampling_blocks`]).
+const MAX_SECOND_MOMENT_GAIN: f64 = 0.01;
+
+/// The largest blocks tried, as a shift: 32x32 texels.
+const MAX_BLOCK_SHIFT: u32 = 5;
+
+/// The sky map's sampling weights summed over square blocks of texels, and the blocks'
+/// side as a shift: the coarsest power of two (dividing both sides of the `w` x `h` map,
+/// up to `1 << max_shift`) at which a sample of the sky's own light, the integrand
+/// `radiance` (luminance times sin theta, per texel), keeps its second moment within
+/// `max_gain` of sampling by the texels' `weights` (in renders: [`MAX_BLOCK_SHIFT`],
+/// [`MAX_SECOND_MOMENT_GAIN`]). Each doubling is tried only if the one before passed, so
+/// a sharp sun keeps the texels. Power-of-two blocks keep a texel's cell exact: u times
+/// the width is u times the block count, scaled by the block's side without rounding.
+///
+/// Why blocks: the alias table reads a column uniformly within the drawn row, so a sky
+/// sample's read is random over the whole table, and over a sky lit evenly the rows are
+/// too (the living room's: 90% of the light in 513 of 1024 rows, and in a million of its
+/// two million texels). At 2048x1024 that table is 16 MiB, far over a core's cache; in
+/// 8x8 blocks it is 256 KiB, for a second moment 0.8% higher (2.1% at 16x16). The texels
+/// themselves, read for the radiance, stay as they are: only where samples go changes.
+fn sampling_blocks(
+    radiance: &[f64],
+    weights: Vec<f64>,
+    (w, h): (usize, usize),
+    max_shift: u32,
+    max_gain: f64,
+) -> (u32, Vec<f64>) {
+    // The second moment is the sum over texels of radiance^2 / p, p the texel's
+    // probability: its block's weight spread evenly over the block's texels, over the
+    // total weight (the same at every shift, so the ratio of two moments cancels it).
+    // Within a block p is one number, so the sum is over blocks of the block's summed
+    // radiance^2 times its texel count over its weight: one pass over the texels, then
+    // sums of four at each doubling.
+    let moment = |squares: &[f64], blocks: &[f64], shift: u32| -> f64 {
+        let texels_per_block = (1u64 << (2 * shift)) as f64;
+        squares
+            .iter()
+            .zip(blocks)
+            .filter(|(f2, _)| **f2 > 0.0)
+            .map(|(f2, b)| f2 * texels_per_block / b)
+            .sum()
+    };
+    // Each block of side 2 in a `2 bw` x `2 bh` grid, summed.
+    let coarsen = |finer: &[f64], (bw, bh): (usize, usize)| -> Vec<f64> {
+        let fw = 2 * bw;
+        (0..bw * bh)
+            .map(|j| {
+                let (x, y) = (2 * (j % bw), 2 * (j / bw));
+                finer[y * fw + x]
+                    + finer[y * fw + x + 1]
+                    + finer[(y + 1) * fw + x]
+                    + finer[(y + 1) * fw + x + 1]
+            })
+            .collect()
+    };
+    let mut squares: Vec<f64> = radiance.iter().map(|f| f * f).collect();
+    let by_texel = moment(&squares, &weights, 0);
+    let mut chosen = (0, weights);
+    if !(by_texel > 0.0 && by_texel.is_finite()) {
+        return chosen;
+    }
+    for shift in 1..=max_shift {
+        let (bw, bh) = (w >> shift, h >> shift);
+        if bw << shift != w || bh << shift != h {
+            break;
+        }
+        let blocks = coarsen(&chosen.1, (bw, bh));
+        squares = coarsen(&squares, (bw, bh));
+        if moment(&squares, &blocks, shift) > by_texel * (1.0 + max_gain) {
+            break;
+        }
+        chosen = (shift, blocks);
+    }
+    chosen
 }
 
 /// What [`Lights::draw`] drew for [`Lights::sample_li`] to go on from.
@@ -357,6 +441,18 @@ impl Lights {
             .iter()
             .map(|l| match &l.kind {
                 LightKind::Area(a) => a.sampler_memory_bytes(),
+                _ => 0,
+            })
+            .sum()
+    }
+
+    /// Bytes a sky map's light holds: its own copy of the texels (with each one's
+    /// density) and its sampling tables. The scene's texels are counted with the scene.
+    pub fn environment_memory_bytes(&self) -> usize {
+        self.lights
+            .iter()
+            .map(|l| match &l.kind {
+                LightKind::EnvironmentMap(m) => m.memory_bytes(),
                 _ => 0,
             })
             .sum()
@@ -670,48 +766,69 @@ fn sample_constant_environment(c: Vec3A, pmf: f32, u1: f32, u2: f32) -> LightLiS
 
 impl EnvMapLight {
     fn build(m: &crate::scene::EnvironmentMap) -> Option<EnvMapLight> {
+        Self::build_with(m, MAX_BLOCK_SHIFT, MAX_SECOND_MOMENT_GAIN)
+    }
+
+    /// `build`, with blocks of at most `1 << max_shift` texels a side, coarsened while the
+    /// second moment stays within `max_gain` ([`sampling_blocks`]).
+    fn build_with(
+        m: &crate::scene::EnvironmentMap,
+        max_shift: u32,
+        max_gain: f64,
+    ) -> Option<EnvMapLight> {
         let (w, h) = (m.width, m.height);
         let luminances: Vec<f32> = m
             .texels
             .iter()
             .map(|t| luminance(Vec3A::from(*t)))
             .collect();
-        // Weight each texel by the brightest of its 3x3 neighbourhood: bilinear lookups
-        // reach one texel out, and the pdf must be positive wherever the radiance is.
+        // Weight each texel by the brightest of its 3x3 neighbourhood (u wraps, v clamps):
+        // bilinear lookups reach one texel out, and the pdf must be positive wherever the
+        // radiance is. A maximum is separable: across each row's neighbours, then down the
+        // columns (nine reads a texel with index wrapping were 4% of the living room's
+        // 1 spp benchmark, callgrind).
+        let mut across = vec![0f32; w * h];
+        for (row, out) in luminances.chunks_exact(w).zip(across.chunks_exact_mut(w)) {
+            for x in 0..w {
+                let left = if x == 0 { w - 1 } else { x - 1 };
+                let right = if x + 1 == w { 0 } else { x + 1 };
+                out[x] = row[left].max(row[x]).max(row[right]);
+            }
+        }
+        let mut radiance = vec![0f64; w * h];
         let mut weights = vec![0f64; w * h];
         for y in 0..h {
             let sin_theta = ((y as f64 + 0.5) / h as f64 * std::f64::consts::PI).sin();
+            let (up, down) = (y.saturating_sub(1), (y + 1).min(h - 1));
             for x in 0..w {
-                let mut m = 0f32;
-                for dy in -1i64..=1 {
-                    let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
-                    for dx in -1i64..=1 {
-                        let xx = (x as i64 + dx).rem_euclid(w as i64) as usize;
-                        m = m.max(luminances[yy * w + xx]);
-                    }
-                }
+                let m = across[up * w + x]
+                    .max(across[y * w + x])
+                    .max(across[down * w + x])
+                    .max(0.0);
                 weights[y * w + x] = m as f64 * sin_theta;
+                radiance[y * w + x] = luminances[y * w + x] as f64 * sin_theta;
             }
         }
-        let dist = Distribution2D::new(&weights, w, h);
+        let (block_shift, blocks) =
+            sampling_blocks(&radiance, weights, (w, h), max_shift, max_gain);
+        let dist = Distribution2D::new(&blocks, w >> block_shift, h >> block_shift);
         if dist.total() <= 0.0 {
             return None;
         }
         let mut texels = super::memory::vec_on_huge_pages(w * h);
-        texels.extend(
-            m.texels
-                .iter()
-                .enumerate()
-                .map(|(i, t)| t.extend(dist.cell_density(i % w, i / w))),
-        );
+        texels.extend(m.texels.iter().enumerate().map(|(i, t)| {
+            t.extend(dist.cell_density((i % w) >> block_shift, (i / w) >> block_shift))
+        }));
         let to_world = Mat3A::from(m.to_world.as_mat3());
         Some(EnvMapLight {
             width: w,
             height: h,
+            size: [w as f32, h as f32],
             texels,
             to_world,
             to_local: to_world.transpose(),
             dist,
+            block_shift,
         })
     }
 
@@ -719,10 +836,19 @@ impl EnvMapLight {
         self.sample_li_in_row(pmf, self.dist.draw_row(u2), u1)
     }
 
+    fn memory_bytes(&self) -> usize {
+        self.texels.len() * size_of::<Vec4>() + self.dist.memory_bytes()
+    }
+
     /// `sample_li(pmf, u1, _)` in the row its `u2` drew.
-    #[inline]
+    ///
+    /// Inlined by force: once it also found the sample's texel ([`EnvMapLight::texel_of`])
+    /// it was left a call, and the living room's render traced 1.5% more instructions
+    /// than with it inlined (callgrind, 1 spp).
+    #[inline(always)]
     fn sample_li_in_row(&self, pmf: f32, row: RowDraw, u1: f64) -> Option<LightLiSample<'_>> {
-        let ([u, v], cell) = self.dist.sample_cell_in_row(row, u1);
+        let drawn = self.dist.sample_cell_in_row(row, u1);
+        let [u, v] = drawn.uv;
         // theta = v pi and phi = u 2 pi, in turns: no libm call (sinf was 2% of the
         // living room's render).
         let (sin_theta, cos_theta) = sin_cos_turns(v * 0.5);
@@ -739,7 +865,7 @@ impl EnvMapLight {
                 map: self,
                 u,
                 v,
-                cell: cell as u32,
+                cell: self.texel_of(drawn) as u32,
                 pmf,
                 sin_theta,
             },
@@ -754,16 +880,30 @@ impl EnvMapLight {
         let v = local.y.clamp(-1.0, 1.0).acos() / PI;
         let sin_theta = (1.0 - local.y * local.y).max(0.0).sqrt();
         let pdf = if sin_theta > 0.0 {
-            // The cell `dist.pdf(u, v)` would read.
-            let (x, y) = self
-                .dist
-                .cell(u.min(1.0 - f32::EPSILON), v.min(1.0 - f32::EPSILON));
-            let density = self.texels[y * self.width + x].w;
+            // The texel at (u, v), in the cell `dist.pdf(u, v)` would read (power-of-two
+            // blocks scale u exactly, [`sampling_blocks`]).
+            let at =
+                |t: f32, n: f32, last: usize| ((t.min(1.0 - f32::EPSILON) * n) as usize).min(last);
+            let [w, h] = self.size;
+            let texel = at(v, h, self.height - 1) * self.width + at(u, w, self.width - 1);
+            let density = self.texels[texel].w;
             pmf * density / (2.0 * PI * PI * sin_theta)
         } else {
             0.0
         };
         (self.lookup(u, v), pdf)
+    }
+
+    /// The texel a sample of `dist` lies in, found from its place in its cell rather than
+    /// from (u, v), whose rounding can put it on the cell's far border: so the texel is
+    /// always in the sampled cell, and its padding lane holds that cell's density.
+    #[inline(always)]
+    fn texel_of(&self, drawn: CellDraw) -> usize {
+        let s = self.block_shift;
+        // `within` is in [0, 1), so the product is below the block's side.
+        let side = (1u32 << s) as f32;
+        let at = |cell: usize, within: f32| (cell << s) + (within * side) as u32 as usize;
+        at(drawn.cell[1], drawn.within[1]) * self.width + at(drawn.cell[0], drawn.within[0])
     }
 
     /// The texels a bilinear lookup at (u, v) in [0,1]^2 reads (top left, top right,
@@ -842,27 +982,118 @@ mod tests {
 
     /// A 64x32 map with dark rows, a black band and one bright texel, turned by a rotation.
     fn test_map() -> EnvMapLight {
-        let (w, h) = (64, 32);
-        let texels = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                if (x, y) == (40, 9) {
-                    Vec3::splat(500.0)
-                } else if (20..24).contains(&x) {
-                    Vec3::ZERO
-                } else {
-                    Vec3::new(0.2 + (x % 7) as f32 * 0.1, 0.5, 1.0 + (y % 5) as f32)
-                }
-            })
-            .collect();
-        let m = crate::scene::EnvironmentMap {
+        map_of(64, 32, |x, y| {
+            if (x, y) == (40, 9) {
+                Vec3::splat(500.0)
+            } else if (20..24).contains(&x) {
+                Vec3::ZERO
+            } else {
+                Vec3::new(0.2 + (x % 7) as f32 * 0.1, 0.5, 1.0 + (y % 5) as f32)
+            }
+        })
+    }
+
+    /// A 128x64 sky that brightens smoothly towards one side, with a black band: sampled
+    /// in blocks.
+    fn smooth_source() -> crate::scene::EnvironmentMap {
+        source_of(128, 64, |x, y| {
+            if (88..96).contains(&x) {
+                Vec3::ZERO
+            } else {
+                let t = (x as f32 / 128.0 * std::f32::consts::TAU).cos();
+                Vec3::new(1.0 + 0.3 * t, 1.2 + 0.2 * t, 2.0 + (y as f32 / 64.0))
+            }
+        })
+    }
+
+    fn smooth_map() -> EnvMapLight {
+        EnvMapLight::build(&smooth_source()).expect("the map has light")
+    }
+
+    fn map_of(w: usize, h: usize, texel: impl Fn(usize, usize) -> Vec3) -> EnvMapLight {
+        EnvMapLight::build(&source_of(w, h, texel)).expect("the map has light")
+    }
+
+    fn source_of(
+        w: usize,
+        h: usize,
+        texel: impl Fn(usize, usize) -> Vec3,
+    ) -> crate::scene::EnvironmentMap {
+        crate::scene::EnvironmentMap {
             path: "test.exr".into(),
             width: w,
             height: h,
-            texels,
+            texels: (0..w * h).map(|i| texel(i % w, i / w)).collect(),
             to_world: DMat3::from_rotation_y(0.7) * DMat3::from_rotation_x(-0.3),
+        }
+    }
+
+    /// The second moment of a sample of the sky's own light (luminance times sin theta
+    /// over the pdf, in map space) under `map`'s sampling, over a texel grid: exact
+    /// sums over the texels, not estimates.
+    fn sky_second_moment(map: &EnvMapLight) -> f64 {
+        let (w, h) = (map.width, map.height);
+        let mut m = 0.0;
+        for y in 0..h {
+            let sin_theta = ((y as f64 + 0.5) / h as f64 * std::f64::consts::PI).sin();
+            for x in 0..w {
+                let f = luminance(Vec3A::from_vec4(map.texels[y * w + x])) as f64 * sin_theta;
+                if f > 0.0 {
+                    // The density over [0,1)^2 at the texel's centre, per texel area.
+                    let p = map
+                        .dist
+                        .pdf((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32)
+                        as f64
+                        / (w * h) as f64;
+                    m += f * f / p;
+                }
+            }
+        }
+        m
+    }
+
+    /// A map whose light is spread smoothly is sampled in blocks, with a second moment
+    /// within the bound of sampling texel by texel, where the next coarser blocks would
+    /// have broken it; a sharp sun keeps the texels. The moments are exact sums over the
+    /// texels, through each map's own `dist`.
+    #[test]
+    fn sky_sampling_blocks_are_as_coarse_as_the_light_allows() {
+        let smooth = smooth_map();
+        let s = smooth.block_shift;
+        assert!((2..MAX_BLOCK_SHIFT).contains(&s), "blocks of {}", 1 << s);
+        let m = smooth_source();
+        let moment = |shift: u32| {
+            let map = EnvMapLight::build_with(&m, shift, f64::INFINITY).unwrap();
+            assert_eq!(map.block_shift, shift);
+            sky_second_moment(&map)
         };
-        EnvMapLight::build(&m).expect("the map has light")
+        let (fine, chosen, coarser) = (moment(0), moment(s), moment(s + 1));
+        assert_eq!(chosen, sky_second_moment(&smooth));
+        assert!(
+            chosen <= fine * (1.0 + MAX_SECOND_MOMENT_GAIN) && chosen >= fine,
+            "second moment {chosen} in blocks of {}, {fine} by texel",
+            1 << s
+        );
+        assert!(coarser > fine * (1.0 + MAX_SECOND_MOMENT_GAIN));
+        assert_eq!(test_map().block_shift, 0, "one bright texel");
+    }
+
+    /// A sky light's memory figure counts its copy of the texels and the tables of its
+    /// blocks (not of its texels).
+    #[test]
+    fn sky_light_memory_counts_its_texels_and_block_tables() {
+        let map = smooth_map();
+        let (w, h, s) = (map.width, map.height, map.block_shift);
+        assert!(s > 0);
+        let (cells, rows) = ((w >> s) * (h >> s), h >> s);
+        // 16-byte texels; per cell an 8-byte alias column and a 4-byte pmf; per row of
+        // cells a marginal column of at most 32 bytes.
+        let least = w * h * 16 + cells * 12;
+        let got = map.memory_bytes();
+        assert!(
+            (least..=least + rows * 32).contains(&got),
+            "{got} bytes for {w}x{h} texels in {cells} cells"
+        );
     }
 
     /// A bilinear lookup's texels wrap around in u and clamp in v as the definition
@@ -898,7 +1129,12 @@ mod tests {
     /// finds again, through `le`, the pdf and radiance `sample_li` gave it.
     #[test]
     fn environment_map_pdf_from_texels_matches_sampling() {
-        let map = test_map();
+        for map in [test_map(), smooth_map()] {
+            pdf_from_texels_matches_sampling(&map);
+        }
+    }
+
+    fn pdf_from_texels_matches_sampling(map: &EnvMapLight) {
         let pmf = 0.5;
         let mut rng = Rng::for_sample(3, 1, 4, 1);
         // Over a grid four times finer than the map's, in map space (solid angle

@@ -323,7 +323,8 @@ pub(crate) fn render_with_progress(
         bvh_memory_bytes: (prepared.geometry.memory_bytes()
             + prepared.facade.as_ref().map_or(0, |f| f.memory_bytes()))
             as u64,
-        texture_memory_bytes: texture_bytes(prepared.scene),
+        texture_memory_bytes: texture_bytes(prepared.scene)
+            + prepared.lights.environment_memory_bytes() as u64,
         warnings: prepared.scene.warnings.clone(),
     };
     Ok((image, stats))

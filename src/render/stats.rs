@@ -58,7 +58,8 @@ pub struct RenderStats {
     pub bvh_build_seconds: f64,
     /// Bytes of BVH nodes plus per-triangle data.
     pub bvh_memory_bytes: u64,
-    /// Bytes of textures the render holds (environment map, Facade faces).
+    /// Bytes of textures the render holds: the environment map (as loaded, and as its
+    /// light samples it), Facade faces, material textures.
     pub texture_memory_bytes: u64,
     pub warnings: Vec<String>,
 }
@@ -112,6 +113,11 @@ impl fmt::Display for RenderStats {
             self.triangles,
             self.bvh_build_seconds,
             self.bvh_memory_bytes as f64 / (1024.0 * 1024.0)
+        )?;
+        writeln!(
+            f,
+            "textures         {:.1} MiB",
+            self.texture_memory_bytes as f64 / (1024.0 * 1024.0)
         )?;
         write!(
             f,

@@ -5,6 +5,7 @@ median ratio. Not part of the test suite.
     python3 tests/tools/bench_pair.py builds A B [--set SET] [--rounds N]
     python3 tests/tools/bench_pair.py mitsuba BENCH MITSUBA_SET [--set SET] [--rounds N]
     python3 tests/tools/bench_pair.py targets BENCH [--set SET[,SET...]] [--rounds N]
+    python3 tests/tools/bench_pair.py three A B MITSUBA_SET [--set SET] [--rounds N]
 
 `builds`: A and B are two `bench_render` binaries (copy target/release/examples/bench_render
 aside before and after a change). Each round starts both at once, one thread each
@@ -27,6 +28,11 @@ them above it, all below, or on both sides: undecided), after a line naming the 
 facade's speed relative to Mitsuba's changes with the CPU by up to 1.5x (README,
 Performance), so a figure means little without it. `--set` (comma-separated) measures only
 those of the three.
+
+`three`: two builds and Mitsuba, each on all cores as in `mitsuba`, in rounds whose order
+rotates (A B Mitsuba, B Mitsuba A, Mitsuba A B, ...): whether a change moves facade's
+ratio to Mitsuba, when the machine drifts by more than the change between two `mitsuba`
+runs. Prints A/Mitsuba, B/Mitsuba and B/A per round and their medians.
 
 SET is a `bench_render --only` set: cornell, living-room, street (default living-room;
 for `targets`, all three).
@@ -109,6 +115,29 @@ def against_mitsuba(bench, mitsuba_set, facade_set, rounds):
     return ratios
 
 
+def three(a, b, mitsuba_set, facade_set, rounds):
+    """The `three` mode: builds A and B and Mitsuba in rounds of rotating order."""
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+    tool = os.path.join(HERE, "bench_mitsuba.py")
+    cmds = {"A": [a, "--only", facade_set, "--runs", "3"],
+            "B": [b, "--only", facade_set, "--runs", "3"],
+            "Mitsuba": [sys.executable, tool, "--runs", "3", mitsuba_set]}
+    names = list(cmds)
+    print(f"machine: {machine()}", flush=True)
+    ratios = {"A/Mitsuba": [], "B/Mitsuba": [], "B/A": []}
+    for i in range(rounds):
+        order = names[i % 3:] + names[:i % 3]
+        r = {n: run(cmds[n]) for n in order}
+        ratios["A/Mitsuba"].append(r["A"] / r["Mitsuba"])
+        ratios["B/Mitsuba"].append(r["B"] / r["Mitsuba"])
+        ratios["B/A"].append(r["B"] / r["A"])
+        print(f"round {i + 1} ({', '.join(order)}): A {r['A']:.3f}  B {r['B']:.3f}  "
+              f"Mitsuba {r['Mitsuba']:.3f}  " + "  ".join(f"{k} {v[-1]:.3f}" for k, v in
+                                                         ratios.items()), flush=True)
+    print(f"medians over {rounds} rounds: " +
+          ", ".join(f"{k} {statistics.median(v):.3f}" for k, v in ratios.items()))
+
+
 # Issue 12's targets: (bench_render set, Mitsuba scene, the least facade / Mitsuba).
 LIVING_ROOM_XML = "/tmp/living-room-flat/scene.xml"
 STREET_XML = "/tmp/street-mi/scene.xml"
@@ -173,22 +202,28 @@ def targets(bench, sets, rounds):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["builds", "mitsuba", "targets"])
+    ap.add_argument("mode", choices=["builds", "mitsuba", "targets", "three"])
     ap.add_argument("a")
     ap.add_argument("b", nargs="?")
+    ap.add_argument("c", nargs="?")
     ap.add_argument("--set")
     ap.add_argument("--rounds", type=int, default=4)
     args = ap.parse_args()
-    if args.mode != "targets" and args.b is None:
-        fail(f"{args.mode} takes two arguments (see the docstring at the top of this file)")
-    for exe in [args.a] + ([args.b] if args.mode == "builds" else []):
+    wanted = {"targets": 1, "builds": 2, "mitsuba": 2, "three": 3}[args.mode]
+    given = sum(x is not None for x in (args.a, args.b, args.c))
+    if given != wanted:
+        fail(f"{args.mode} takes {wanted} argument(s), got {given} (see the docstring at the "
+             f"top of this file)")
+    for exe in [args.a] + ([args.b] if args.mode in ("builds", "three") else []):
         if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
             fail(f"{exe}: not an executable file (a bench_render binary)")
     if args.mode == "targets":
         targets(args.a, args.set, args.rounds)
         return
     facade_set = args.set or "living-room"
-    if args.mode == "builds":
+    if args.mode == "three":
+        three(args.a, args.b, args.c, facade_set, args.rounds)
+    elif args.mode == "builds":
         cmd = lambda exe: [exe, "--only", facade_set, "--runs", "3", "--threads", "1"]
         ratios = []
         for i in range(args.rounds):
