@@ -267,7 +267,7 @@ impl SplitDistribution1D {
 pub(crate) struct Distribution2D {
     width: usize,
     /// Row `y`'s alias table is `conditional[y * width..][..width]`: one allocation, on
-    /// huge pages (a sky map's is 16 MiB, read at random).
+    /// huge pages (a sky map's, read at random, was 16 MiB when it was sampled by texel).
     conditional: Vec<SplitColumn>,
     /// Cell (x, y)'s probability within its row, at `y * width + x`. Apart from the
     /// columns, so that a sample reads 8 bytes where it read 16: a caller that keeps
@@ -352,7 +352,8 @@ impl Distribution2D {
     }
 
     /// Starts loading the column `sample_in_row(row, u0)` will read (the marginal is
-    /// small and in cache; a sky map's rows are 16 MiB, read at random).
+    /// small and in cache; a sky map's rows, read at random, can be megabytes: 16 MiB
+    /// for the living room's 2048x1024 sampled by texel, 256 KiB in its 8x8 blocks).
     #[inline]
     pub(crate) fn prefetch_in_row(&self, row: RowDraw, u0: f64) {
         super::memory::prefetch(

@@ -256,7 +256,7 @@ const MAX_BLOCK_SHIFT: u32 = 5;
 /// `radiance` (luminance times sin theta, per texel), keeps its second moment within
 /// `max_gain` of sampling by the texels' `weights` (in renders: [`MAX_BLOCK_SHIFT`],
 /// [`MAX_SECOND_MOMENT_GAIN`]). Each doubling is tried only if the one before passed, so
-/// a sharp sun keeps the texels. Power-of-two blocks keep a texel's cell exact: u times
+/// a small bright source keeps blocks no larger than its glow of a few texels. Power-of-two blocks keep a texel's cell exact: u times
 /// the width is u times the block count, scaled by the block's side without rounding.
 ///
 /// Why blocks: the alias table reads a column uniformly within the drawn row, so a sky
@@ -474,7 +474,7 @@ impl Lights {
     /// meanwhile: the light chosen (uniformly: `u[0]` picks it and, rescaled, serves it
     /// again, an area light's triangle, a Facade face), a sky map's row (its marginal
     /// sampled with `u[2]`) and the start of loading its column (the map's alias table is
-    /// 16 MiB, read at random), or power sampling's column among the emissive triangles
+    /// read at random: 16 MiB by texel at 2048x1024, 256 KiB in 8x8 blocks), or power sampling's column among the emissive triangles
     /// and the triangle it names unless its alias is taken (the demo street's 1.3M lamp
     /// triangles are 10 MiB of columns and 100 MiB of triangles). The uniforms are f64
     /// with 53 random bits ([`super::sampler::Rng::next_f64`]): an f32's 24 run out in
@@ -993,15 +993,16 @@ mod tests {
         })
     }
 
-    /// A 128x64 sky that brightens smoothly towards one side, with a black band: sampled
-    /// in blocks.
+    /// A 192x96 sky that brightens smoothly towards one side, with a black band: sampled
+    /// in 4x4 blocks, whose second moment is 1.005 times the texels' (8x8: 1.029; the
+    /// margins keep the test's choice away from the 1% bound).
     fn smooth_source() -> crate::scene::EnvironmentMap {
-        source_of(128, 64, |x, y| {
-            if (88..96).contains(&x) {
+        source_of(192, 96, |x, y| {
+            if (132..144).contains(&x) {
                 Vec3::ZERO
             } else {
-                let t = (x as f32 / 128.0 * std::f32::consts::TAU).cos();
-                Vec3::new(1.0 + 0.3 * t, 1.2 + 0.2 * t, 2.0 + (y as f32 / 64.0))
+                let t = (x as f32 / 192.0 * std::f32::consts::TAU).cos();
+                Vec3::new(1.0 + 0.3 * t, 1.2 + 0.2 * t, 2.0 + (y as f32 / 96.0))
             }
         })
     }
@@ -1054,7 +1055,8 @@ mod tests {
 
     /// A map whose light is spread smoothly is sampled in blocks, with a second moment
     /// within the bound of sampling texel by texel, where the next coarser blocks would
-    /// have broken it; a sharp sun keeps the texels. The moments are exact sums over the
+    /// have broken it; a one-texel sun (whose 3x3 glow straddles a block border) keeps
+    /// the texels. The moments are exact sums over the
     /// texels, through each map's own `dist`.
     #[test]
     fn sky_sampling_blocks_are_as_coarse_as_the_light_allows() {
@@ -1075,7 +1077,11 @@ mod tests {
             1 << s
         );
         assert!(coarser > fine * (1.0 + MAX_SECOND_MOMENT_GAIN));
-        assert_eq!(test_map().block_shift, 0, "one bright texel");
+        assert_eq!(
+            test_map().block_shift,
+            0,
+            "a one-texel sun across a block border"
+        );
     }
 
     /// A sky light's memory figure counts its copy of the texels and the tables of its
@@ -1174,6 +1180,26 @@ mod tests {
             (integral - 1.0).abs() < 1e-3,
             "pdf integrates to {integral}"
         );
+
+        // A drawn sample's texel lies in the cell drawn, so its padding lane is that cell's
+        // density, and it is the texel at (u, v) but for rounding at a texel border.
+        let shift = map.block_shift;
+        for _ in 0..20_000 {
+            let row = map.dist.draw_row(rng.next_f64());
+            let drawn = map.dist.sample_cell_in_row(row, rng.next_f64());
+            let texel = map.texel_of(drawn);
+            let (x, y) = (texel % map.width, texel / map.width);
+            assert_eq!([x >> shift, y >> shift], drawn.cell, "texel {x}, {y}");
+            let density = map.dist.cell_density(drawn.cell[0], drawn.cell[1]);
+            assert_eq!(map.texels[texel].w.to_bits(), density.to_bits());
+            let [u, v] = drawn.uv;
+            for (t, n, at) in [(u, map.width, x), (v, map.height, y)] {
+                assert!(
+                    (t * n as f32 - (at as f32 + 0.5)).abs() <= 0.5 + 1e-3,
+                    "{t} of {n} in texel {at}"
+                );
+            }
+        }
 
         let mut mismatched = 0;
         for _ in 0..20_000 {

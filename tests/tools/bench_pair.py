@@ -29,8 +29,10 @@ facade's speed relative to Mitsuba's changes with the CPU by up to 1.5x (README,
 Performance), so a figure means little without it. `--set` (comma-separated) measures only
 those of the three.
 
-`three`: two builds and Mitsuba, each on all cores as in `mitsuba`, in rounds whose order
-rotates (A B Mitsuba, B Mitsuba A, Mitsuba A B, ...): whether a change moves facade's
+`three`: two builds and Mitsuba, each on all cores as in `mitsuba`, in rounds that go
+through the six orders of the three (the three rotations, then the three reversed; a
+multiple of 6 rounds puts each side first, second and third, and after each of the
+others, equally often): whether a change moves facade's
 ratio to Mitsuba, when the machine drifts by more than the change between two `mitsuba`
 runs. Prints A/Mitsuba, B/Mitsuba and B/A per round and their medians.
 
@@ -116,17 +118,20 @@ def against_mitsuba(bench, mitsuba_set, facade_set, rounds):
 
 
 def three(a, b, mitsuba_set, facade_set, rounds):
-    """The `three` mode: builds A and B and Mitsuba in rounds of rotating order."""
+    """The `three` mode: builds A and B and Mitsuba in rounds of changing order."""
     os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
     tool = os.path.join(HERE, "bench_mitsuba.py")
     cmds = {"A": [a, "--only", facade_set, "--runs", "3"],
             "B": [b, "--only", facade_set, "--runs", "3"],
             "Mitsuba": [sys.executable, tool, "--runs", "3", mitsuba_set]}
-    names = list(cmds)
+    # The three rotations, then the three reversed: each third of six rounds puts each
+    # side first, second and third once.
+    orders = [("A", "B", "Mitsuba"), ("B", "Mitsuba", "A"), ("Mitsuba", "A", "B"),
+              ("A", "Mitsuba", "B"), ("Mitsuba", "B", "A"), ("B", "A", "Mitsuba")]
     print(f"machine: {machine()}", flush=True)
     ratios = {"A/Mitsuba": [], "B/Mitsuba": [], "B/A": []}
     for i in range(rounds):
-        order = names[i % 3:] + names[:i % 3]
+        order = orders[i % len(orders)]
         r = {n: run(cmds[n]) for n in order}
         ratios["A/Mitsuba"].append(r["A"] / r["Mitsuba"])
         ratios["B/Mitsuba"].append(r["B"] / r["Mitsuba"])
@@ -208,7 +213,10 @@ def main():
     ap.add_argument("c", nargs="?")
     ap.add_argument("--set")
     ap.add_argument("--rounds", type=int, default=4)
-    args = ap.parse_args()
+    # Intermixed: `three A B --set X SCENE` as well as `three A B SCENE --set X`.
+    args = ap.parse_intermixed_args()
+    if args.rounds < 1:
+        fail(f"--rounds {args.rounds}: expected at least 1")
     wanted = {"targets": 1, "builds": 2, "mitsuba": 2, "three": 3}[args.mode]
     given = sum(x is not None for x in (args.a, args.b, args.c))
     if given != wanted:
