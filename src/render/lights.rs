@@ -251,13 +251,14 @@ const MAX_SECOND_MOMENT_GAIN: f64 = 0.01;
 const MAX_BLOCK_SHIFT: u32 = 5;
 
 /// The sky map's sampling weights summed over square blocks of texels, and the blocks'
-/// side as a shift: the coarsest power of two (dividing both sides of the `w` x `h` map,
-/// up to `1 << max_shift`) at which a sample of the sky's own light, the integrand
-/// `radiance` (luminance times sin theta, per texel), keeps its second moment within
-/// `max_gain` of sampling by the texels' `weights` (in renders: [`MAX_BLOCK_SHIFT`],
-/// [`MAX_SECOND_MOMENT_GAIN`]). Each doubling is tried only if the one before passed, so
-/// a small bright source keeps blocks no larger than its glow of a few texels. Power-of-two blocks keep a texel's cell exact: u times
-/// the width is u times the block count, scaled by the block's side without rounding.
+/// side as a shift. The side doubles (while it divides both sides of the `w` x `h` map,
+/// up to `1 << max_shift`) until a sample of the sky's own light would have a second
+/// moment more than `max_gain` above sampling by the texels' `weights`; `squares` is that
+/// integrand squared, (luminance times sin theta)^2 per texel (in renders:
+/// [`MAX_BLOCK_SHIFT`], [`MAX_SECOND_MOMENT_GAIN`]). The first doubling that fails ends
+/// the search, so a small bright source keeps blocks no larger than its glow of a few
+/// texels. Power-of-two blocks keep a texel's cell exact: u times the width is u times
+/// the block count, scaled by the block's side without rounding.
 ///
 /// Why blocks: the alias table reads a column uniformly within the drawn row, so a sky
 /// sample's read is random over the whole table, and over a sky lit evenly the rows are
@@ -266,7 +267,7 @@ const MAX_BLOCK_SHIFT: u32 = 5;
 /// 8x8 blocks it is 256 KiB, for a second moment 0.8% higher (2.1% at 16x16). The texels
 /// themselves, read for the radiance, stay as they are: only where samples go changes.
 fn sampling_blocks(
-    radiance: &[f64],
+    mut squares: Vec<f64>,
     weights: Vec<f64>,
     (w, h): (usize, usize),
     max_shift: u32,
@@ -276,7 +277,7 @@ fn sampling_blocks(
     // probability: its block's weight spread evenly over the block's texels, over the
     // total weight (the same at every shift, so the ratio of two moments cancels it).
     // Within a block p is one number, so the sum is over blocks of the block's summed
-    // radiance^2 times its texel count over its weight: one pass over the texels, then
+    // squares times its texel count over its weight: one pass over the texels, then
     // sums of four at each doubling.
     let moment = |squares: &[f64], blocks: &[f64], shift: u32| -> f64 {
         let texels_per_block = (1u64 << (2 * shift)) as f64;
@@ -300,7 +301,6 @@ fn sampling_blocks(
             })
             .collect()
     };
-    let mut squares: Vec<f64> = radiance.iter().map(|f| f * f).collect();
     let by_texel = moment(&squares, &weights, 0);
     let mut chosen = (0, weights);
     if !(by_texel > 0.0 && by_texel.is_finite()) {
@@ -474,9 +474,10 @@ impl Lights {
     /// meanwhile: the light chosen (uniformly: `u[0]` picks it and, rescaled, serves it
     /// again, an area light's triangle, a Facade face), a sky map's row (its marginal
     /// sampled with `u[2]`) and the start of loading its column (the map's alias table is
-    /// read at random: 16 MiB by texel at 2048x1024, 256 KiB in 8x8 blocks), or power sampling's column among the emissive triangles
-    /// and the triangle it names unless its alias is taken (the demo street's 1.3M lamp
-    /// triangles are 10 MiB of columns and 100 MiB of triangles). The uniforms are f64
+    /// read at random: 16 MiB by texel at 2048x1024, 256 KiB in 8x8 blocks), or power
+    /// sampling's column among the emissive triangles and the triangle it names unless
+    /// its alias is taken (the demo street's 1.3M lamp triangles are 10 MiB of columns
+    /// and 100 MiB of triangles). The uniforms are f64
     /// with 53 random bits ([`super::sampler::Rng::next_f64`]): an f32's 24 run out in
     /// large tables (`distribution::column_of`).
     ///
@@ -795,7 +796,7 @@ impl EnvMapLight {
                 out[x] = row[left].max(row[x]).max(row[right]);
             }
         }
-        let mut radiance = vec![0f64; w * h];
+        let mut squares = vec![0f64; w * h];
         let mut weights = vec![0f64; w * h];
         for y in 0..h {
             let sin_theta = ((y as f64 + 0.5) / h as f64 * std::f64::consts::PI).sin();
@@ -806,11 +807,11 @@ impl EnvMapLight {
                     .max(across[down * w + x])
                     .max(0.0);
                 weights[y * w + x] = m as f64 * sin_theta;
-                radiance[y * w + x] = luminances[y * w + x] as f64 * sin_theta;
+                let radiance = luminances[y * w + x] as f64 * sin_theta;
+                squares[y * w + x] = radiance * radiance;
             }
         }
-        let (block_shift, blocks) =
-            sampling_blocks(&radiance, weights, (w, h), max_shift, max_gain);
+        let (block_shift, blocks) = sampling_blocks(squares, weights, (w, h), max_shift, max_gain);
         let dist = Distribution2D::new(&blocks, w >> block_shift, h >> block_shift);
         if dist.total() <= 0.0 {
             return None;
